@@ -1,0 +1,355 @@
+//! One test ("epoch") of a team: the world state, the step function shared by the evolver and the
+//! sim node, and the episode outcome.
+//!
+//! Order of events inside one step (docs/model.md, "A step"):
+//! 1. every flying MAV whose command says detonate detonates where it is (no move, no energy spent);
+//! 2. every other flying MAV rotates (yaw, then pitch, then roll about its body axes) and flies
+//!    `speed` GU along its new nose, spending `move_cost` FU;
+//! 3. a MAV whose centre is now outside the arena box is `exited`;
+//! 4. two remaining movers whose centres came closer than `collision_distance` at any instant of the
+//!    step (closest approach of the two straight segments) are both `collided`;
+//! 5. a remaining MAV that cannot pay for another move is `out_of_energy`;
+//! 6. if a detonation of this step was within `success_radius` of the target, the test ends and every
+//!    MAV still flying `survived`; otherwise the test ends when none is flying, or at `max_steps`
+//!    (still-flying MAVs then `survived`).
+
+use std::fmt;
+
+use glam::{DQuat, DVec3};
+use serde::Serialize;
+
+use crate::controller::{Command, Network};
+use crate::flight::{body_axes, horizontal_angle_deg, paper_to_flu, pitch_deg, roll_deg, rotate_body};
+use crate::scenario::{Scenario, ScenarioSettings};
+use crate::sensors::{GrayCode, Inputs, RawInputs};
+
+/// How a MAV's test ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Cause {
+    Detonated,
+    Exited,
+    OutOfEnergy,
+    Collided,
+    Survived,
+}
+
+impl Cause {
+    pub const ALL: [Cause; 5] = [Cause::Detonated, Cause::Exited, Cause::OutOfEnergy, Cause::Collided, Cause::Survived];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Cause::Detonated => "detonated",
+            Cause::Exited => "exited",
+            Cause::OutOfEnergy => "out_of_energy",
+            Cause::Collided => "collided",
+            Cause::Survived => "survived",
+        }
+    }
+
+    pub fn index(self) -> usize {
+        self as usize
+    }
+}
+
+impl fmt::Display for Cause {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// State of one MAV.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Mav {
+    /// Centre, world ENU, GU.
+    pub position: DVec3,
+    /// Body (FLU) to world (ENU).
+    pub attitude: DQuat,
+    /// Remaining energy, FU.
+    pub energy: u32,
+    /// `None` while flying.
+    pub cause: Option<Cause>,
+    /// Steps this MAV took part in (its ending step included).
+    pub steps: u32,
+}
+
+impl Mav {
+    pub fn flying(&self) -> bool {
+        self.cause.is_none()
+    }
+}
+
+/// A detonation that happened.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Detonation {
+    pub mav: usize,
+    pub step: u32,
+    pub position: DVec3,
+    pub distance_gu: f64,
+    pub energy_fu: u32,
+}
+
+/// The raw sensor quantities of a MAV at `position`/`attitude` for a target centre: the single
+/// function both the offline runner and the DDS controller use.
+pub fn raw_inputs(position: DVec3, attitude: DQuat, target: DVec3) -> RawInputs {
+    let (forward, left, up) = body_axes(attitude);
+    RawInputs {
+        psi_deg: horizontal_angle_deg(forward, position, target),
+        pitch_deg: pitch_deg(forward),
+        roll_deg: roll_deg(left, up),
+        delta_h_gu: target.z - position.z,
+        distance_gu: position.distance(target),
+    }
+}
+
+/// Discretised inputs for a MAV pose.
+pub fn inputs(position: DVec3, attitude: DQuat, target: DVec3, code: GrayCode) -> Inputs {
+    Inputs::from_raw(&raw_inputs(position, attitude, target), code)
+}
+
+/// The world of one test.
+#[derive(Debug, Clone)]
+pub struct World {
+    pub settings: ScenarioSettings,
+    pub seed: u64,
+    pub target: DVec3,
+    pub mavs: Vec<Mav>,
+    /// Steps completed.
+    pub step: u32,
+    pub detonations: Vec<Detonation>,
+    pub success: bool,
+    pub ended: bool,
+}
+
+impl World {
+    pub fn new(settings: &ScenarioSettings, scenario: &Scenario) -> Self {
+        let mavs =
+            scenario.starts.iter().map(|s| Mav { position: s.position, attitude: s.attitude, energy: settings.energy_fu, cause: None, steps: 0 }).collect();
+        World { settings: settings.clone(), seed: scenario.seed, target: scenario.target, mavs, step: 0, detonations: Vec::new(), success: false, ended: false }
+    }
+
+    /// The world of the test with this seed.
+    pub fn from_seed(settings: &ScenarioSettings, seed: u64) -> Self {
+        World::new(settings, &settings.scenario(seed))
+    }
+
+    /// Inputs of MAV `i` at the current state.
+    pub fn inputs(&self, i: usize) -> Inputs {
+        let m = &self.mavs[i];
+        inputs(m.position, m.attitude, self.target, self.settings.gray_code)
+    }
+
+    /// Advance one step. `commands[i]` is MAV i's command for this step (ignored for MAVs no longer
+    /// flying). Does nothing once the test has ended.
+    pub fn step(&mut self, commands: &[Command]) {
+        if self.ended {
+            return;
+        }
+        let s = &self.settings;
+        let step_index = self.step + 1;
+        let mut moved: Vec<(usize, DVec3)> = Vec::with_capacity(self.mavs.len());
+        let mut hit = false;
+        for (i, mav) in self.mavs.iter_mut().enumerate() {
+            if !mav.flying() {
+                continue;
+            }
+            mav.steps = step_index;
+            let command = commands.get(i).copied().unwrap_or_default();
+            if command.detonate {
+                let distance_gu = mav.position.distance(self.target);
+                hit |= distance_gu <= s.success_radius_gu;
+                self.detonations.push(Detonation { mav: i, step: step_index, position: mav.position, distance_gu, energy_fu: mav.energy });
+                mav.cause = Some(Cause::Detonated);
+                continue;
+            }
+            let before = mav.position;
+            mav.attitude = rotate_body(mav.attitude, paper_to_flu(command.rotation(s.max_turn_deg)));
+            let (forward, _, _) = body_axes(mav.attitude);
+            mav.position = before + forward * s.speed_gu_per_step;
+            mav.energy = mav.energy.saturating_sub(s.move_cost_fu);
+            if !s.inside_arena(mav.position) {
+                mav.cause = Some(Cause::Exited);
+            } else {
+                moved.push((i, before));
+            }
+        }
+        let limit_sq = s.collision_distance_gu * s.collision_distance_gu;
+        for a in 0..moved.len() {
+            for b in a + 1..moved.len() {
+                let (ia, a0) = moved[a];
+                let (ib, b0) = moved[b];
+                if closest_approach_sq(a0, self.mavs[ia].position, b0, self.mavs[ib].position) < limit_sq {
+                    self.mavs[ia].cause = Some(Cause::Collided);
+                    self.mavs[ib].cause = Some(Cause::Collided);
+                }
+            }
+        }
+        for (i, _) in moved {
+            let mav = &mut self.mavs[i];
+            if mav.flying() && mav.energy < s.move_cost_fu.max(1) {
+                mav.cause = Some(Cause::OutOfEnergy);
+            }
+        }
+        self.step = step_index;
+        self.success |= hit;
+        let any_flying = self.mavs.iter().any(Mav::flying);
+        if hit || !any_flying || self.step >= s.max_steps {
+            for mav in self.mavs.iter_mut().filter(|m| m.flying()) {
+                mav.cause = Some(Cause::Survived);
+            }
+            self.ended = true;
+        }
+    }
+
+    /// The closest detonation to the target, if any (first one on ties).
+    pub fn closest_detonation(&self) -> Option<&Detonation> {
+        self.detonations.iter().fold(None, |best: Option<&Detonation>, d| match best {
+            Some(b) if b.distance_gu <= d.distance_gu => Some(b),
+            _ => Some(d),
+        })
+    }
+
+    /// The result so far (final once `ended`).
+    pub fn outcome(&self) -> EpisodeOutcome {
+        let closest = self.closest_detonation();
+        EpisodeOutcome {
+            seed: self.seed,
+            success: self.success,
+            steps: self.step,
+            closest_detonation_gu: closest.map(|d| d.distance_gu),
+            energy_retained: closest.map(|d| d.energy_fu),
+            mavs: self
+                .mavs
+                .iter()
+                .enumerate()
+                .map(|(id, m)| MavOutcome { id, cause: m.cause, steps: m.steps, energy: m.energy, position: m.position.to_array() })
+                .collect(),
+        }
+    }
+}
+
+/// Squared minimum distance between two points moving linearly from a0->a1 and b0->b1 over one step.
+fn closest_approach_sq(a0: DVec3, a1: DVec3, b0: DVec3, b1: DVec3) -> f64 {
+    let d0 = a0 - b0;
+    let dv = (a1 - a0) - (b1 - b0);
+    let dv2 = dv.dot(dv);
+    let t = if dv2 > 0.0 { (-d0.dot(dv) / dv2).clamp(0.0, 1.0) } else { 0.0 };
+    let d = d0 + dv * t;
+    d.dot(d)
+}
+
+/// One MAV's line of the episode result (`mav-evolve episode` schema).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MavOutcome {
+    pub id: usize,
+    /// `null` only for an unfinished episode.
+    pub cause: Option<Cause>,
+    pub steps: u32,
+    pub energy: u32,
+    pub position: [f64; 3],
+}
+
+/// The result of one test (`mav-evolve episode` schema).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeOutcome {
+    pub seed: u64,
+    pub success: bool,
+    pub steps: u32,
+    /// Distance from the target centre of the detonation closest to it, GU; `null` if none.
+    pub closest_detonation_gu: Option<f64>,
+    /// Energy of that MAV when it detonated, FU; `null` if none.
+    pub energy_retained: Option<u32>,
+    pub mavs: Vec<MavOutcome>,
+}
+
+/// Observer of an episode, called before every step with the commands chosen for it, and once at the
+/// end with no commands.
+pub trait StepObserver {
+    fn observe(&mut self, world: &World, commands: Option<&[Command]>);
+}
+
+impl<F: FnMut(&World, Option<&[Command]>)> StepObserver for F {
+    fn observe(&mut self, world: &World, commands: Option<&[Command]>) {
+        self(world, commands)
+    }
+}
+
+/// Commands of every MAV for the current state (ended MAVs get the zero command).
+pub fn team_commands(world: &World, network: &Network, out: &mut Vec<Command>) {
+    out.clear();
+    out.extend(world.mavs.iter().enumerate().map(|(i, m)| if m.flying() { network.act(&world.inputs(i)) } else { Command::default() }));
+}
+
+/// Run one test to its end: a pure function of (settings, network, seed).
+pub fn run_episode(settings: &ScenarioSettings, network: &Network, seed: u64, mut observer: Option<&mut dyn StepObserver>) -> World {
+    let mut world = World::from_seed(settings, seed);
+    let mut commands = Vec::with_capacity(world.mavs.len());
+    while !world.ended {
+        team_commands(&world, network, &mut commands);
+        if let Some(o) = observer.as_deref_mut() {
+            o.observe(&world, Some(&commands));
+        }
+        world.step(&commands);
+    }
+    if let Some(o) = observer.as_deref_mut() {
+        o.observe(&world, None);
+    }
+    world
+}
+
+/// Writes the per-step CSV trace of `mav-evolve episode --trace`: one row per MAV flying at the start
+/// of each step (state before the step, and the command it chose), plus one row per MAV at the step
+/// it ended, with its cause.
+pub struct CsvTrace<W: std::io::Write> {
+    out: W,
+    reported: Vec<bool>,
+    pub error: Option<std::io::Error>,
+}
+
+impl<W: std::io::Write> CsvTrace<W> {
+    pub const HEADER: &'static str = "step,mav,status,x,y,z,qw,qx,qy,qz,energy,yaw,pitch,roll,detonate";
+
+    pub fn new(mut out: W) -> Self {
+        let error = writeln!(out, "{}", Self::HEADER).err();
+        CsvTrace { out, reported: Vec::new(), error }
+    }
+
+    pub fn into_inner(self) -> Result<W, std::io::Error> {
+        match self.error {
+            Some(e) => Err(e),
+            None => Ok(self.out),
+        }
+    }
+}
+
+impl<W: std::io::Write> StepObserver for CsvTrace<W> {
+    fn observe(&mut self, world: &World, commands: Option<&[Command]>) {
+        if self.error.is_some() {
+            return;
+        }
+        self.reported.resize(world.mavs.len(), false);
+        for (i, m) in world.mavs.iter().enumerate() {
+            let status = match m.cause {
+                None => "flying",
+                Some(_) if self.reported[i] => continue,
+                Some(c) => {
+                    self.reported[i] = true;
+                    c.as_str()
+                }
+            };
+            let (p, q) = (m.position, m.attitude);
+            let command = match commands {
+                Some(c) if m.flying() => {
+                    let c = c[i];
+                    format!("{},{},{},{}", c.yaw, c.pitch, c.roll, c.detonate as u8)
+                }
+                _ => ",,,".to_string(),
+            };
+            let row = writeln!(self.out, "{},{i},{status},{},{},{},{},{},{},{},{},{command}", world.step, p.x, p.y, p.z, q.w, q.x, q.y, q.z, m.energy);
+            if let Err(e) = row {
+                self.error = Some(e);
+                return;
+            }
+        }
+    }
+}

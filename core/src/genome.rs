@@ -1,0 +1,193 @@
+//! Genome files (docs/genome-format.md): JSON with a format marker and version, the architecture
+//! name, the genes in the order of [`crate::controller`], and provenance.
+//!
+//! Floats are written by serde_json's shortest round-trip formatting and read back exactly
+//! (`float_roundtrip`), so a genome survives any number of load/save cycles bit for bit.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::controller::{Network, ARCHITECTURE, GENE_COUNT};
+
+/// Value of the `format` field.
+pub const FORMAT: &str = "mavteam-genome";
+/// Current `format_version`.
+pub const FORMAT_VERSION: u32 = 1;
+
+/// Where a genome came from. Every field but `tool` may be null for hand-written genomes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct Provenance {
+    /// Program and version that wrote the file, e.g. `mav-evolve 0.1.0`.
+    pub tool: String,
+    /// Root seed of the evolution run.
+    #[serde(default)]
+    pub seed: Option<u64>,
+    /// Replication index (0-based) the genome comes from.
+    #[serde(default)]
+    pub replication: Option<u32>,
+    /// Generation (0-based) in which it was evaluated.
+    #[serde(default)]
+    pub generation: Option<u32>,
+    /// Fitness (equation 1) at that generation.
+    #[serde(default)]
+    pub fitness: Option<f64>,
+    /// Share of its evolution tests that succeeded at that generation, 0..=1.
+    #[serde(default)]
+    pub success_rate: Option<f64>,
+    /// `sha256:` of the canonical JSON of `settings`.
+    #[serde(default)]
+    pub settings_hash: Option<String>,
+    /// The complete settings of the run (the evolution config), enough to re-derive the genome.
+    #[serde(default)]
+    pub settings: Option<serde_json::Value>,
+    /// Free text.
+    #[serde(default)]
+    pub note: Option<String>,
+}
+
+/// A genome file's content.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenomeFile {
+    pub format: String,
+    pub format_version: u32,
+    pub architecture: String,
+    pub genes: Vec<f64>,
+    pub provenance: Provenance,
+}
+
+/// A genome file that could not be used; the message names the file and the field.
+#[derive(Debug, thiserror::Error)]
+pub enum GenomeError {
+    #[error("{path}: cannot read: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    #[error("{path}: {field}: {message}")]
+    Invalid { path: PathBuf, field: String, message: String },
+}
+
+impl GenomeFile {
+    pub fn new(genes: [f64; GENE_COUNT], provenance: Provenance) -> Self {
+        GenomeFile { format: FORMAT.into(), format_version: FORMAT_VERSION, architecture: ARCHITECTURE.into(), genes: genes.to_vec(), provenance }
+    }
+
+    /// Parse and validate; `path` is only used in error messages.
+    pub fn from_json(text: &str, path: &Path) -> Result<Self, GenomeError> {
+        let invalid = |field: &str, message: String| GenomeError::Invalid { path: path.to_owned(), field: field.to_owned(), message };
+        let mut de = serde_json::Deserializer::from_str(text);
+        let file: GenomeFile = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            let field = e.path().to_string();
+            let field = if field == "." { "(document)".to_string() } else { field };
+            invalid(&field, e.into_inner().to_string())
+        })?;
+        de.end().map_err(|e| invalid("(document)", e.to_string()))?;
+        if file.format != FORMAT {
+            return Err(invalid("format", format!("expected \"{FORMAT}\", found \"{}\"", file.format)));
+        }
+        if file.format_version != FORMAT_VERSION {
+            return Err(invalid("format_version", format!("expected {FORMAT_VERSION}, found {}", file.format_version)));
+        }
+        if file.architecture != ARCHITECTURE {
+            return Err(invalid("architecture", format!("unknown architecture \"{}\", expected \"{ARCHITECTURE}\"", file.architecture)));
+        }
+        if file.genes.len() != GENE_COUNT {
+            return Err(invalid("genes", format!("expected {GENE_COUNT} values for {ARCHITECTURE}, found {}", file.genes.len())));
+        }
+        if let Some(i) = file.genes.iter().position(|g| !g.is_finite()) {
+            return Err(invalid(&format!("genes[{i}]"), format!("expected a finite number, found {}", file.genes[i])));
+        }
+        Ok(file)
+    }
+
+    pub fn load(path: &Path) -> Result<Self, GenomeError> {
+        let text = std::fs::read_to_string(path).map_err(|source| GenomeError::Io { path: path.to_owned(), source })?;
+        Self::from_json(&text, path)
+    }
+
+    /// Pretty JSON with a trailing newline.
+    pub fn to_json(&self) -> String {
+        let mut s = serde_json::to_string_pretty(self).expect("genome serialises");
+        s.push('\n');
+        s
+    }
+
+    pub fn save(&self, path: &Path) -> Result<(), GenomeError> {
+        std::fs::write(path, self.to_json()).map_err(|source| GenomeError::Io { path: path.to_owned(), source })
+    }
+
+    pub fn genes_array(&self) -> [f64; GENE_COUNT] {
+        let mut genes = [0.0; GENE_COUNT];
+        genes.copy_from_slice(&self.genes);
+        genes
+    }
+
+    pub fn network(&self) -> Network {
+        Network::new(self.genes_array())
+    }
+}
+
+/// `sha256:<hex>` of a JSON value's compact serialisation (serde_json keeps struct field order, so a
+/// value produced from the same settings type always hashes the same).
+pub fn settings_hash(value: &serde_json::Value) -> String {
+    use sha2::{Digest, Sha256};
+    let bytes = serde_json::to_vec(value).expect("json value serialises");
+    let digest = Sha256::digest(&bytes);
+    let hex: String = digest.iter().map(|b| format!("{b:02x}")).collect();
+    format!("sha256:{hex}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn valid() -> GenomeFile {
+        let mut genes = [0.0; GENE_COUNT];
+        for (i, g) in genes.iter_mut().enumerate() {
+            *g = (i as f64 - 14.0) / 3.0;
+        }
+        GenomeFile::new(genes, Provenance { tool: "test".into(), seed: Some(3), ..Default::default() })
+    }
+
+    fn reject(text: &str) -> String {
+        GenomeFile::from_json(text, Path::new("bad.genome.json")).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn round_trip_is_exact() {
+        let g = valid();
+        let back = GenomeFile::from_json(&g.to_json(), Path::new("x")).unwrap();
+        assert_eq!(back, g);
+        assert_eq!(back.to_json(), g.to_json());
+    }
+
+    #[test]
+    fn rejections_name_file_and_field() {
+        let good = valid().to_json();
+        let cases: Vec<(String, &str)> = vec![
+            (good.replacen("-4.666666666666667,", "", 1), "genes: expected 29 values"),
+            (good.replacen("-4.666666666666667", "1e999", 1), "genes"),
+            (good.replacen("paper3d-8in-4out", "mlp-2-hidden", 1), "architecture: unknown architecture"),
+            (good.replacen("\"format_version\": 1", "\"format_version\": 2", 1), "format_version: expected 1"),
+            (good.replacen("\"genes\"", "\"colour\": 1, \"genes\"", 1), "unknown field `colour`"),
+            (good.replacen("\"tool\"", "\"toool\"", 1), "provenance"),
+            (good.replacen("-4.666666666666667", "\"x\"", 1), "genes[0]"),
+            (good.replacen("-4.666666666666667", "NaN", 1), "bad.genome.json"),
+            (good[..good.len() / 2].to_string(), "bad.genome.json"),
+            (format!("{good} {{}}"), "trailing"),
+        ];
+        for (text, expected) in cases {
+            let msg = reject(&text);
+            assert!(msg.starts_with("bad.genome.json: "), "{msg}");
+            assert!(msg.contains(expected), "expected {expected:?} in {msg:?}");
+        }
+    }
+
+    #[test]
+    fn non_finite_genes_rejected_even_if_parsed() {
+        let mut g = valid();
+        g.genes[5] = f64::INFINITY;
+        // serde_json writes inf as null, which is not a number.
+        assert!(reject(&g.to_json()).contains("genes[5]"));
+    }
+}

@@ -1,0 +1,243 @@
+//! Scenario settings (arena, target, team, flight, energy) and the seeded placement of one test.
+//! Every field has a unit and a default; defaults are the paper's values where the paper gives one
+//! (section III, section IV) and our documented choice where it is silent (docs/model.md).
+
+use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
+
+use crate::flight::level_attitude;
+use crate::rng::ModelRng;
+use crate::sensors::GrayCode;
+use crate::ModelError;
+
+/// Settings of the simulated world. YAML/JSON, unknown fields rejected.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ScenarioSettings {
+    /// Arena extent along X, GU. Paper: 1000.
+    pub arena_x_gu: f64,
+    /// Arena extent along Y, GU. Paper: 750.
+    pub arena_y_gu: f64,
+    /// Arena extent along Z (height), GU. Paper: 600.
+    pub arena_z_gu: f64,
+    /// Target sphere radius, GU. Paper: 15.
+    pub target_radius_gu: f64,
+    /// Height of the target centre above the ground, GU. Paper: 15.
+    pub target_height_gu: f64,
+    /// Side of the central placement area as a fraction of the arena's X and Y extents (centred).
+    /// Paper: "a central area", unsized. Default 0.5 (X 250..750, Y 187.5..562.5).
+    pub target_area_fraction: f64,
+    /// A detonation is a success when its centre is within this distance of the target centre, GU.
+    /// Paper: 15.
+    pub success_radius_gu: f64,
+    /// MAVs per team. Paper: 4 (1 for Fig. 10).
+    pub team_size: usize,
+    /// Two MAVs collide when their centres come closer than this during a step, GU. Default 5 = the
+    /// body length (two bounding spheres of diameter 5 touching; the 3.5 GU wingspan lies inside).
+    pub collision_distance_gu: f64,
+    /// Distance flown per step along the nose, GU. Paper: 3.
+    pub speed_gu_per_step: f64,
+    /// Energy at the start of a test, FU. Paper: 1000.
+    pub energy_fu: u32,
+    /// Energy spent per step of flight, FU. Paper: 1.
+    pub move_cost_fu: u32,
+    /// Rotation per step for a controller output of 1.0, degrees. Paper: 1.
+    pub max_turn_deg: f64,
+    /// Safety cap on steps per test. Default 1000 (= energy / cost: nobody can fly longer).
+    pub max_steps: u32,
+    /// Distance of the start corners from the side walls along X and Y, GU. Default 50.
+    pub start_inset_gu: f64,
+    /// Start height of the first four MAVs, GU. Default 100.
+    pub start_height_gu: f64,
+    /// Uniform start-position noise along X and Y, +- this many GU. Default 25.
+    pub start_noise_xy_gu: f64,
+    /// Uniform start-height noise, +- this many GU. Default 10.
+    pub start_noise_z_gu: f64,
+    /// Teams of more than 4: MAV i starts at corner i mod 4, `(i / 4) * this` GU above the first
+    /// layer. Default 30 (more than twice the z noise plus the collision distance).
+    pub start_layer_spacing_gu: f64,
+    /// Reading of Table II. Default `paper_table`.
+    pub gray_code: GrayCode,
+}
+
+impl Default for ScenarioSettings {
+    fn default() -> Self {
+        ScenarioSettings {
+            arena_x_gu: 1000.0,
+            arena_y_gu: 750.0,
+            arena_z_gu: 600.0,
+            target_radius_gu: 15.0,
+            target_height_gu: 15.0,
+            target_area_fraction: 0.5,
+            success_radius_gu: 15.0,
+            team_size: 4,
+            collision_distance_gu: 5.0,
+            speed_gu_per_step: 3.0,
+            energy_fu: 1000,
+            move_cost_fu: 1,
+            max_turn_deg: 1.0,
+            max_steps: 1000,
+            start_inset_gu: 50.0,
+            start_height_gu: 100.0,
+            start_noise_xy_gu: 25.0,
+            start_noise_z_gu: 10.0,
+            start_layer_spacing_gu: 30.0,
+            gray_code: GrayCode::PaperTable,
+        }
+    }
+}
+
+/// Initial pose of one MAV.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StartPose {
+    pub position: DVec3,
+    pub attitude: DQuat,
+}
+
+/// One test's random draw: target centre and every MAV's start pose.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    pub seed: u64,
+    pub target: DVec3,
+    pub starts: Vec<StartPose>,
+}
+
+impl ScenarioSettings {
+    /// Check ranges; the error names the field and what was expected.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        let positive = [
+            ("arena_x_gu", self.arena_x_gu),
+            ("arena_y_gu", self.arena_y_gu),
+            ("arena_z_gu", self.arena_z_gu),
+            ("speed_gu_per_step", self.speed_gu_per_step),
+            ("max_turn_deg", self.max_turn_deg),
+        ];
+        for (field, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(ModelError::setting(field, format!("expected a finite number > 0, got {v}")));
+            }
+        }
+        let non_negative = [
+            ("target_radius_gu", self.target_radius_gu),
+            ("target_height_gu", self.target_height_gu),
+            ("success_radius_gu", self.success_radius_gu),
+            ("collision_distance_gu", self.collision_distance_gu),
+            ("start_inset_gu", self.start_inset_gu),
+            ("start_height_gu", self.start_height_gu),
+            ("start_noise_xy_gu", self.start_noise_xy_gu),
+            ("start_noise_z_gu", self.start_noise_z_gu),
+            ("start_layer_spacing_gu", self.start_layer_spacing_gu),
+        ];
+        for (field, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ModelError::setting(field, format!("expected a finite number >= 0, got {v}")));
+            }
+        }
+        if !(0.0..=1.0).contains(&self.target_area_fraction) {
+            return Err(ModelError::setting("target_area_fraction", format!("expected 0..=1, got {}", self.target_area_fraction)));
+        }
+        if self.team_size == 0 || self.team_size > 256 {
+            return Err(ModelError::setting("team_size", format!("expected 1..=256, got {}", self.team_size)));
+        }
+        if self.energy_fu == 0 || self.max_steps == 0 {
+            return Err(ModelError::setting("energy_fu/max_steps", "expected both > 0".into()));
+        }
+        if self.target_height_gu > self.arena_z_gu {
+            return Err(ModelError::setting("target_height_gu", format!("expected <= arena_z_gu ({})", self.arena_z_gu)));
+        }
+        let top_layer = self.start_height_gu + self.start_noise_z_gu + ((self.team_size - 1) / 4) as f64 * self.start_layer_spacing_gu;
+        if self.start_height_gu - self.start_noise_z_gu <= 0.0 || top_layer >= self.arena_z_gu {
+            return Err(ModelError::setting(
+                "start_height_gu",
+                format!("start heights must lie strictly inside 0..{} GU, got up to {top_layer}", self.arena_z_gu),
+            ));
+        }
+        let margin = self.start_inset_gu - self.start_noise_xy_gu;
+        if margin <= 0.0 || 2.0 * self.start_inset_gu >= self.arena_x_gu.min(self.arena_y_gu) {
+            return Err(ModelError::setting("start_inset_gu", "expected start_noise_xy_gu < start_inset_gu < half the arena's smaller side".into()));
+        }
+        Ok(())
+    }
+
+    /// Centre of the arena volume.
+    pub fn arena_centre(&self) -> DVec3 {
+        DVec3::new(self.arena_x_gu / 2.0, self.arena_y_gu / 2.0, self.arena_z_gu / 2.0)
+    }
+
+    /// Is `p` inside the arena box (faces included)?
+    pub fn inside_arena(&self, p: DVec3) -> bool {
+        p.x >= 0.0 && p.x <= self.arena_x_gu && p.y >= 0.0 && p.y <= self.arena_y_gu && p.z >= 0.0 && p.z <= self.arena_z_gu
+    }
+
+    /// The scenario of one test, a pure function of the settings and the seed. Draw order: target x,
+    /// target y, then per MAV x, y, z noise.
+    pub fn scenario(&self, seed: u64) -> Scenario {
+        let mut rng = ModelRng::from_seed(seed);
+        let half_x = self.arena_x_gu * self.target_area_fraction / 2.0;
+        let half_y = self.arena_y_gu * self.target_area_fraction / 2.0;
+        let centre = self.arena_centre();
+        let target = DVec3::new(rng.uniform(centre.x - half_x, centre.x + half_x), rng.uniform(centre.y - half_y, centre.y + half_y), self.target_height_gu);
+        let corners = [
+            (self.start_inset_gu, self.start_inset_gu),
+            (self.arena_x_gu - self.start_inset_gu, self.start_inset_gu),
+            (self.arena_x_gu - self.start_inset_gu, self.arena_y_gu - self.start_inset_gu),
+            (self.start_inset_gu, self.arena_y_gu - self.start_inset_gu),
+        ];
+        let starts = (0..self.team_size)
+            .map(|i| {
+                let (cx, cy) = corners[i % 4];
+                let layer = (i / 4) as f64 * self.start_layer_spacing_gu;
+                let position = DVec3::new(
+                    cx + rng.symmetric(self.start_noise_xy_gu),
+                    cy + rng.symmetric(self.start_noise_xy_gu),
+                    self.start_height_gu + layer + rng.symmetric(self.start_noise_z_gu),
+                );
+                // Level, nose at the arena centre's ground projection.
+                let heading = libm::atan2(centre.y - position.y, centre.x - position.x);
+                StartPose { position, attitude: level_attitude(heading) }
+            })
+            .collect();
+        Scenario { seed, target, starts }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flight::{body_axes, horizontal_angle_deg};
+
+    #[test]
+    fn scenario_is_a_function_of_the_seed() {
+        let s = ScenarioSettings::default();
+        assert_eq!(s.scenario(7), s.scenario(7));
+        assert_ne!(s.scenario(7).target, s.scenario(8).target);
+    }
+
+    #[test]
+    fn placements_respect_the_settings() {
+        let s = ScenarioSettings { team_size: 9, ..Default::default() };
+        s.validate().unwrap();
+        for seed in 0..200 {
+            let sc = s.scenario(seed);
+            assert!((250.0..750.0).contains(&sc.target.x) && (187.5..562.5).contains(&sc.target.y));
+            assert_eq!(sc.target.z, 15.0);
+            for (i, st) in sc.starts.iter().enumerate() {
+                assert!(s.inside_arena(st.position));
+                let near_left = st.position.x < 500.0;
+                assert_eq!(near_left, matches!(i % 4, 0 | 3), "MAV {i} corner");
+                let (f, _, _) = body_axes(st.attitude);
+                assert!(f.z.abs() < 1e-12, "level start");
+                let to_centre = horizontal_angle_deg(f, st.position, s.arena_centre());
+                assert!(to_centre < 1e-9 || to_centre > 360.0 - 1e-9, "facing the centre: {to_centre}");
+            }
+        }
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        let bad = ScenarioSettings { team_size: 0, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("team_size"));
+        let bad = ScenarioSettings { speed_gu_per_step: f64::NAN, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("speed_gu_per_step"));
+    }
+}

@@ -1,0 +1,129 @@
+//! The evolution config (params/evolution.yaml): scenario, fitness and GA settings. Defaults are the
+//! paper's section IV; every field is documented with its unit in docs/evolution.md.
+
+use std::path::Path;
+
+use mavteam_core::{FitnessSettings, ModelError, ScenarioSettings};
+use serde::{Deserialize, Serialize};
+
+/// GA settings (paper section IV).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GaSettings {
+    /// Root seed of the run; replications, generations, teams and tests derive theirs from it.
+    /// Default 1.
+    pub seed: u64,
+    /// Teams per generation. Paper: 100.
+    pub population: usize,
+    /// Tests (epochs) per team and generation, each with its own target and start noise. Paper: 8.
+    pub tests_per_team: usize,
+    /// Best teams selected to reproduce. Paper: 10.
+    pub parents: usize,
+    /// Offspring per parent. Paper: "9", which with 10 parents gives 90 of 100; default 10 (the
+    /// paper's elite copy counted as the tenth). See `keep_parents`.
+    pub offspring_per_parent: usize,
+    /// Also carry every parent over unchanged (with 9 offspring each: 90 + 10 = 100). Default false.
+    pub keep_parents: bool,
+    /// The first offspring of the best team is an unmutated copy. Paper: true.
+    pub elitism: bool,
+    /// Probability that a gene of an offspring mutates. Paper: 0.2.
+    pub mutation_probability: f64,
+    /// A mutation adds a uniform value in +- this. Paper: 1.0.
+    pub mutation_range: f64,
+    /// Generation-0 genes are uniform in +- this. Paper: 5.0.
+    pub init_range: f64,
+    /// Generations per replication. Paper: 350 (500 for Fig. 10).
+    pub generations: u32,
+    /// Independent replications (different initial genotypes). Paper: 5.
+    pub replications: u32,
+    /// Write a checkpoint every this many generations (0 = never). Default 25.
+    pub checkpoint_every: u32,
+    /// Episodes on which each replication's final best genome is validated to choose the overall
+    /// best (seeds derived from `seed`, disjoint from `mav-evolve evaluate`'s). Default 200.
+    pub validation_episodes: u32,
+}
+
+impl Default for GaSettings {
+    fn default() -> Self {
+        GaSettings {
+            seed: 1,
+            population: 100,
+            tests_per_team: 8,
+            parents: 10,
+            offspring_per_parent: 10,
+            keep_parents: false,
+            elitism: true,
+            mutation_probability: 0.2,
+            mutation_range: 1.0,
+            init_range: 5.0,
+            generations: 350,
+            replications: 5,
+            checkpoint_every: 25,
+            validation_episodes: 200,
+        }
+    }
+}
+
+/// The whole evolution config file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct EvolutionConfig {
+    pub scenario: ScenarioSettings,
+    pub fitness: FitnessSettings,
+    pub ga: GaSettings,
+}
+
+impl EvolutionConfig {
+    pub fn load(path: &Path) -> Result<Self, ModelError> {
+        let config: EvolutionConfig = mavteam_core::load_yaml(path)?;
+        config.validate().map_err(|e| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() })?;
+        Ok(config)
+    }
+
+    pub fn validate(&self) -> Result<(), ModelError> {
+        self.scenario.validate()?;
+        let g = &self.ga;
+        let produced = g.parents * g.offspring_per_parent + if g.keep_parents { g.parents } else { 0 };
+        if g.parents == 0 || g.parents > g.population {
+            return Err(ModelError::setting("ga.parents", format!("expected 1..=population ({}), got {}", g.population, g.parents)));
+        }
+        if produced != g.population {
+            return Err(ModelError::setting(
+                "ga.offspring_per_parent",
+                format!("parents x offspring_per_parent (+ parents if keep_parents) must equal population {}, got {produced}", g.population),
+            ));
+        }
+        if g.tests_per_team == 0 || g.generations == 0 || g.replications == 0 {
+            return Err(ModelError::setting("ga.tests_per_team/generations/replications", "expected all > 0".into()));
+        }
+        if !(0.0..=1.0).contains(&g.mutation_probability) {
+            return Err(ModelError::setting("ga.mutation_probability", format!("expected 0..=1, got {}", g.mutation_probability)));
+        }
+        for (field, v) in [("ga.mutation_range", g.mutation_range), ("ga.init_range", g.init_range)] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(ModelError::setting(field, format!("expected a finite number >= 0, got {v}")));
+            }
+        }
+        if !self.fitness.no_detonation_distance_gu.is_finite() {
+            return Err(ModelError::setting("fitness.no_detonation_distance_gu", "expected a finite number".into()));
+        }
+        Ok(())
+    }
+
+    /// The config as a JSON value (recorded in genome provenance and hashed).
+    pub fn to_value(&self) -> serde_json::Value {
+        serde_json::to_value(self).expect("config serialises")
+    }
+}
+
+/// Scenario settings from a file that is either a scenario settings file or a whole evolution config
+/// (then its `scenario` section is used).
+pub fn load_scenario(path: &Path) -> Result<ScenarioSettings, ModelError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
+    let value: serde_yaml::Value = mavteam_core::parse_yaml(&text, path)?;
+    let is_evolution_config = ["scenario", "fitness", "ga"].iter().any(|k| value.get(k).is_some());
+    let scenario =
+        if is_evolution_config { mavteam_core::parse_yaml::<EvolutionConfig>(&text, path)?.scenario } else { mavteam_core::parse_yaml(&text, path)? };
+    scenario.validate().map_err(|e| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() })?;
+    Ok(scenario)
+}

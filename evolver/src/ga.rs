@@ -1,0 +1,198 @@
+//! The paper's GA (section IV): evaluate every team on its own tests, select the best, mutate.
+//!
+//! Every random draw comes from a seed derived from (run seed, replication, generation, team, test),
+//! never from shared state, so a generation's result is the same for any thread count or order.
+
+use mavteam_core::fitness::{evaluate_tests, TestSummary};
+use mavteam_core::rng::{derive_seed, ModelRng};
+use mavteam_core::{run_episode, Cause, Network, TeamEvaluation, GENE_COUNT};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::config::EvolutionConfig;
+
+pub type Genes = [f64; GENE_COUNT];
+
+/// Seed of test `test` of team `team` in generation `generation` of replication `replication`.
+pub fn test_seed(run_seed: u64, replication: u32, generation: u32, team: usize, test: usize) -> u64 {
+    derive_seed(run_seed, "test", &[replication as u64, generation as u64, team as u64, test as u64])
+}
+
+/// Generation-0 population of a replication: genes uniform in +- init_range.
+pub fn initial_population(config: &EvolutionConfig, replication: u32) -> Vec<Genes> {
+    let ga = &config.ga;
+    let mut rng = ModelRng::from_seed(derive_seed(ga.seed, "init", &[replication as u64]));
+    (0..ga.population)
+        .map(|_| {
+            let mut genes = [0.0; GENE_COUNT];
+            for g in genes.iter_mut() {
+                *g = rng.symmetric(ga.init_range);
+            }
+            genes
+        })
+        .collect()
+}
+
+/// Evaluate every team of a generation (in parallel; order of the result = team order).
+pub fn evaluate_generation(config: &EvolutionConfig, replication: u32, generation: u32, population: &[Genes]) -> Vec<TeamEvaluation> {
+    population
+        .par_iter()
+        .enumerate()
+        .map(|(team, genes)| {
+            let network = Network::new(*genes);
+            let tests: Vec<TestSummary> = (0..config.ga.tests_per_team)
+                .map(|test| {
+                    let seed = test_seed(config.ga.seed, replication, generation, team, test);
+                    TestSummary::of(&run_episode(&config.scenario, &network, seed, None))
+                })
+                .collect();
+            evaluate_tests(&tests, &config.fitness)
+        })
+        .collect()
+}
+
+/// Team indices from best to worst fitness (ties: lower index first).
+pub fn ranking(evaluations: &[TeamEvaluation]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..evaluations.len()).collect();
+    order.sort_by(|&a, &b| evaluations[b].fitness.total_cmp(&evaluations[a].fitness).then(a.cmp(&b)));
+    order
+}
+
+/// The next population: the `parents` best reproduce, `offspring_per_parent` each, every gene mutating
+/// with `mutation_probability` by a uniform +- `mutation_range`; with elitism the first offspring of
+/// the best is an exact copy; with `keep_parents` the parents follow unchanged.
+pub fn next_population(config: &EvolutionConfig, replication: u32, generation: u32, population: &[Genes], evaluations: &[TeamEvaluation]) -> Vec<Genes> {
+    let ga = &config.ga;
+    let parents: Vec<&Genes> = ranking(evaluations).into_iter().take(ga.parents).map(|i| &population[i]).collect();
+    let mut rng = ModelRng::from_seed(derive_seed(ga.seed, "mutation", &[replication as u64, generation as u64]));
+    let mut next = Vec::with_capacity(ga.population);
+    for (rank, parent) in parents.iter().enumerate() {
+        for child in 0..ga.offspring_per_parent {
+            let mut genes = **parent;
+            if !(ga.elitism && rank == 0 && child == 0) {
+                for g in genes.iter_mut() {
+                    if rng.chance(ga.mutation_probability) {
+                        *g += rng.symmetric(ga.mutation_range);
+                    }
+                }
+            }
+            next.push(genes);
+        }
+    }
+    if ga.keep_parents {
+        next.extend(parents.iter().map(|p| **p));
+    }
+    next
+}
+
+/// One row of stats.csv (the paper's Figs. 4-8 per generation).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GenerationStats {
+    pub replication: u32,
+    pub generation: u32,
+    pub fitness_max: f64,
+    pub fitness_mean: f64,
+    pub fitness_min: f64,
+    /// Mean over teams of alpha (GU), Fig. 5.
+    pub distance_mean: f64,
+    /// Smallest alpha of any team (GU), Fig. 5.
+    pub distance_min: f64,
+    /// Mean over teams of beta (FU), Fig. 6.
+    pub energy_mean: f64,
+    /// Mean over teams of the share of their tests that succeeded, %, Fig. 7.
+    pub success_pct_mean: f64,
+    /// Share of the tests of the best-fitness team that succeeded, %.
+    pub success_pct_best: f64,
+    /// Fig. 8: MAVs per test of the average team ending each way.
+    pub detonated: f64,
+    pub exited: f64,
+    pub out_of_energy: f64,
+    pub collided: f64,
+    pub survived: f64,
+    /// MAV-steps simulated in this generation.
+    pub mav_steps: u64,
+    /// Wall-clock seconds of the generation (0 with --no-timing; the only non-deterministic column).
+    pub wall_s: f64,
+}
+
+/// Column order of stats.csv and summary.csv.
+pub const STATS_COLUMNS: [&str; 17] = [
+    "replication",
+    "generation",
+    "fitness_max",
+    "fitness_mean",
+    "fitness_min",
+    "distance_mean",
+    "distance_min",
+    "energy_mean",
+    "success_pct_mean",
+    "success_pct_best",
+    "detonated",
+    "exited",
+    "out_of_energy",
+    "collided",
+    "survived",
+    "mav_steps",
+    "wall_s",
+];
+
+impl GenerationStats {
+    pub fn of(replication: u32, generation: u32, evaluations: &[TeamEvaluation], wall_s: f64) -> Self {
+        let n = evaluations.len() as f64;
+        let mean = |f: &dyn Fn(&TeamEvaluation) -> f64| evaluations.iter().map(f).sum::<f64>() / n;
+        let best = &evaluations[ranking(evaluations)[0]];
+        let tests: f64 = evaluations.iter().map(|e| e.tests as f64).sum();
+        let per_test = |c: Cause| evaluations.iter().map(|e| e.cause_count(c) as f64).sum::<f64>() / tests;
+        GenerationStats {
+            replication,
+            generation,
+            fitness_max: evaluations.iter().map(|e| e.fitness).fold(f64::NEG_INFINITY, f64::max),
+            fitness_mean: mean(&|e| e.fitness),
+            fitness_min: evaluations.iter().map(|e| e.fitness).fold(f64::INFINITY, f64::min),
+            distance_mean: mean(&|e| e.alpha),
+            distance_min: evaluations.iter().map(|e| e.alpha).fold(f64::INFINITY, f64::min),
+            energy_mean: mean(&|e| e.beta),
+            success_pct_mean: 100.0 * mean(&|e| e.success_rate()),
+            success_pct_best: 100.0 * best.success_rate(),
+            detonated: per_test(Cause::Detonated),
+            exited: per_test(Cause::Exited),
+            out_of_energy: per_test(Cause::OutOfEnergy),
+            collided: per_test(Cause::Collided),
+            survived: per_test(Cause::Survived),
+            mav_steps: evaluations.iter().map(|e| e.mav_steps).sum(),
+            wall_s,
+        }
+    }
+
+    /// The numeric columns in [`STATS_COLUMNS`] order.
+    pub fn values(&self) -> [f64; 17] {
+        [
+            self.replication as f64,
+            self.generation as f64,
+            self.fitness_max,
+            self.fitness_mean,
+            self.fitness_min,
+            self.distance_mean,
+            self.distance_min,
+            self.energy_mean,
+            self.success_pct_mean,
+            self.success_pct_best,
+            self.detonated,
+            self.exited,
+            self.out_of_energy,
+            self.collided,
+            self.survived,
+            self.mav_steps as f64,
+            self.wall_s,
+        ]
+    }
+
+    pub fn csv_row(&self) -> String {
+        let v = self.values();
+        let mut fields: Vec<String> = vec![self.replication.to_string(), self.generation.to_string()];
+        fields.extend(v[2..15].iter().map(|x| x.to_string()));
+        fields.push(self.mav_steps.to_string());
+        fields.push(format!("{:.3}", self.wall_s));
+        fields.join(",")
+    }
+}

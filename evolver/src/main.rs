@@ -1,0 +1,251 @@
+//! `mav-evolve`: the offline tools. `main()` parses arguments and sets up I/O; each subcommand's
+//! logic lives in the library.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use glam::DVec3;
+use mavteam_core::episode::{raw_inputs, run_episode, CsvTrace};
+use mavteam_core::flight::{deg_to_rad, level_attitude, paper_to_flu, rotate_body, PaperRotation};
+use mavteam_core::sensors::Inputs;
+use mavteam_core::{GenomeFile, ScenarioSettings};
+use mavteam_evolver::config::{load_scenario, EvolutionConfig};
+use mavteam_evolver::run::{evolve, RunOptions};
+use mavteam_evolver::{bench, evaluate, plot};
+
+#[derive(Parser)]
+#[command(name = "mav-evolve", version, about = "Evolve, evaluate and inspect MAV team controllers (offline, no DDS)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Print the discretised controller inputs of one MAV pose as JSON.
+    Inputs {
+        /// MAV centre, GU, world ENU: X,Y,Z.
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+        position: DVec3,
+        /// Nose heading, degrees counter-clockwise from +X.
+        #[arg(long, allow_hyphen_values = true)]
+        heading: f64,
+        /// Pitch, degrees, + nose up.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        pitch: f64,
+        /// Roll, degrees, + right wing down.
+        #[arg(long, default_value_t = 0.0, allow_hyphen_values = true)]
+        roll: f64,
+        /// Target centre, GU: X,Y,Z.
+        #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+        target: DVec3,
+        /// Scenario settings or evolution config (for the Table II reading).
+        #[arg(long)]
+        settings: Option<PathBuf>,
+    },
+    /// Fly one test of a team of clones and print the outcome as JSON.
+    Episode {
+        #[arg(long)]
+        genome: PathBuf,
+        #[arg(long)]
+        seed: u64,
+        /// Scenario settings or evolution config; default: the paper's scenario.
+        #[arg(long)]
+        settings: Option<PathBuf>,
+        /// Override the settings' team size.
+        #[arg(long)]
+        team_size: Option<usize>,
+        /// Write every MAV's state per step to this CSV file.
+        #[arg(long)]
+        trace: Option<PathBuf>,
+    },
+    /// Run the GA and write stats, genomes and checkpoints under --out.
+    Evolve {
+        #[arg(long)]
+        config: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long)]
+        generations: Option<u32>,
+        #[arg(long)]
+        replications: Option<u32>,
+        #[arg(long)]
+        seed: Option<u64>,
+        #[arg(long)]
+        team_size: Option<usize>,
+        /// Continue from the checkpoints in --out.
+        #[arg(long)]
+        resume: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+        /// Write 0 in the wall_s column so that every output file is byte-identical between runs.
+        #[arg(long)]
+        no_timing: bool,
+        /// Run only replication R (0-based), with the seeds it has in the full run.
+        #[arg(long)]
+        replication: Option<u32>,
+        /// Stop after this many generations, as if interrupted (for testing --resume).
+        #[arg(long, hide = true)]
+        stop_after: Option<u32>,
+    },
+    /// Held-out evaluation of a genome on episodes seed, seed+1, ...
+    Evaluate {
+        #[arg(long)]
+        genome: PathBuf,
+        #[arg(long)]
+        episodes: u64,
+        #[arg(long)]
+        seed: u64,
+        #[arg(long)]
+        team_size: Option<usize>,
+        /// Scenario settings or evolution config; default: the paper's scenario.
+        #[arg(long)]
+        settings: Option<PathBuf>,
+    },
+    /// Draw Figs. 4-8 (and 10 for one-MAV runs) from an evolve folder into DIR/plots/.
+    Plot { dir: PathBuf },
+    /// Measure MAV-steps per second of real evolution generations.
+    Bench {
+        #[arg(long, default_value = "params/evolution.yaml")]
+        config: PathBuf,
+        /// Generations to run per measurement.
+        #[arg(long, default_value_t = 30)]
+        generations: u32,
+    },
+}
+
+fn parse_vec3(s: &str) -> Result<DVec3, String> {
+    let parts: Vec<&str> = s.split(',').collect();
+    if parts.len() != 3 {
+        return Err(format!("expected X,Y,Z (three numbers), got {s:?}"));
+    }
+    let mut v = [0.0; 3];
+    for (slot, p) in v.iter_mut().zip(&parts) {
+        *slot = p.trim().parse::<f64>().map_err(|_| format!("{p:?} is not a number"))?;
+        if !slot.is_finite() {
+            return Err(format!("{p:?} is not finite"));
+        }
+    }
+    Ok(DVec3::from_array(v))
+}
+
+fn scenario(settings: Option<&Path>, team_size: Option<usize>) -> Result<ScenarioSettings> {
+    let mut s = match settings {
+        Some(p) => load_scenario(p)?,
+        None => ScenarioSettings::default(),
+    };
+    if let Some(k) = team_size {
+        s.team_size = k;
+    }
+    s.validate().context("--team-size")?;
+    Ok(s)
+}
+
+fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
+    println!("{}", serde_json::to_string(value)?);
+    Ok(())
+}
+
+fn main() {
+    let cli = Cli::parse();
+    if let Err(e) = run(cli) {
+        eprintln!("mav-evolve: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Inputs { position, heading, pitch, roll, target, settings } => {
+            for (name, v) in [("--heading", heading), ("--pitch", pitch), ("--roll", roll)] {
+                if !v.is_finite() {
+                    bail!("{name}: expected a finite number of degrees, got {v}");
+                }
+            }
+            let code = scenario(settings.as_deref(), None)?.gray_code;
+            let attitude = rotate_body(level_attitude(deg_to_rad(heading)), paper_to_flu(PaperRotation { yaw_deg: 0.0, pitch_deg: pitch, roll_deg: roll }));
+            let raw = raw_inputs(position, attitude, target);
+            let inputs = Inputs::from_raw(&raw, code);
+            print_json(&serde_json::json!({
+                "angle_deg": raw.psi_deg,
+                "gray": inputs.gray,
+                "pitch": inputs.pitch,
+                "roll": inputs.roll,
+                "delta_h": inputs.delta_h,
+                "distance": inputs.distance,
+            }))
+        }
+        Command::Episode { genome, seed, settings, team_size, trace } => {
+            let settings = scenario(settings.as_deref(), team_size)?;
+            let network = GenomeFile::load(&genome)?.network();
+            let world = match trace {
+                Some(path) => {
+                    let file = File::create(&path).with_context(|| format!("--trace {}", path.display()))?;
+                    let mut tracer = CsvTrace::new(BufWriter::new(file));
+                    let world = run_episode(&settings, &network, seed, Some(&mut tracer));
+                    let mut out = tracer.into_inner().with_context(|| format!("writing {}", path.display()))?;
+                    std::io::Write::flush(&mut out).with_context(|| format!("writing {}", path.display()))?;
+                    world
+                }
+                None => run_episode(&settings, &network, seed, None),
+            };
+            print_json(&world.outcome())
+        }
+        Command::Evolve { config, out, generations, replications, seed, team_size, resume, quiet, no_timing, replication, stop_after } => {
+            let mut cfg = EvolutionConfig::load(&config)?;
+            if let Some(g) = generations {
+                cfg.ga.generations = g;
+            }
+            if let Some(r) = replications {
+                cfg.ga.replications = r;
+            }
+            if let Some(s) = seed {
+                cfg.ga.seed = s;
+            }
+            if let Some(k) = team_size {
+                cfg.scenario.team_size = k;
+            }
+            cfg.validate().context("settings after command-line overrides")?;
+            let opts = RunOptions { out, resume, progress: !quiet, timing: !no_timing, stop_after, only_replication: replication };
+            print_json(&evolve(&cfg, &opts)?)
+        }
+        Command::Evaluate { genome, episodes, seed, team_size, settings } => {
+            if episodes == 0 {
+                bail!("--episodes: expected at least 1");
+            }
+            let settings = scenario(settings.as_deref(), team_size)?;
+            let network = GenomeFile::load(&genome)?.network();
+            print_json(&evaluate::evaluate(&settings, &network, seed, episodes))
+        }
+        Command::Plot { dir } => {
+            for f in plot::plot_run(&dir)? {
+                println!("{}", f.display());
+            }
+            Ok(())
+        }
+        Command::Bench { config, generations } => {
+            let cfg = EvolutionConfig::load(&config)?;
+            let all = rayon::current_num_threads();
+            let one = bench::measure(&cfg, generations, 1)?;
+            let many = bench::measure(&cfg, generations, all)?;
+            for f in [&one, &many] {
+                println!(
+                    "scalar path, {} thread(s): {:.2} M MAV-steps/s ({} MAV-steps in {:.2} s), {:.3} s/generation, projected {:.1} s per {}-generation replication",
+                    f.threads,
+                    f.mav_steps_per_s / 1e6,
+                    f.mav_steps,
+                    f.seconds,
+                    f.seconds_per_generation,
+                    f.projected_replication_s,
+                    cfg.ga.generations
+                );
+            }
+            println!("thread scaling: {:.2}x on {all} threads", many.mav_steps_per_s / one.mav_steps_per_s);
+            print_json(&serde_json::json!({ "one_thread": one, "all_threads": many }))
+        }
+    }
+}

@@ -1,0 +1,174 @@
+//! `mav-evolve plot DIR`: the paper's Figs. 4-8 (and 10 for one-MAV teams) from DIR/summary.csv,
+//! as PNG and SVG under DIR/plots/. The font is DejaVu Sans, embedded (no system font lookup).
+
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::sync::Once;
+
+use anyhow::{bail, Context, Result};
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static REGISTER_FONT: Once = Once::new();
+
+fn register_font() {
+    REGISTER_FONT.call_once(|| {
+        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT);
+    });
+}
+
+/// summary.csv as columns by name.
+pub struct Summary {
+    header: Vec<String>,
+    rows: Vec<Vec<f64>>,
+}
+
+impl Summary {
+    pub fn load(path: &Path) -> Result<Self> {
+        let text = fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+        let mut lines = text.lines();
+        let header: Vec<String> = lines.next().with_context(|| format!("{}: empty", path.display()))?.split(',').map(str::to_string).collect();
+        let rows = lines
+            .filter(|l| !l.is_empty())
+            .enumerate()
+            .map(|(i, l)| {
+                l.split(',')
+                    .map(|v| v.parse::<f64>().with_context(|| format!("{}: row {}: not a number: {v:?}", path.display(), i + 2)))
+                    .collect::<Result<Vec<f64>>>()
+            })
+            .collect::<Result<Vec<_>>>()?;
+        if rows.is_empty() {
+            bail!("{}: no rows", path.display());
+        }
+        Ok(Summary { header, rows })
+    }
+
+    pub fn column(&self, name: &str) -> Result<Vec<(f64, f64)>> {
+        let i = self.header.iter().position(|h| h == name).with_context(|| format!("summary.csv has no column {name}"))?;
+        let g = self.header.iter().position(|h| h == "generation").context("summary.csv has no column generation")?;
+        Ok(self.rows.iter().map(|r| (r[g], r[i])).collect())
+    }
+}
+
+struct Figure<'a> {
+    file: &'a str,
+    title: &'a str,
+    y_label: &'a str,
+    series: Vec<(&'a str, &'a str, RGBColor)>,
+}
+
+fn draw<DB: DrawingBackend>(area: DrawingArea<DB, Shift>, fig: &Figure, data: &[Vec<(f64, f64)>]) -> Result<()>
+where
+    DB::ErrorType: 'static,
+{
+    area.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    let x_max = data.iter().flatten().map(|p| p.0).fold(1.0, f64::max);
+    let (mut y_min, mut y_max) = data.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+    if !(y_max > y_min) {
+        y_min -= 1.0;
+        y_max += 1.0;
+    }
+    let pad = (y_max - y_min) * 0.05;
+    let mut chart = ChartBuilder::on(&area)
+        .caption(fig.title, ("sans-serif", 24))
+        .margin(12)
+        .x_label_area_size(44)
+        .y_label_area_size(64)
+        .build_cartesian_2d(0.0..x_max, (y_min - pad)..(y_max + pad))
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    chart.configure_mesh().x_desc("generation").y_desc(fig.y_label).label_style(("sans-serif", 15)).draw().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    for ((label, _, colour), points) in fig.series.iter().zip(data) {
+        let colour = *colour;
+        chart
+            .draw_series(LineSeries::new(points.iter().copied(), colour.stroke_width(2)))
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?
+            .label(*label)
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 15))
+        .position(SeriesLabelPosition::LowerRight)
+        .draw()
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    area.present().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    Ok(())
+}
+
+/// Write every figure for the run in `dir`; returns the files written.
+pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
+    register_font();
+    let summary = Summary::load(&dir.join("summary.csv"))?;
+    let team_size = fs::read_to_string(dir.join("config.json"))
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["scenario"]["team_size"].as_u64());
+    let blue = RGBColor(31, 119, 180);
+    let orange = RGBColor(255, 127, 14);
+    let green = RGBColor(44, 160, 44);
+    let red = RGBColor(214, 39, 40);
+    let purple = RGBColor(148, 103, 189);
+    let grey = RGBColor(127, 127, 127);
+    let mut figures = vec![
+        Figure {
+            file: "fig4_fitness",
+            title: "Fig. 4: fitness",
+            y_label: "fitness (-alpha + beta)",
+            series: vec![("mean", "fitness_mean", blue), ("max", "fitness_max", orange)],
+        },
+        Figure {
+            file: "fig5_distance",
+            title: "Fig. 5: distance of the closest detonation",
+            y_label: "alpha (GU)",
+            series: vec![("population mean", "distance_mean", blue), ("best team", "distance_min", orange)],
+        },
+        Figure {
+            file: "fig6_energy",
+            title: "Fig. 6: energy retained by the closest detonating MAV",
+            y_label: "beta (FU)",
+            series: vec![("population mean", "energy_mean", blue)],
+        },
+        Figure {
+            file: "fig7_success",
+            title: "Fig. 7: tests concluded successfully",
+            y_label: "success (%)",
+            series: vec![("population mean", "success_pct_mean", blue), ("best team", "success_pct_best", orange)],
+        },
+        Figure {
+            file: "fig8_causes",
+            title: "Fig. 8: end-test condition of the average team",
+            y_label: "MAVs per test",
+            series: vec![
+                ("detonated", "detonated", blue),
+                ("exited", "exited", orange),
+                ("out of energy", "out_of_energy", green),
+                ("collided", "collided", red),
+                ("survived", "survived", purple),
+            ],
+        },
+    ];
+    if team_size == Some(1) {
+        figures.push(Figure {
+            file: "fig10_single_mav_success",
+            title: "Fig. 10: success of one-MAV teams",
+            y_label: "success (%)",
+            series: vec![("population mean", "success_pct_mean", blue), ("best team", "success_pct_best", grey)],
+        });
+    }
+    let out = dir.join("plots");
+    fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+    let mut written = Vec::new();
+    for fig in &figures {
+        let data = fig.series.iter().map(|(_, col, _)| summary.column(col)).collect::<Result<Vec<_>>>()?;
+        let png = out.join(format!("{}.png", fig.file));
+        draw(BitMapBackend::new(&png, (960, 600)).into_drawing_area(), fig, &data).with_context(|| format!("drawing {}", png.display()))?;
+        let svg = out.join(format!("{}.svg", fig.file));
+        draw(SVGBackend::new(&svg, (960, 600)).into_drawing_area(), fig, &data).with_context(|| format!("drawing {}", svg.display()))?;
+        written.push(png);
+        written.push(svg);
+    }
+    Ok(written)
+}

@@ -1,0 +1,351 @@
+//! `mav-evolve evolve`: replications, output files, checkpoints and resume.
+//!
+//! Layout of DIR (docs/evolution.md):
+//! - `config.json`: the effective config (a resumed run must match it);
+//! - `rep_R/stats.csv`, `rep_R/checkpoint.json`, `rep_R/best.genome.json`;
+//! - `stats.csv` (all replications), `summary.csv` (averaged), `best.genome.json` (overall).
+
+use std::fs;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use mavteam_core::fitness::{evaluate_tests, TestSummary};
+use mavteam_core::genome::settings_hash;
+use mavteam_core::rng::derive_seed;
+use mavteam_core::{run_episode, GenomeFile, Network, Provenance, TeamEvaluation};
+use serde::{Deserialize, Serialize};
+
+use crate::config::EvolutionConfig;
+use crate::ga::{evaluate_generation, initial_population, next_population, ranking, GenerationStats, Genes, STATS_COLUMNS};
+
+/// Options of one `evolve` invocation that do not change its results.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    pub out: PathBuf,
+    pub resume: bool,
+    /// Draw a progress bar (only on a terminal).
+    pub progress: bool,
+    /// Record wall-clock seconds in stats.csv (off: the column is 0 and outputs are byte-identical).
+    pub timing: bool,
+    /// Stop (as if killed) once this many generations have been run by this invocation; for tests.
+    pub stop_after: Option<u32>,
+    /// Run only this replication (seeds as in the full run, so its genome is the full run's).
+    pub only_replication: Option<u32>,
+}
+
+/// The name and version written into provenance.
+pub fn tool_name() -> String {
+    format!("mav-evolve {}", env!("CARGO_PKG_VERSION"))
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Checkpoint {
+    format: String,
+    settings_hash: String,
+    replication: u32,
+    next_generation: u32,
+    population: Vec<Vec<f64>>,
+}
+
+const CHECKPOINT_FORMAT: &str = "mavteam-checkpoint-1";
+
+/// What one finished replication produced.
+#[derive(Debug, Clone)]
+pub struct ReplicationResult {
+    pub replication: u32,
+    pub stats: Vec<GenerationStats>,
+    pub best: GenomeFile,
+}
+
+/// Result of a whole run.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary {
+    pub out: PathBuf,
+    pub replications: Vec<ReplicationSummary>,
+    pub best_replication: u32,
+    pub stopped_early: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ReplicationSummary {
+    pub replication: u32,
+    pub final_fitness: f64,
+    pub final_success_pct: f64,
+    pub validation_success_rate: f64,
+    pub validation_fitness: f64,
+}
+
+fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+    let tmp = path.with_extension("tmp");
+    fs::write(&tmp, bytes).with_context(|| format!("writing {}", tmp.display()))?;
+    fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
+}
+
+fn stats_header() -> String {
+    STATS_COLUMNS.join(",")
+}
+
+fn parse_stats_row(line: &str, path: &Path) -> Result<GenerationStats> {
+    let f: Vec<&str> = line.split(',').collect();
+    if f.len() != STATS_COLUMNS.len() {
+        bail!("{}: row {line:?}: expected {} columns", path.display(), STATS_COLUMNS.len());
+    }
+    let num =
+        |i: usize| -> Result<f64> { f[i].parse::<f64>().with_context(|| format!("{}: column {}: not a number: {:?}", path.display(), STATS_COLUMNS[i], f[i])) };
+    Ok(GenerationStats {
+        replication: num(0)? as u32,
+        generation: num(1)? as u32,
+        fitness_max: num(2)?,
+        fitness_mean: num(3)?,
+        fitness_min: num(4)?,
+        distance_mean: num(5)?,
+        distance_min: num(6)?,
+        energy_mean: num(7)?,
+        success_pct_mean: num(8)?,
+        success_pct_best: num(9)?,
+        detonated: num(10)?,
+        exited: num(11)?,
+        out_of_energy: num(12)?,
+        collided: num(13)?,
+        survived: num(14)?,
+        mav_steps: num(15)? as u64,
+        wall_s: num(16)?,
+    })
+}
+
+/// Read a stats.csv written by this tool.
+pub fn read_stats(path: &Path) -> Result<Vec<GenerationStats>> {
+    let text = fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text.lines();
+    match lines.next() {
+        Some(h) if h == stats_header() => {}
+        _ => bail!("{}: expected the header {}", path.display(), stats_header()),
+    }
+    lines.filter(|l| !l.is_empty()).map(|l| parse_stats_row(l, path)).collect()
+}
+
+fn write_stats(path: &Path, rows: &[GenerationStats]) -> Result<()> {
+    let mut text = stats_header();
+    text.push('\n');
+    for r in rows {
+        text.push_str(&r.csv_row());
+        text.push('\n');
+    }
+    write_atomic(path, text.as_bytes())
+}
+
+/// Per-generation means over replications (summary.csv): generation first, no replication column,
+/// `replications` last.
+fn write_summary(path: &Path, all: &[ReplicationResult]) -> Result<()> {
+    let mut text = String::from("generation,");
+    text.push_str(&STATS_COLUMNS[2..].join(","));
+    text.push_str(",replications\n");
+    let generations = all.iter().map(|r| r.stats.len()).min().unwrap_or(0);
+    for g in 0..generations {
+        let mut sums = [0.0; 17];
+        for r in all {
+            for (s, v) in sums.iter_mut().zip(r.stats[g].values()) {
+                *s += v;
+            }
+        }
+        let n = all.len() as f64;
+        let means: Vec<String> = sums[2..].iter().map(|s| (s / n).to_string()).collect();
+        text.push_str(&format!("{g},{},{}\n", means.join(","), all.len()));
+    }
+    write_atomic(path, text.as_bytes())
+}
+
+/// Run (or resume) one replication. Returns `None` if stopped early by `stop_after`.
+fn run_replication(
+    config: &EvolutionConfig,
+    replication: u32,
+    opts: &RunOptions,
+    budget: &mut Option<u32>,
+    bar: &ProgressBar,
+) -> Result<Option<ReplicationResult>> {
+    let dir = opts.out.join(format!("rep_{replication}"));
+    fs::create_dir_all(&dir).with_context(|| format!("creating {}", dir.display()))?;
+    let stats_path = dir.join("stats.csv");
+    let checkpoint_path = dir.join("checkpoint.json");
+    let best_path = dir.join("best.genome.json");
+    let hash = settings_hash(&config.to_value());
+    let generations = config.ga.generations;
+
+    if opts.resume && best_path.exists() {
+        let stats = read_stats(&stats_path)?;
+        if stats.len() == generations as usize {
+            bar.inc(generations as u64);
+            return Ok(Some(ReplicationResult { replication, stats, best: GenomeFile::load(&best_path)? }));
+        }
+    }
+    let (mut population, mut stats, first) = match (opts.resume, fs::read_to_string(&checkpoint_path)) {
+        (true, Ok(text)) => {
+            let cp: Checkpoint = serde_json::from_str(&text).with_context(|| format!("{}: not a checkpoint", checkpoint_path.display()))?;
+            if cp.format != CHECKPOINT_FORMAT || cp.settings_hash != hash || cp.replication != replication {
+                bail!("{}: written by another config or replication (settings_hash {}), cannot resume", checkpoint_path.display(), cp.settings_hash);
+            }
+            let mut stats = read_stats(&stats_path)?;
+            if stats.len() < cp.next_generation as usize {
+                bail!("{}: has {} rows, the checkpoint needs {}", stats_path.display(), stats.len(), cp.next_generation);
+            }
+            stats.truncate(cp.next_generation as usize);
+            let population = cp
+                .population
+                .iter()
+                .map(|g| {
+                    <Genes>::try_from(g.as_slice())
+                        .with_context(|| format!("{}: a genome without {} genes", checkpoint_path.display(), mavteam_core::GENE_COUNT))
+                })
+                .collect::<Result<Vec<_>>>()?;
+            (population, stats, cp.next_generation)
+        }
+        _ => (initial_population(config, replication), Vec::new(), 0),
+    };
+    bar.inc(first as u64);
+    write_stats(&stats_path, &stats)?;
+    let mut stats_file = fs::OpenOptions::new().append(true).open(&stats_path).with_context(|| format!("opening {}", stats_path.display()))?;
+
+    for generation in first..generations {
+        if let Some(left) = budget {
+            if *left == 0 {
+                return Ok(None);
+            }
+            *left -= 1;
+        }
+        let started = Instant::now();
+        let evaluations = evaluate_generation(config, replication, generation, &population);
+        let wall_s = if opts.timing { started.elapsed().as_secs_f64() } else { 0.0 };
+        let row = GenerationStats::of(replication, generation, &evaluations, wall_s);
+        writeln!(stats_file, "{}", row.csv_row()).with_context(|| format!("writing {}", stats_path.display()))?;
+        bar.set_message(format!(
+            "rep {replication} gen {generation}: best {:.1} mean {:.1} success {:.1}%",
+            row.fitness_max, row.fitness_mean, row.success_pct_mean
+        ));
+        bar.inc(1);
+        stats.push(row);
+        if generation + 1 == generations {
+            let best_index = ranking(&evaluations)[0];
+            let best = genome_file(config, replication, generation, &population[best_index], &evaluations[best_index], &hash);
+            best.save(&best_path)?;
+            let _ = fs::remove_file(&checkpoint_path);
+            return Ok(Some(ReplicationResult { replication, stats, best }));
+        }
+        population = next_population(config, replication, generation, &population, &evaluations);
+        let every = config.ga.checkpoint_every;
+        if every > 0 && (generation + 1) % every == 0 {
+            let cp = Checkpoint {
+                format: CHECKPOINT_FORMAT.into(),
+                settings_hash: hash.clone(),
+                replication,
+                next_generation: generation + 1,
+                population: population.iter().map(|g| g.to_vec()).collect(),
+            };
+            write_atomic(&checkpoint_path, serde_json::to_string(&cp)?.as_bytes())?;
+        }
+    }
+    unreachable!("the last generation returns")
+}
+
+fn genome_file(config: &EvolutionConfig, replication: u32, generation: u32, genes: &Genes, eval: &TeamEvaluation, hash: &str) -> GenomeFile {
+    GenomeFile::new(
+        *genes,
+        Provenance {
+            tool: tool_name(),
+            seed: Some(config.ga.seed),
+            replication: Some(replication),
+            generation: Some(generation),
+            fitness: Some(eval.fitness),
+            success_rate: Some(eval.success_rate()),
+            settings_hash: Some(hash.to_string()),
+            settings: Some(config.to_value()),
+            note: None,
+        },
+    )
+}
+
+/// Validation of a genome on the run's validation seeds (disjoint from evolution's and evaluate's).
+pub fn validate_genome(config: &EvolutionConfig, network: &Network) -> TeamEvaluation {
+    use rayon::prelude::*;
+    let tests: Vec<TestSummary> = (0..config.ga.validation_episodes as u64)
+        .into_par_iter()
+        .map(|i| TestSummary::of(&run_episode(&config.scenario, network, derive_seed(config.ga.seed, "validation", &[i]), None)))
+        .collect();
+    evaluate_tests(&tests, &config.fitness)
+}
+
+/// Run every replication, then write the combined files and the overall best genome.
+pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary> {
+    config.validate()?;
+    fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
+    let config_path = opts.out.join("config.json");
+    let config_json = serde_json::to_string_pretty(&config.to_value())? + "\n";
+    if opts.resume {
+        if let Ok(existing) = fs::read_to_string(&config_path) {
+            if existing != config_json {
+                bail!("{}: the run in this folder used other settings; resume needs the same config and flags", config_path.display());
+            }
+        }
+    }
+    write_atomic(&config_path, config_json.as_bytes())?;
+
+    let replications: Vec<u32> = match opts.only_replication {
+        Some(r) if r >= config.ga.replications => bail!("--replication {r}: the config has replications 0..{}", config.ga.replications),
+        Some(r) => vec![r],
+        None => (0..config.ga.replications).collect(),
+    };
+    let total = config.ga.generations as u64 * replications.len() as u64;
+    let bar = ProgressBar::with_draw_target(Some(total), if opts.progress { ProgressDrawTarget::stderr() } else { ProgressDrawTarget::hidden() });
+    bar.set_style(ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} gen, ETA {eta} {msg}").expect("valid template").progress_chars("=> "));
+    let mut budget = opts.stop_after;
+    let mut results = Vec::new();
+    for replication in replications {
+        match run_replication(config, replication, opts, &mut budget, &bar)? {
+            Some(r) => results.push(r),
+            None => {
+                bar.abandon_with_message("stopped early");
+                return Ok(RunSummary { out: opts.out.clone(), replications: Vec::new(), best_replication: 0, stopped_early: true });
+            }
+        }
+    }
+    bar.finish_and_clear();
+
+    let all_rows: Vec<GenerationStats> = results.iter().flat_map(|r| r.stats.iter().cloned()).collect();
+    write_stats(&opts.out.join("stats.csv"), &all_rows)?;
+    write_summary(&opts.out.join("summary.csv"), &results)?;
+
+    let mut summaries = Vec::new();
+    let mut best: Option<(usize, f64, f64)> = None;
+    for (i, r) in results.iter().enumerate() {
+        let v = validate_genome(config, &r.best.network());
+        let last = r.stats.last().expect("a finished replication has stats");
+        summaries.push(ReplicationSummary {
+            replication: r.replication,
+            final_fitness: r.best.provenance.fitness.unwrap_or(f64::NAN),
+            final_success_pct: last.success_pct_best,
+            validation_success_rate: v.success_rate(),
+            validation_fitness: v.fitness,
+        });
+        let better = match best {
+            None => true,
+            Some((_, rate, fit)) => v.success_rate() > rate || (v.success_rate() == rate && v.fitness > fit),
+        };
+        if better {
+            best = Some((i, v.success_rate(), v.fitness));
+        }
+    }
+    let (best_index, rate, fitness) = best.expect("at least one replication");
+    let mut overall = results[best_index].best.clone();
+    overall.provenance.note = Some(format!(
+        "best of {} replications by success on {} validation episodes: {:.1}% (validation fitness {:.2})",
+        results.len(),
+        config.ga.validation_episodes,
+        100.0 * rate,
+        fitness
+    ));
+    overall.save(&opts.out.join("best.genome.json"))?;
+    Ok(RunSummary { out: opts.out.clone(), replications: summaries, best_replication: results[best_index].replication, stopped_early: false })
+}

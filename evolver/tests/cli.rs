@@ -1,0 +1,275 @@
+//! The `mav-evolve` binary end to end: subcommands, output files, determinism, resume, plots.
+
+use std::collections::BTreeMap;
+use std::fs;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use mavteam_core::{GenomeFile, Provenance, GENE_COUNT};
+use serde_json::Value;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_mav-evolve"))
+}
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn run_ok(cmd: &mut Command) -> Output {
+    let out = cmd.output().expect("mav-evolve runs");
+    assert!(out.status.success(), "{cmd:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    out
+}
+
+fn json_of(out: &Output) -> Value {
+    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("not JSON ({e}): {}", String::from_utf8_lossy(&out.stdout)))
+}
+
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn new(name: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("mavteam-test-{name}-{}", std::process::id()));
+        let _ = fs::remove_dir_all(&p);
+        fs::create_dir_all(&p).unwrap();
+        TempDir(p)
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = fs::remove_dir_all(&self.0);
+    }
+}
+
+/// A small but complete GA config: 20 teams, 4 tests each.
+const SMALL: &str = "
+ga:
+  population: 20
+  parents: 2
+  offspring_per_parent: 10
+  tests_per_team: 4
+  generations: 12
+  replications: 2
+  checkpoint_every: 4
+  validation_episodes: 20
+  seed: 7
+";
+
+fn small_config(dir: &Path, extra: &str) -> PathBuf {
+    let p = dir.join("small.yaml");
+    fs::write(&p, format!("{SMALL}{extra}")).unwrap();
+    p
+}
+
+fn files_of(dir: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.insert(p.strip_prefix(dir).unwrap().display().to_string(), fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+fn evolve(config: &Path, out: &Path, threads: &str, extra: &[&str]) -> Value {
+    json_of(&run_ok(
+        bin().args(["evolve", "--quiet", "--no-timing", "--config"]).arg(config).arg("--out").arg(out).args(extra).env("RAYON_NUM_THREADS", threads),
+    ))
+}
+
+fn write_genome(dir: &Path, name: &str, genes: [f64; GENE_COUNT]) -> PathBuf {
+    let p = dir.join(name);
+    GenomeFile::new(genes, Provenance { tool: "test".into(), ..Default::default() }).save(&p).unwrap();
+    p
+}
+
+#[test]
+fn one_and_two_threads_write_identical_bytes() {
+    let t = TempDir::new("threads");
+    let cfg = small_config(&t.0, "");
+    evolve(&cfg, &t.0.join("one"), "1", &[]);
+    evolve(&cfg, &t.0.join("two"), "2", &[]);
+    let (a, b) = (files_of(&t.0.join("one")), files_of(&t.0.join("two")));
+    assert!(a.contains_key("best.genome.json") && a.contains_key("rep_1/best.genome.json"), "{:?}", a.keys());
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    for (name, bytes) in &a {
+        assert!(bytes == &b[name], "{name} differs between 1 and 2 threads");
+    }
+}
+
+#[test]
+fn resume_ends_byte_identical_to_an_uninterrupted_run() {
+    let t = TempDir::new("resume");
+    let cfg = small_config(&t.0, "");
+    evolve(&cfg, &t.0.join("straight"), "2", &[]);
+    let partial = t.0.join("interrupted");
+    // Stop in replication 1 at generation 6 (checkpoint at 4), then again before it completes.
+    let stopped = evolve(&cfg, &partial, "2", &["--stop-after", "19"]);
+    assert_eq!(stopped["stopped_early"], true);
+    assert!(partial.join("rep_1/checkpoint.json").exists());
+    assert!(!partial.join("best.genome.json").exists());
+    evolve(&cfg, &partial, "1", &["--resume", "--stop-after", "2"]);
+    evolve(&cfg, &partial, "2", &["--resume"]);
+    let (a, b) = (files_of(&t.0.join("straight")), files_of(&partial));
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    for (name, bytes) in &a {
+        assert!(bytes == &b[name], "{name} differs after resume");
+    }
+}
+
+#[test]
+fn resume_refuses_other_settings() {
+    let t = TempDir::new("resume-other");
+    let cfg = small_config(&t.0, "");
+    evolve(&cfg, &t.0.join("run"), "2", &["--stop-after", "3"]);
+    let out = bin().args(["evolve", "--quiet", "--resume", "--seed", "8", "--config"]).arg(&cfg).arg("--out").arg(t.0.join("run")).output().unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("config.json"), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+#[test]
+fn stats_have_the_documented_columns_and_rows() {
+    let t = TempDir::new("stats");
+    let cfg = small_config(&t.0, "");
+    let out = t.0.join("run");
+    bin().args(["evolve", "--quiet", "--config"]).arg(&cfg).arg("--out").arg(&out).status().unwrap();
+    let stats = fs::read_to_string(out.join("stats.csv")).unwrap();
+    let header = stats.lines().next().unwrap();
+    assert_eq!(
+        header,
+        "replication,generation,fitness_max,fitness_mean,fitness_min,distance_mean,distance_min,energy_mean,success_pct_mean,success_pct_best,detonated,exited,out_of_energy,collided,survived,mav_steps,wall_s"
+    );
+    let rows: Vec<Vec<f64>> = stats.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 24);
+    for r in &rows {
+        assert!(r[2] >= r[3] && r[3] >= r[4], "max >= mean >= min fitness: {r:?}");
+        // Each test of the average team accounts for all 4 MAVs.
+        let causes: f64 = r[10..15].iter().sum();
+        assert!((causes - 4.0).abs() < 1e-9, "causes sum to the team size: {r:?}");
+        assert!(r[15] > 0.0);
+    }
+    assert!(rows.iter().any(|r| r[16] > 0.0), "wall clock recorded without --no-timing");
+    let summary = fs::read_to_string(out.join("summary.csv")).unwrap();
+    assert!(summary.starts_with("generation,fitness_max,"));
+    assert_eq!(summary.lines().count(), 13);
+    let best = GenomeFile::load(&out.join("best.genome.json")).unwrap();
+    assert_eq!(best.provenance.seed, Some(7));
+    assert_eq!(best.provenance.generation, Some(11));
+    assert!(best.provenance.settings_hash.as_deref().unwrap().starts_with("sha256:"));
+}
+
+#[test]
+fn plot_writes_every_figure() {
+    let t = TempDir::new("plot");
+    let cfg = small_config(&t.0, "scenario:\n  team_size: 1\n");
+    let out = t.0.join("run");
+    evolve(&cfg, &out, "2", &["--generations", "4"]);
+    let listed = String::from_utf8(run_ok(bin().arg("plot").arg(&out)).stdout).unwrap();
+    for fig in ["fig4_fitness", "fig5_distance", "fig6_energy", "fig7_success", "fig8_causes", "fig10_single_mav_success"] {
+        let png = fs::read(out.join(format!("plots/{fig}.png"))).unwrap_or_else(|_| panic!("{fig}.png missing; listed {listed}"));
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n", "{fig}.png is a PNG");
+        assert!(png.len() > 5000, "{fig}.png has content");
+        let svg = fs::read_to_string(out.join(format!("plots/{fig}.svg"))).unwrap();
+        assert!(svg.contains("<svg") && svg.contains("generation"), "{fig}.svg has an axis label");
+    }
+}
+
+#[test]
+fn evaluate_a_genome_that_detonates_at_once() {
+    let t = TempDir::new("evaluate");
+    let mut genes = [0.0; GENE_COUNT];
+    genes[28] = 1.0;
+    let g = write_genome(&t.0, "boom.genome.json", genes);
+    let v = json_of(&run_ok(bin().args(["evaluate", "--episodes", "50", "--seed", "1000", "--genome"]).arg(&g)));
+    assert_eq!(v["episodes"], 50);
+    assert_eq!(v["success_rate"], 0.0);
+    assert_eq!(v["causes"]["detonated"], 200);
+    assert_eq!(v["mean_steps"], 1.0);
+    let ci = v["ci95"].as_array().unwrap();
+    assert_eq!(ci[0], 0.0);
+    assert!(ci[1].as_f64().unwrap() > 0.0 && ci[1].as_f64().unwrap() < 0.1);
+    // The closest of four detonations at the corners is at least ~300 GU from the central area.
+    assert!(v["mean_closest_detonation_gu"].as_f64().unwrap() > 250.0);
+    let solo = json_of(&run_ok(bin().args(["evaluate", "--episodes", "10", "--seed", "1", "--team-size", "1", "--genome"]).arg(&g)));
+    assert_eq!(solo["causes"]["detonated"], 10);
+}
+
+#[test]
+fn evaluate_agrees_with_single_episodes() {
+    let g = repo().join("params/genomes/default.genome.json");
+    let v = json_of(&run_ok(bin().args(["evaluate", "--episodes", "20", "--seed", "500", "--genome"]).arg(&g)));
+    let mut successes = 0;
+    for seed in 500..520 {
+        let e = json_of(&run_ok(bin().args(["episode", "--seed", &seed.to_string(), "--genome"]).arg(&g)));
+        successes += e["success"].as_bool().unwrap() as u64;
+    }
+    assert_eq!(v["successes"].as_u64().unwrap(), successes);
+}
+
+#[test]
+fn inputs_prints_the_discretised_values() {
+    let v = json_of(&run_ok(bin().args(["inputs", "--position", "100,100,100", "--heading", "0", "--pitch", "10", "--roll", "-20", "--target", "100,200,15"])));
+    assert!((v["angle_deg"].as_f64().unwrap() - 90.0).abs() < 1e-9);
+    assert_eq!(v["gray"], serde_json::json!([0, 1, 1, 1]));
+    assert_eq!(v["pitch"], 0.1);
+    assert_eq!(v["roll"], -0.2);
+    assert_eq!(v["delta_h"], -0.2);
+    assert_eq!(v["distance"], 0.9, "131.2 GU is in (91.19, 167.38]");
+    let bad = bin().args(["inputs", "--position", "1,2", "--heading", "0", "--target", "0,0,0"]).output().unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--position"));
+}
+
+#[test]
+fn episode_prints_the_schema_and_traces() {
+    let t = TempDir::new("episode");
+    let g = repo().join("params/genomes/default.genome.json");
+    let trace = t.0.join("trace.csv");
+    let out = run_ok(bin().args(["episode", "--seed", "3", "--trace"]).arg(&trace).arg("--genome").arg(&g));
+    let v = json_of(&out);
+    for key in ["seed", "success", "steps", "closest_detonation_gu", "energy_retained", "mavs"] {
+        assert!(v.get(key).is_some(), "missing {key}");
+    }
+    let mavs = v["mavs"].as_array().unwrap();
+    assert_eq!(mavs.len(), 4);
+    for m in mavs {
+        assert!(["detonated", "exited", "out_of_energy", "collided", "survived"].contains(&m["cause"].as_str().unwrap()));
+        assert_eq!(m["position"].as_array().unwrap().len(), 3);
+    }
+    let csv = fs::read_to_string(&trace).unwrap();
+    assert!(csv.starts_with("step,mav,status,"));
+    let ends = csv.lines().filter(|l| !l.contains(",flying,") && !l.starts_with("step")).count();
+    assert_eq!(ends, 4, "one end row per MAV");
+    // Identical on a second run.
+    assert_eq!(run_ok(bin().args(["episode", "--seed", "3", "--genome"]).arg(&g)).stdout, out.stdout);
+}
+
+#[test]
+fn bad_genomes_are_refused_with_file_and_field() {
+    let t = TempDir::new("badgenome");
+    let p = t.0.join("short.genome.json");
+    let good = fs::read_to_string(repo().join("params/genomes/default.genome.json")).unwrap();
+    let v: Value = serde_json::from_str(&good).unwrap();
+    let mut short = v.clone();
+    short["genes"].as_array_mut().unwrap().pop();
+    fs::write(&p, serde_json::to_string(&short).unwrap()).unwrap();
+    let out = bin().args(["episode", "--seed", "1", "--genome"]).arg(&p).output().unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("short.genome.json") && err.contains("genes: expected 29"), "{err}");
+    let missing = bin().args(["episode", "--seed", "1", "--genome", "/nonexistent.json"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("/nonexistent.json"));
+    let bad_settings = t.0.join("bad.yaml");
+    fs::write(&bad_settings, "scenario:\n  team_sise: 3\n").unwrap();
+    let out = bin().args(["evolve", "--quiet", "--out"]).arg(t.0.join("x")).arg("--config").arg(&bad_settings).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("bad.yaml") && err.contains("team_sise"), "{err}");
+}
