@@ -1,0 +1,14 @@
+# Published by mav_sim at the end of every episode; same content as `mav-evolve episode`.
+std_msgs/Header header
+uint32 episode
+uint64 seed
+# A detonation within 15 GU of the target centre.
+bool success
+uint32 steps
+# False when nothing detonated; closest_detonation_gu and energy_retained_fu are then 0.
+bool has_detonation
+# Distance from the target centre of the detonation closest to it, GU.
+float64 closest_detonation_gu
+# Energy of that MAV when it detonated, FU.
+uint32 energy_retained_fu
+MavResult[] mavs

@@ -1,0 +1,226 @@
+//! `mav_controller` (one process per MAV, node `/mav_N/mav_controller`): reads its odometry and the
+//! tracker's broadcast, computes the paper's inputs with the core's code, applies the genome and
+//! publishes the command. Genome swaps through the `genome_file` parameter are validated first (a bad
+//! file is refused with the reason and the old genome keeps flying) and take effect between two steps.
+
+use std::path::Path;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context as _, Result};
+use futures::{FutureExt, StreamExt};
+use mavteam_core::episode::inputs;
+use mavteam_core::sensors::GrayCode;
+use mavteam_core::GenomeFile;
+use mavteam_msgs::builtin_interfaces::Time;
+use mavteam_msgs::geometry_msgs::PointStamped;
+use mavteam_msgs::mav_team_msgs::{GenomeInfo, MavCommand};
+use mavteam_msgs::nav_msgs::Odometry;
+use ros2_client::ParameterValue;
+use sha2::{Digest, Sha256};
+
+use crate::convert::{self, header};
+use crate::ros::{qos_latched, qos_state, NodeSpec, RosNode};
+
+pub fn spec() -> NodeSpec {
+    NodeSpec {
+        name: "mav_controller",
+        namespace: "/mav_0",
+        parameters: vec![
+            ("genome_file", ParameterValue::String("params/genomes/default.genome.json".into())),
+            ("mav_id", ParameterValue::Integer(-1)),
+            ("settings_file", ParameterValue::String(String::new())),
+            ("wait_for_target", ParameterValue::Boolean(true)),
+            ("target_timeout_ms", ParameterValue::Integer(200)),
+        ],
+        read_only: vec!["mav_id", "settings_file"],
+    }
+}
+
+/// A genome as loaded from its file, with what GenomeInfo reports.
+#[derive(Debug, Clone)]
+pub struct LoadedGenome {
+    pub path: String,
+    pub file: GenomeFile,
+    pub sha256: String,
+}
+
+/// Load and validate a genome file; the error names the file and the field.
+pub fn load_genome(path: &str) -> Result<LoadedGenome, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("{path}: cannot read: {e}"))?;
+    let text = String::from_utf8(bytes.clone()).map_err(|_| format!("{path}: not UTF-8 text"))?;
+    let file = GenomeFile::from_json(&text, Path::new(path)).map_err(|e| e.to_string())?;
+    let sha256 = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
+    Ok(LoadedGenome { path: path.to_string(), file, sha256 })
+}
+
+fn genome_info(g: &LoadedGenome, stamp: Time) -> GenomeInfo {
+    GenomeInfo {
+        header: header(stamp, ""),
+        genome_file: g.path.clone(),
+        architecture: g.file.architecture.clone(),
+        genes: g.file.genes.clone(),
+        sha256: g.sha256.clone(),
+        provenance_json: serde_json::to_string(&g.file.provenance).unwrap_or_default(),
+    }
+}
+
+/// The pure part: the command for one odometry message with a target position.
+pub fn command_for(genome: &GenomeFile, code: GrayCode, odom: &Odometry, target: &PointStamped, frame: &str) -> MavCommand {
+    let (position, attitude) = convert::pose_of(odom);
+    let t = target.point;
+    let c = genome.network().act(&inputs(position, attitude, glam::DVec3::new(t.x, t.y, t.z), code));
+    MavCommand { header: header(odom.header.stamp, frame), yaw: c.yaw, pitch: c.pitch, roll: c.roll, detonate: c.detonate }
+}
+
+/// MAV id from `mav_id` or, when it is -1, from a namespace `/mav_N`.
+pub fn mav_id(param: i64, namespace: &str) -> Result<usize> {
+    if param >= 0 {
+        return Ok(param as usize);
+    }
+    namespace
+        .trim_start_matches('/')
+        .strip_prefix("mav_")
+        .and_then(|n| n.parse().ok())
+        .with_context(|| format!("parameter mav_id is -1 and the namespace {namespace:?} is not /mav_N: set one of them"))
+}
+
+pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pending: Arc<Mutex<Option<LoadedGenome>>>) -> Result<()> {
+    let id = mav_id(node.param_i64("mav_id"), &node.namespace)?;
+    let frame = convert::body_frame(id);
+    let code = crate::sim::load_settings(&node.param_str("settings_file"))?.gray_code;
+    let mut genome = load_genome(&node.param_str("genome_file")).map_err(|e| anyhow::anyhow!("parameter genome_file: {e}"))?;
+    let timeout_ms = node.param_i64("target_timeout_ms");
+    if timeout_ms < 0 {
+        bail!("parameter target_timeout_ms: expected >= 0, got {timeout_ms}");
+    }
+    node.spawn_background(&executor)?;
+    let cmd_pub = node.publisher::<MavCommand>("cmd", qos_state())?;
+    let genome_pub = node.publisher::<GenomeInfo>("genome", qos_latched(1))?;
+    let odom_sub = node.subscribe::<Odometry>("odom", qos_state())?;
+    let target_sub = node.subscribe::<PointStamped>("/target/position", qos_state())?;
+    let publish_genome = |g: &LoadedGenome| {
+        if let Err(e) = genome_pub.publish(genome_info(g, node.clock.now())) {
+            node.logger.warn(&format!("publishing genome info failed: {e:?}"));
+        }
+    };
+    publish_genome(&genome);
+    node.logger.info(&format!("flying {} ({}) as mav_{id}", genome.path, &genome.sha256[..12]));
+
+    let mut odoms = Box::pin(odom_sub.async_stream());
+    let mut targets = Box::pin(target_sub.async_stream());
+    let mut target: Option<PointStamped> = None;
+    let mut waiting: Option<(Odometry, Instant)> = None;
+    let mut last: Option<MavCommand> = None;
+    loop {
+        let wake = waiting.as_ref().map(|(_, t)| *t).unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
+        let mut ready: Option<Odometry> = None;
+        futures::select! {
+            m = odoms.next().fuse() => match m {
+                Some(Ok((odom, _))) => {
+                    let fresh = target.as_ref().is_some_and(|t| t.header.stamp >= odom.header.stamp);
+                    if fresh || !node.param_bool("wait_for_target") {
+                        ready = Some(odom);
+                    } else {
+                        waiting = Some((odom, Instant::now() + Duration::from_millis(node.param_i64("target_timeout_ms").max(0) as u64)));
+                    }
+                }
+                Some(Err(e)) => node.logger.warn(&format!("{}: malformed message dropped: {e:?}", node.topic_name("odom"))),
+                None => break,
+            },
+            m = targets.next().fuse() => match m {
+                Some(Ok((t, _))) => {
+                    let p = t.point;
+                    if [p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
+                        target = Some(t);
+                        if waiting.as_ref().is_some_and(|(o, _)| target.as_ref().is_some_and(|t| t.header.stamp >= o.header.stamp)) {
+                            ready = waiting.take().map(|(o, _)| o);
+                        }
+                    } else {
+                        node.logger.warn("/target/position: non-finite position dropped");
+                    }
+                }
+                Some(Err(e)) => node.logger.warn(&format!("/target/position: malformed message dropped: {e:?}")),
+                None => break,
+            },
+            _ = FutureExt::fuse(smol::Timer::at(wake)) => {
+                if let Some((o, _)) = waiting.take() {
+                    node.logger.warn(&format!("no target broadcast for {:?} within the timeout; using the latest", o.header.stamp));
+                    ready = Some(o);
+                }
+            }
+        }
+        let Some(odom) = ready else { continue };
+        let Some(t) = target.as_ref() else {
+            node.logger.warn("odometry arrived before any target broadcast; not answering yet");
+            continue;
+        };
+        let pose = odom.pose.pose;
+        let q = pose.orientation;
+        if ![pose.position.x, pose.position.y, pose.position.z, q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite()) {
+            node.logger.warn(&format!("{}: non-finite pose dropped", node.topic_name("odom")));
+            continue;
+        }
+        // A re-sent odometry gets the same answer; a new step first takes up a pending genome.
+        let cmd = match &last {
+            Some(c) if c.header.stamp == odom.header.stamp => c.clone(),
+            _ => {
+                if let Some(g) = pending.lock().ok().and_then(|mut p| p.take()) {
+                    node.logger.info(&format!("genome_file now {} ({})", g.path, &g.sha256[..12]));
+                    genome = g;
+                    publish_genome(&genome);
+                }
+                command_for(&genome.file, code, &odom, t, &frame)
+            }
+        };
+        if let Err(e) = cmd_pub.publish(cmd.clone()) {
+            node.logger.warn(&format!("publishing the command failed: {e:?}"));
+        }
+        last = Some(cmd);
+    }
+    Ok(())
+}
+
+/// The parameter validator: `genome_file` must load; the reason names the file and the field.
+pub fn validator() -> crate::ros::ParamCallback {
+    Box::new(|name, value| match (name, value) {
+        ("genome_file", ParameterValue::String(path)) => load_genome(path).map(|_| ()),
+        ("target_timeout_ms", ParameterValue::Integer(v)) if *v < 0 => Err(format!("target_timeout_ms: expected >= 0, got {v}")),
+        _ => Ok(()),
+    })
+}
+
+/// The set action: a validated genome goes to the pending slot, taken up between two steps.
+pub fn on_set(pending: Arc<Mutex<Option<LoadedGenome>>>) -> crate::ros::ParamCallback {
+    Box::new(move |name, value| {
+        if let ("genome_file", ParameterValue::String(path)) = (name, value) {
+            let g = load_genome(path)?;
+            *pending.lock().map_err(|_| "internal lock poisoned".to_string())? = Some(g);
+        }
+        Ok(())
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mav_id_from_namespace() {
+        assert_eq!(mav_id(-1, "/mav_3").unwrap(), 3);
+        assert_eq!(mav_id(2, "/whatever").unwrap(), 2);
+        assert!(mav_id(-1, "/team").unwrap_err().to_string().contains("/team"));
+    }
+
+    #[test]
+    fn bad_genome_reason_names_file_and_field() {
+        let dir = std::env::temp_dir().join(format!("mavteam-ctl-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("bad.genome.json");
+        std::fs::write(&p, r#"{"format":"mavteam-genome","format_version":1,"architecture":"paper3d-8in-4out","genes":[1,2],"provenance":{"tool":"x"}}"#)
+            .unwrap();
+        let e = load_genome(p.to_str().unwrap()).unwrap_err();
+        assert!(e.contains("bad.genome.json") && e.contains("genes: expected 29"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}

@@ -1,0 +1,296 @@
+//! Core model <-> ROS messages. Positions are GU published as metres (1 GU = 1 m) in the `map` frame
+//! (REP 103 ENU = arena axes); attitudes are the model's own body (FLU) -> world quaternion, copied bit
+//! for bit, so a controller reading odometry derives exactly the inputs the offline runner derives.
+
+use glam::{DQuat, DVec3};
+use mavteam_core::episode::{EpisodeOutcome, MavOutcome, World};
+use mavteam_core::{Cause, Command};
+use mavteam_msgs::builtin_interfaces::{Duration, Time};
+use mavteam_msgs::geometry_msgs::{Point, PointStamped, Pose, Quaternion, Transform, TransformStamped, Vector3};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavResult, MavStatus};
+use mavteam_msgs::nav_msgs::Odometry;
+use mavteam_msgs::sensor_msgs::BatteryState;
+use mavteam_msgs::std_msgs::{ColorRGBA, Header};
+use mavteam_msgs::tf2_msgs::TFMessage;
+use mavteam_msgs::visualization_msgs::{Marker, MarkerArray};
+
+pub const MAP_FRAME: &str = "map";
+
+pub fn body_frame(mav: usize) -> String {
+    format!("mav_{mav}/base_link")
+}
+
+pub fn header(stamp: Time, frame: &str) -> Header {
+    Header { stamp, frame_id: frame.to_string() }
+}
+
+pub fn point(v: DVec3) -> Point {
+    Point { x: v.x, y: v.y, z: v.z }
+}
+
+pub fn quaternion(q: DQuat) -> Quaternion {
+    Quaternion { x: q.x, y: q.y, z: q.z, w: q.w }
+}
+
+/// The pose an odometry message carries, as the model's types (exact).
+pub fn pose_of(odom: &Odometry) -> (DVec3, DQuat) {
+    let p = odom.pose.pose.position;
+    let q = odom.pose.pose.orientation;
+    (DVec3::new(p.x, p.y, p.z), DQuat::from_xyzw(q.x, q.y, q.z, q.w))
+}
+
+pub fn cause_state(cause: Option<Cause>) -> u8 {
+    match cause {
+        None => MavStatus::STATE_FLYING,
+        Some(Cause::Detonated) => MavStatus::STATE_DETONATED,
+        Some(Cause::Exited) => MavStatus::STATE_EXITED,
+        Some(Cause::OutOfEnergy) => MavStatus::STATE_OUT_OF_ENERGY,
+        Some(Cause::Collided) => MavStatus::STATE_COLLIDED,
+        Some(Cause::Survived) => MavStatus::STATE_SURVIVED,
+    }
+}
+
+/// Odometry of MAV `i`: pose in `map`; twist in the body frame (FLU): forward speed in GU/s and the
+/// body rates of the last command in rad/s (FLU signs), given `step_period_s` of sim time per step.
+pub fn odometry(world: &World, i: usize, stamp: Time, step_period_s: f64, last: Option<&Command>) -> Odometry {
+    let m = &world.mavs[i];
+    let mut o = Odometry { header: header(stamp, MAP_FRAME), child_frame_id: body_frame(i), ..Default::default() };
+    o.pose.pose = Pose { position: point(m.position), orientation: quaternion(m.attitude) };
+    if m.flying() {
+        o.twist.twist.linear.x = world.settings.speed_gu_per_step / step_period_s;
+    }
+    if let Some(c) = last {
+        let r = mavteam_core::flight::paper_to_flu(c.rotation(world.settings.max_turn_deg));
+        o.twist.twist.angular = Vector3 { x: r.about_x_rad / step_period_s, y: r.about_y_rad / step_period_s, z: r.about_z_rad / step_period_s };
+    }
+    o
+}
+
+/// Battery of MAV `i`: energy as charge (FU in place of Ah) and percentage (0..1).
+pub fn battery(world: &World, i: usize, stamp: Time) -> BatteryState {
+    let m = &world.mavs[i];
+    let capacity = world.settings.energy_fu as f32;
+    BatteryState {
+        header: header(stamp, &body_frame(i)),
+        voltage: f32::NAN,
+        temperature: f32::NAN,
+        current: f32::NAN,
+        charge: m.energy as f32,
+        capacity,
+        design_capacity: capacity,
+        percentage: m.energy as f32 / capacity,
+        power_supply_status: BatteryState::POWER_SUPPLY_STATUS_DISCHARGING,
+        power_supply_health: BatteryState::POWER_SUPPLY_HEALTH_GOOD,
+        power_supply_technology: BatteryState::POWER_SUPPLY_TECHNOLOGY_UNKNOWN,
+        present: m.flying(),
+        cell_voltage: Vec::new(),
+        cell_temperature: Vec::new(),
+        location: format!("mav_{i}"),
+        serial_number: String::new(),
+    }
+}
+
+pub fn status(world: &World, i: usize, episode: u32, stamp: Time) -> MavStatus {
+    let m = &world.mavs[i];
+    MavStatus {
+        header: header(stamp, MAP_FRAME),
+        mav_id: i as u32,
+        episode,
+        seed: world.seed,
+        step: world.step,
+        state: cause_state(m.cause),
+        energy_fu: m.energy,
+    }
+}
+
+pub fn target(world: &World, stamp: Time) -> PointStamped {
+    PointStamped { header: header(stamp, MAP_FRAME), point: point(world.target) }
+}
+
+/// `map -> mav_N/base_link` for every MAV still flying.
+pub fn transforms(world: &World, stamp: Time) -> TFMessage {
+    TFMessage {
+        transforms: world
+            .mavs
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| m.flying())
+            .map(|(i, m)| TransformStamped {
+                header: header(stamp, MAP_FRAME),
+                child_frame_id: body_frame(i),
+                transform: Transform { translation: Vector3 { x: m.position.x, y: m.position.y, z: m.position.z }, rotation: quaternion(m.attitude) },
+            })
+            .collect(),
+    }
+}
+
+fn marker(stamp: Time, ns: &str, id: i32, kind: i32, pose: Pose, scale: Vector3, color: ColorRGBA) -> Marker {
+    Marker {
+        header: header(stamp, MAP_FRAME),
+        ns: ns.into(),
+        id,
+        r#type: kind,
+        action: Marker::ADD,
+        pose,
+        scale,
+        color,
+        lifetime: Duration::default(),
+        ..Default::default()
+    }
+}
+
+/// RViz markers: the arena's edges, the target sphere, one arrow per flying MAV (5 GU long, 3.5 GU
+/// wide) and a sphere per detonation (red: miss, green: hit).
+pub fn markers(world: &World, stamp: Time) -> MarkerArray {
+    let s = &world.settings;
+    let (x, y, z) = (s.arena_x_gu, s.arena_y_gu, s.arena_z_gu);
+    let corners = [[0.0, 0.0], [x, 0.0], [x, y], [0.0, y]];
+    let mut edges = Vec::new();
+    for i in 0..4 {
+        let (a, b) = (corners[i], corners[(i + 1) % 4]);
+        for h in [0.0, z] {
+            edges.push(Point { x: a[0], y: a[1], z: h });
+            edges.push(Point { x: b[0], y: b[1], z: h });
+        }
+        edges.push(Point { x: a[0], y: a[1], z: 0.0 });
+        edges.push(Point { x: a[0], y: a[1], z });
+    }
+    let white = ColorRGBA { r: 1.0, g: 1.0, b: 1.0, a: 1.0 };
+    let mut arena = marker(stamp, "arena", 0, Marker::LINE_LIST, Pose::default(), Vector3 { x: 2.0, y: 0.0, z: 0.0 }, white);
+    arena.points = edges;
+    let d = 2.0 * s.target_radius_gu;
+    let mut out = vec![
+        Marker { action: Marker::DELETEALL, header: header(stamp, MAP_FRAME), ..Default::default() },
+        arena,
+        marker(
+            stamp,
+            "target",
+            0,
+            Marker::SPHERE,
+            Pose { position: point(world.target), orientation: Quaternion::default() },
+            Vector3 { x: d, y: d, z: d },
+            ColorRGBA { r: 1.0, g: 0.6, b: 0.0, a: 0.8 },
+        ),
+    ];
+    for (i, m) in world.mavs.iter().enumerate().filter(|(_, m)| m.flying()) {
+        out.push(marker(
+            stamp,
+            "mavs",
+            i as i32,
+            Marker::ARROW,
+            Pose { position: point(m.position), orientation: quaternion(m.attitude) },
+            Vector3 { x: 5.0, y: 3.5, z: 1.0 },
+            ColorRGBA { r: 0.2, g: 0.6, b: 1.0, a: 1.0 },
+        ));
+    }
+    for (k, det) in world.detonations.iter().enumerate() {
+        let hit = det.distance_gu <= s.success_radius_gu;
+        let color = if hit { ColorRGBA { r: 0.0, g: 1.0, b: 0.0, a: 0.7 } } else { ColorRGBA { r: 1.0, g: 0.0, b: 0.0, a: 0.5 } };
+        out.push(marker(
+            stamp,
+            "detonations",
+            k as i32,
+            Marker::SPHERE,
+            Pose { position: point(det.position), orientation: Quaternion::default() },
+            Vector3 { x: 10.0, y: 10.0, z: 10.0 },
+            color,
+        ));
+    }
+    MarkerArray { markers: out }
+}
+
+pub fn episode_result(world: &World, episode: u32, stamp: Time) -> EpisodeResult {
+    let o = world.outcome();
+    EpisodeResult {
+        header: header(stamp, MAP_FRAME),
+        episode,
+        seed: o.seed,
+        success: o.success,
+        steps: o.steps,
+        has_detonation: o.closest_detonation_gu.is_some(),
+        closest_detonation_gu: o.closest_detonation_gu.unwrap_or(0.0),
+        energy_retained_fu: o.energy_retained.unwrap_or(0),
+        mavs: o
+            .mavs
+            .iter()
+            .map(|m| MavResult {
+                id: m.id as u32,
+                cause: m.cause.map(|c| c.as_str().to_string()).unwrap_or_default(),
+                steps: m.steps,
+                energy_fu: m.energy,
+                position: Point { x: m.position[0], y: m.position[1], z: m.position[2] },
+            })
+            .collect(),
+    }
+}
+
+fn parse_cause(s: &str) -> Option<Cause> {
+    Cause::ALL.into_iter().find(|c| c.as_str() == s)
+}
+
+/// An EpisodeResult as the `mav-evolve episode` outcome (same JSON schema, same floats).
+pub fn outcome_of(r: &EpisodeResult) -> EpisodeOutcome {
+    EpisodeOutcome {
+        seed: r.seed,
+        success: r.success,
+        steps: r.steps,
+        closest_detonation_gu: r.has_detonation.then_some(r.closest_detonation_gu),
+        energy_retained: r.has_detonation.then_some(r.energy_retained_fu),
+        mavs: r
+            .mavs
+            .iter()
+            .map(|m| MavOutcome {
+                id: m.id as usize,
+                cause: parse_cause(&m.cause),
+                steps: m.steps,
+                energy: m.energy_fu,
+                position: [m.position.x, m.position.y, m.position.z],
+            })
+            .collect(),
+    }
+}
+
+/// Sim time of a global step count: `steps * period`.
+pub fn sim_time(global_step: u64, step_period_ns: u64) -> Time {
+    Time::from_nanos((global_step * step_period_ns) as i64)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavteam_core::{run_episode, Network, ScenarioSettings, GENE_COUNT};
+
+    #[test]
+    fn episode_result_round_trips_to_the_offline_json() {
+        let mut genes = [0.0; GENE_COUNT];
+        genes[26] = 0.3;
+        genes[28] = -0.5;
+        genes[24] = 0.6;
+        for seed in 0..5 {
+            let world = run_episode(&ScenarioSettings::default(), &Network::new(genes), seed, None);
+            let json = serde_json::to_string(&world.outcome()).unwrap();
+            let back = serde_json::to_string(&outcome_of(&episode_result(&world, 3, Time::default()))).unwrap();
+            assert_eq!(json, back);
+        }
+    }
+
+    #[test]
+    fn odometry_pose_is_exact() {
+        let world = World::from_seed(&ScenarioSettings::default(), 9);
+        let o = odometry(&world, 2, Time::default(), 0.02, None);
+        let (p, q) = pose_of(&o);
+        assert_eq!(p, world.mavs[2].position);
+        assert_eq!(q, world.mavs[2].attitude);
+        assert_eq!(o.child_frame_id, "mav_2/base_link");
+        assert_eq!(o.twist.twist.linear.x, 150.0);
+    }
+
+    #[test]
+    fn command_rates_are_flu() {
+        let world = World::from_seed(&ScenarioSettings::default(), 9);
+        let c = Command { yaw: 1.0, pitch: 1.0, roll: 1.0, detonate: false };
+        let w = odometry(&world, 0, Time::default(), 1.0, Some(&c)).twist.twist.angular;
+        // + paper yaw (nose right) = negative rotation about FLU z; + pitch (nose up) = negative about y.
+        assert!(w.z < 0.0 && w.y < 0.0 && w.x > 0.0);
+    }
+}

@@ -1,0 +1,373 @@
+//! The thin layer over ros2-client every node uses: context from the ROS environment, node names and
+//! remaps from the ROS command line, declared parameters with their overrides, QoS profiles, full-name
+//! rosout logging and `/clock` (rosgraph_msgs/msg/Clock) for `use_sim_time`.
+
+use std::collections::BTreeMap;
+use std::net::{IpAddr, Ipv4Addr};
+use std::sync::{Arc, Mutex};
+use std::time::{SystemTime, UNIX_EPOCH};
+
+use anyhow::{bail, Context as _, Result};
+use futures::StreamExt;
+use mavteam_msgs::builtin_interfaces::Time;
+use mavteam_msgs::rosgraph_msgs::Clock;
+use mavteam_msgs::RosMessage;
+use ros2_client::log::LogLevel;
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::rosout::RosoutRaw;
+use ros2_client::{Context, MessageTypeName, Name, Node, NodeLoggingHandle, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
+use rustdds::DomainParticipantBuilder;
+
+use crate::ros_args::{domain_id_from_env, localhost_only_from_env, resolve_name, split_args, ParamValue, RosArgs};
+
+/// Reliable, volatile, keep last 100: state and command topics. A reliable writer also serves
+/// rclpy's default (reliable) and sensor-data (best-effort) subscriptions.
+pub fn qos_state() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable { when_full: WhenFull::Wait(std::time::Duration::from_millis(100)) })
+        .history(History::KeepLast { depth: 100 })
+}
+
+/// Reliable, transient local, keep last `depth`: latched topics (genome info, episode results).
+pub fn qos_latched(depth: usize) -> QosProfile {
+    qos_state().durability(Durability::TransientLocal).history(History::KeepLast { depth })
+}
+
+/// Log levels in rosout's numbering.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Level {
+    Debug = 10,
+    Info = 20,
+    Warn = 30,
+    Error = 40,
+}
+
+impl Level {
+    fn parse(s: &str) -> Result<Self> {
+        Ok(match s.to_ascii_lowercase().as_str() {
+            "debug" => Level::Debug,
+            "info" => Level::Info,
+            "warn" | "warning" => Level::Warn,
+            "error" | "fatal" => Level::Error,
+            other => bail!("--log-level: expected debug, info, warn or error, got {other:?}"),
+        })
+    }
+}
+
+/// What a node declares: its default name and namespace and its parameters with defaults.
+pub struct NodeSpec {
+    pub name: &'static str,
+    pub namespace: &'static str,
+    pub parameters: Vec<(&'static str, ParameterValue)>,
+    /// Parameters read at start-up only: changing them later is refused with a reason.
+    pub read_only: Vec<&'static str>,
+}
+
+fn to_ros_value(v: &ParamValue) -> ParameterValue {
+    match v.clone() {
+        ParamValue::Bool(b) => ParameterValue::Boolean(b),
+        ParamValue::Integer(i) => ParameterValue::Integer(i),
+        ParamValue::Double(d) => ParameterValue::Double(d),
+        ParamValue::String(s) => ParameterValue::String(s),
+        ParamValue::BoolArray(a) => ParameterValue::BooleanArray(a),
+        ParamValue::IntegerArray(a) => ParameterValue::IntegerArray(a),
+        ParamValue::DoubleArray(a) => ParameterValue::DoubleArray(a),
+        ParamValue::StringArray(a) => ParameterValue::StringArray(a),
+    }
+}
+
+/// Coerce an override to the declared type where ROS would (an integer for a double), else refuse.
+fn coerce(name: &str, declared: &ParameterValue, given: ParameterValue) -> Result<ParameterValue> {
+    use std::mem::discriminant;
+    match (declared, given) {
+        (ParameterValue::Double(_), ParameterValue::Integer(i)) => Ok(ParameterValue::Double(i as f64)),
+        (d, g) if discriminant(d) == discriminant(&g) => Ok(g),
+        (d, g) => bail!("parameter {name}: expected {}, got {g:?}", type_label(d)),
+    }
+}
+
+pub fn type_label(v: &ParameterValue) -> &'static str {
+    match v {
+        ParameterValue::NotSet => "not set",
+        ParameterValue::Boolean(_) => "a bool",
+        ParameterValue::Integer(_) => "an integer",
+        ParameterValue::Double(_) => "a double",
+        ParameterValue::String(_) => "a string",
+        ParameterValue::ByteArray(_) => "a byte array",
+        ParameterValue::BooleanArray(_) => "a bool array",
+        ParameterValue::IntegerArray(_) => "an integer array",
+        ParameterValue::DoubleArray(_) => "a double array",
+        ParameterValue::StringArray(_) => "a string array",
+    }
+}
+
+/// A validator or set-action callback: `Err` is the refusal reason rclpy sees.
+pub type ParamCallback = Box<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync>;
+
+/// Shared logger with the node's full name (`mav_0.mav_controller`, as rclcpp names it).
+#[derive(Clone)]
+pub struct Logger {
+    handle: Arc<NodeLoggingHandle>,
+    pub name: String,
+    min_level: Level,
+    clock: SimClock,
+}
+
+impl Logger {
+    pub fn log(&self, level: Level, msg: &str) {
+        if level < self.min_level {
+            return;
+        }
+        let stamp = self.clock.now();
+        let label = match level {
+            Level::Debug => "DEBUG",
+            Level::Info => "INFO",
+            Level::Warn => "WARN",
+            Level::Error => "ERROR",
+        };
+        eprintln!("[{label}] [{}.{:09}] [{}]: {msg}", stamp.sec, stamp.nanosec, self.name);
+        let ros_level = match level {
+            Level::Debug => LogLevel::Debug,
+            Level::Info => LogLevel::Info,
+            Level::Warn => LogLevel::Warn,
+            Level::Error => LogLevel::Error,
+        };
+        self.handle.rosout_raw(ros2_client::builtin_interfaces::Time::from_nanos(stamp.to_nanos()), ros_level, &self.name, msg, file!(), "", line!());
+    }
+
+    pub fn info(&self, msg: &str) {
+        self.log(Level::Info, msg)
+    }
+    pub fn warn(&self, msg: &str) {
+        self.log(Level::Warn, msg)
+    }
+    pub fn error(&self, msg: &str) {
+        self.log(Level::Error, msg)
+    }
+}
+
+/// The node's notion of now: wall time, or the latest `/clock` when `use_sim_time` is true.
+#[derive(Clone, Default)]
+pub struct SimClock {
+    sim: Arc<Mutex<Option<Time>>>,
+    use_sim_time: Arc<std::sync::atomic::AtomicBool>,
+}
+
+impl SimClock {
+    pub fn now(&self) -> Time {
+        if self.use_sim_time.load(std::sync::atomic::Ordering::Relaxed) {
+            self.sim.lock().map(|t| t.unwrap_or_default()).unwrap_or_default()
+        } else {
+            let d = SystemTime::now().duration_since(UNIX_EPOCH).unwrap_or_default();
+            Time { sec: d.as_secs() as i32, nanosec: d.subsec_nanos() }
+        }
+    }
+
+    pub fn uses_sim_time(&self) -> bool {
+        self.use_sim_time.load(std::sync::atomic::Ordering::Relaxed)
+    }
+}
+
+/// A running node: the ros2-client node plus what ros2-client does not do for us.
+pub struct RosNode {
+    pub node: Node,
+    pub namespace: String,
+    pub name: String,
+    pub args: RosArgs,
+    /// The process's own (non-ROS) arguments, program name first.
+    pub own_args: Vec<String>,
+    pub logger: Logger,
+    pub clock: SimClock,
+    clock_sub: Option<Subscription<Clock>>,
+}
+
+impl RosNode {
+    /// Parse the command line and environment, create the context and the node with its parameters.
+    /// `validator` sees every parameter change before it is made; `on_set` after.
+    pub fn new(spec: NodeSpec, validator: Option<ParamCallback>, on_set: Option<ParamCallback>) -> Result<Self> {
+        let (own_args, args) = split_args(std::env::args())?;
+        let namespace = args.namespace.clone().unwrap_or_else(|| spec.namespace.to_string());
+        let name = args.node_name.clone().unwrap_or_else(|| spec.name.to_string());
+        let min_level = args.log_level.as_deref().map(Level::parse).transpose()?.unwrap_or(Level::Info);
+
+        let mut overrides: BTreeMap<String, ParameterValue> =
+            args.parameter_overrides(&namespace, &name)?.iter().map(|(k, v)| (k.clone(), to_ros_value(v))).collect();
+        let use_sim_time = match overrides.remove("use_sim_time") {
+            None => false,
+            Some(ParameterValue::Boolean(b)) => b,
+            Some(other) => bail!("parameter use_sim_time: expected a bool, got {other:?}"),
+        };
+        let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
+        for (pname, default) in &spec.parameters {
+            let value = match overrides.remove(*pname) {
+                Some(v) => coerce(pname, default, v)?,
+                None => default.clone(),
+            };
+            options = options.declare_parameter(pname, value);
+        }
+        if let Some(unknown) = overrides.keys().next() {
+            let known: Vec<&str> = spec.parameters.iter().map(|p| p.0).collect();
+            bail!("parameter {unknown}: node {name} has no such parameter (it has: use_sim_time, {})", known.join(", "));
+        }
+        let declared: Vec<(&'static str, ParameterValue)> = spec.parameters.clone();
+        let type_check = move |pname: &str, value: &ParameterValue| -> Result<(), String> {
+            if let Some((_, d)) = declared.iter().find(|(n, _)| *n == pname) {
+                if std::mem::discriminant(d) != std::mem::discriminant(value) {
+                    return Err(format!("parameter {pname}: expected {}, got {}", type_label(d), type_label(value)));
+                }
+            }
+            Ok(())
+        };
+        let started = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let started_check = started.clone();
+        let read_only = spec.read_only.clone();
+        let node_label = name.clone();
+        options = options.parameter_validator(Box::new(move |n, v| {
+            type_check(n, v)?;
+            if started_check.load(std::sync::atomic::Ordering::SeqCst) && read_only.contains(&n) {
+                return Err(format!("{n} is read at start-up only; restart {node_label} to change it"));
+            }
+            match &validator {
+                Some(f) => f(n, v),
+                None => Ok(()),
+            }
+        }));
+        let clock = SimClock::default();
+        clock.use_sim_time.store(use_sim_time, std::sync::atomic::Ordering::Relaxed);
+        let clock_for_set = clock.clone();
+        options = options.parameter_set_action(Box::new(move |n, v| {
+            if n == "use_sim_time" {
+                if let ParameterValue::Boolean(b) = v {
+                    clock_for_set.use_sim_time.store(*b, std::sync::atomic::Ordering::Relaxed);
+                }
+            }
+            match &on_set {
+                Some(f) => f(n, v),
+                None => Ok(()),
+            }
+        }));
+
+        let domain = domain_id_from_env()?;
+        let mut builder = DomainParticipantBuilder::new(domain);
+        if localhost_only_from_env() {
+            builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+        }
+        let participant = builder.build().with_context(|| format!("creating the DDS participant on domain {domain}"))?;
+        let context = Context::from_domain_participant(participant).context("creating the ROS context")?;
+        let node_name = NodeName::new(&namespace, &name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?;
+        let full_name = if namespace == "/" { format!("/{name}") } else { format!("{namespace}/{name}") };
+        let node = context.new_node(node_name, options).with_context(|| format!("creating node {full_name}"))?;
+        started.store(true, std::sync::atomic::Ordering::SeqCst);
+        if use_sim_time {
+            node.set_parameter("use_sim_time", ParameterValue::Boolean(true)).map_err(|e| anyhow::anyhow!("use_sim_time: {e}"))?;
+        }
+        let log_name = format!("{}{}", namespace.trim_start_matches('/').replace('/', "."), if namespace == "/" { name.clone() } else { format!(".{name}") });
+        let logger = Logger { handle: Arc::new(node.logging_handle()), name: log_name, min_level, clock: clock.clone() };
+        let mut me = RosNode { node, namespace, name, args, own_args, logger, clock, clock_sub: None };
+        me.clock_sub = Some(me.subscribe::<Clock>("/clock", qos_state())?);
+        Ok(me)
+    }
+
+    /// The fully resolved, remapped name of a topic.
+    pub fn topic_name(&self, name: &str) -> String {
+        self.args.remap(&resolve_name(name, &self.namespace), &self.namespace)
+    }
+
+    fn topic<M: RosMessage>(&mut self, name: &str, qos: &QosProfile) -> Result<rustdds::Topic> {
+        let full = self.topic_name(name);
+        let parsed = Name::parse(&full).map_err(|e| anyhow::anyhow!("topic {full}: {e:?}"))?;
+        self.node.create_topic(&parsed, MessageTypeName::new(M::PACKAGE, M::NAME), qos).with_context(|| format!("creating topic {full} ({})", M::ros_type()))
+    }
+
+    pub fn publisher<M: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<Publisher<M>> {
+        let topic = self.topic::<M>(name, &qos)?;
+        self.node.create_publisher(&topic, Some(qos)).with_context(|| format!("publisher on {}", self.topic_name(name)))
+    }
+
+    pub fn subscribe<M: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<Subscription<M>> {
+        let topic = self.topic::<M>(name, &qos)?;
+        self.node.create_subscription(&topic, Some(qos)).with_context(|| format!("subscription to {}", self.topic_name(name)))
+    }
+
+    /// Start the background work on `executor`: ros2-client's spinner (parameter services, graph) and
+    /// our `/clock` listener.
+    pub fn spawn_background(&mut self, executor: &smol::Executor<'static>) -> Result<()> {
+        let spinner = self.node.spinner().context("starting the node spinner")?;
+        executor
+            .spawn(async move {
+                if let Err(e) = spinner.spin().await {
+                    eprintln!("spinner stopped: {e:?}");
+                }
+            })
+            .detach();
+        if let Some(sub) = self.clock_sub.take() {
+            let sim = self.clock.sim.clone();
+            executor
+                .spawn(async move {
+                    let mut stream = Box::pin(sub.async_stream());
+                    while let Some(msg) = stream.next().await {
+                        if let Ok((c, _)) = msg {
+                            if let Ok(mut t) = sim.lock() {
+                                *t = Some(c.clock);
+                            }
+                        }
+                    }
+                })
+                .detach();
+        }
+        Ok(())
+    }
+
+    pub fn param(&self, name: &str) -> ParameterValue {
+        self.node.get_parameter(name).unwrap_or(ParameterValue::NotSet)
+    }
+
+    pub fn param_f64(&self, name: &str) -> f64 {
+        match self.param(name) {
+            ParameterValue::Double(d) => d,
+            ParameterValue::Integer(i) => i as f64,
+            _ => f64::NAN,
+        }
+    }
+
+    pub fn param_i64(&self, name: &str) -> i64 {
+        match self.param(name) {
+            ParameterValue::Integer(i) => i,
+            _ => 0,
+        }
+    }
+
+    pub fn param_str(&self, name: &str) -> String {
+        match self.param(name) {
+            ParameterValue::String(s) => s,
+            _ => String::new(),
+        }
+    }
+
+    pub fn param_bool(&self, name: &str) -> bool {
+        matches!(self.param(name), ParameterValue::Boolean(true))
+    }
+}
+
+/// Run a node's main future with its background tasks on one executor until the future ends, or
+/// until SIGINT/SIGTERM (then `Ok`).
+pub fn run_node<F>(executor: Arc<smol::Executor<'static>>, main: F) -> Result<()>
+where
+    F: std::future::Future<Output = Result<()>> + Send + 'static,
+{
+    let (stop_tx, stop_rx) = smol::channel::bounded::<()>(1);
+    ctrlc::set_handler(move || {
+        let _ = stop_tx.try_send(());
+    })
+    .context("installing the SIGINT/SIGTERM handler")?;
+    let ex = executor.clone();
+    std::thread::spawn(move || smol::block_on(ex.run(futures::future::pending::<()>())));
+    smol::block_on(executor.run(async move {
+        futures::select! {
+            r = Box::pin(main).fuse() => r,
+            _ = stop_rx.recv().fuse() => Ok(()),
+        }
+    }))
+}
+
+use futures::FutureExt;

@@ -1,0 +1,458 @@
+//! `mav_sim`: owns the world and steps it with the core's `World::step`, the function the evolver
+//! uses. Lockstep (default): publish step k, wait until every flying MAV's command for step k has
+//! arrived (re-sending the state to the ones that have not answered), then step. Real time: step at a
+//! fixed rate with the latest command of each MAV.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context as _, Result};
+use futures::{FutureExt, StreamExt};
+use mavteam_core::{Command, ScenarioSettings, World};
+use mavteam_msgs::builtin_interfaces::Time;
+use mavteam_msgs::geometry_msgs::PointStamped;
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus};
+use mavteam_msgs::nav_msgs::Odometry;
+use mavteam_msgs::rosgraph_msgs::Clock;
+use mavteam_msgs::sensor_msgs::BatteryState;
+use mavteam_msgs::tf2_msgs::TFMessage;
+use mavteam_msgs::visualization_msgs::MarkerArray;
+use ros2_client::{ParameterValue, Publisher};
+
+use crate::convert;
+use crate::ros::{qos_latched, qos_state, NodeSpec, RosNode};
+
+/// How the sim advances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mode {
+    Lockstep,
+    Realtime,
+}
+
+/// The sim's parameters (docs/parameters.md).
+#[derive(Debug, Clone)]
+pub struct SimParams {
+    pub mode: Mode,
+    pub rate_hz: f64,
+    pub lockstep_timeout_ms: u64,
+    pub resend_ms: u64,
+    pub dropout_steps: u32,
+    pub episodes: u32,
+    pub seed: u64,
+    pub settings: ScenarioSettings,
+    pub markers_every: u32,
+    pub startup_wait_s: f64,
+}
+
+pub fn spec() -> NodeSpec {
+    NodeSpec {
+        name: "mav_sim",
+        namespace: "/",
+        parameters: vec![
+            ("mode", ParameterValue::String("lockstep".into())),
+            ("rate_hz", ParameterValue::Double(50.0)),
+            ("lockstep_timeout_ms", ParameterValue::Integer(1000)),
+            ("resend_ms", ParameterValue::Integer(50)),
+            ("dropout_steps", ParameterValue::Integer(3)),
+            ("episodes", ParameterValue::Integer(1)),
+            ("seed", ParameterValue::Integer(1)),
+            ("team_size", ParameterValue::Integer(4)),
+            ("settings_file", ParameterValue::String(String::new())),
+            ("markers_every", ParameterValue::Integer(10)),
+            ("startup_wait_s", ParameterValue::Double(10.0)),
+        ],
+        read_only: vec![
+            "mode",
+            "lockstep_timeout_ms",
+            "resend_ms",
+            "dropout_steps",
+            "episodes",
+            "seed",
+            "team_size",
+            "settings_file",
+            "markers_every",
+            "startup_wait_s",
+            "rate_hz",
+        ],
+    }
+}
+
+/// Scenario settings from a file path parameter ("" = the paper's defaults).
+pub fn load_settings(path: &str) -> Result<ScenarioSettings> {
+    if path.is_empty() {
+        return Ok(ScenarioSettings::default());
+    }
+    let p = PathBuf::from(path);
+    let text = std::fs::read_to_string(&p).with_context(|| format!("settings_file {path}: cannot read"))?;
+    let value: serde_yaml::Value = serde_yaml::from_str(&text).with_context(|| format!("settings_file {path}: not YAML"))?;
+    let settings: ScenarioSettings = match value.get("scenario") {
+        Some(s) => mavteam_core::parse_yaml(&serde_yaml::to_string(s)?, &p)?,
+        None => mavteam_core::parse_yaml(&text, &p)?,
+    };
+    settings.validate().map_err(|e| anyhow::anyhow!("settings_file {path}: {e}"))?;
+    Ok(settings)
+}
+
+impl SimParams {
+    pub fn from_node(node: &RosNode) -> Result<Self> {
+        let mode = match node.param_str("mode").as_str() {
+            "lockstep" => Mode::Lockstep,
+            "realtime" => Mode::Realtime,
+            other => bail!("parameter mode: expected lockstep or realtime, got {other:?}"),
+        };
+        let rate_hz = node.param_f64("rate_hz");
+        if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0) {
+            bail!("parameter rate_hz: expected 0 < rate_hz <= 100000, got {rate_hz}");
+        }
+        let non_negative = |name: &str| -> Result<i64> {
+            let v = node.param_i64(name);
+            if v < 0 {
+                bail!("parameter {name}: expected >= 0, got {v}");
+            }
+            Ok(v)
+        };
+        let mut settings = load_settings(&node.param_str("settings_file"))?;
+        let team_size = node.param_i64("team_size");
+        if !(1..=256).contains(&team_size) {
+            bail!("parameter team_size: expected 1..=256, got {team_size}");
+        }
+        settings.team_size = team_size as usize;
+        settings.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+        Ok(SimParams {
+            mode,
+            rate_hz,
+            lockstep_timeout_ms: non_negative("lockstep_timeout_ms")? as u64,
+            resend_ms: non_negative("resend_ms")?.max(1) as u64,
+            dropout_steps: non_negative("dropout_steps")?.max(1) as u32,
+            episodes: non_negative("episodes")? as u32,
+            seed: non_negative("seed")? as u64,
+            settings,
+            markers_every: non_negative("markers_every")? as u32,
+            startup_wait_s: node.param_f64("startup_wait_s").max(0.0),
+        })
+    }
+
+    /// Sim time per step, ns (1 / rate_hz, in both modes).
+    pub fn step_period_ns(&self) -> u64 {
+        (1e9 / self.rate_hz).round() as u64
+    }
+}
+
+/// Reject non-finite commands, clamp out-of-range ones. Returns the command and what was wrong.
+pub fn sanitise(c: &MavCommand) -> Result<(Command, Option<String>), String> {
+    let values = [("yaw", c.yaw), ("pitch", c.pitch), ("roll", c.roll)];
+    if let Some((name, v)) = values.iter().find(|(_, v)| !v.is_finite()) {
+        return Err(format!("{name} = {v} is not finite"));
+    }
+    let clamped: Vec<&str> = values.iter().filter(|(_, v)| v.abs() > 1.0).map(|(n, _)| *n).collect();
+    let cmd = Command { yaw: c.yaw.clamp(-1.0, 1.0), pitch: c.pitch.clamp(-1.0, 1.0), roll: c.roll.clamp(-1.0, 1.0), detonate: c.detonate };
+    let note = (!clamped.is_empty()).then(|| format!("{} outside [-1, 1], clamped", clamped.join(", ")));
+    Ok((cmd, note))
+}
+
+struct MavIo {
+    odom: Publisher<Odometry>,
+    battery: Publisher<BatteryState>,
+    status: Publisher<MavStatus>,
+}
+
+struct Io {
+    clock: Publisher<Clock>,
+    target: Publisher<PointStamped>,
+    tf: Publisher<TFMessage>,
+    markers: Publisher<MarkerArray>,
+    episode: Publisher<EpisodeResult>,
+    mavs: Vec<MavIo>,
+    commands: smol::channel::Receiver<(usize, MavCommand)>,
+}
+
+fn warn_publish<T, E: std::fmt::Debug>(node: &RosNode, what: &str, r: std::result::Result<T, E>) {
+    if let Err(e) = r {
+        node.logger.warn(&format!("publishing {what} failed: {e:?}"));
+    }
+}
+
+/// Run the sim until its episodes are done (or forever with `episodes: 0`).
+pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> Result<()> {
+    let params = SimParams::from_node(&node)?;
+    node.spawn_background(&executor)?;
+    let n = params.settings.team_size;
+    let (tx, rx) = smol::channel::unbounded();
+    let mut mavs = Vec::new();
+    for i in 0..n {
+        mavs.push(MavIo {
+            odom: node.publisher(&format!("/mav_{i}/odom"), qos_state())?,
+            battery: node.publisher(&format!("/mav_{i}/battery"), qos_state())?,
+            status: node.publisher(&format!("/mav_{i}/status"), qos_state())?,
+        });
+        let sub = node.subscribe::<MavCommand>(&format!("/mav_{i}/cmd"), qos_state())?;
+        let tx = tx.clone();
+        executor
+            .spawn(async move {
+                let mut stream = Box::pin(sub.async_stream());
+                while let Some(m) = stream.next().await {
+                    if let Ok((cmd, _)) = m {
+                        if tx.send((i, cmd)).await.is_err() {
+                            break;
+                        }
+                    }
+                }
+            })
+            .detach();
+    }
+    let io = Io {
+        clock: node.publisher("/clock", qos_state())?,
+        target: node.publisher("/sim/target", qos_state())?,
+        tf: node.publisher("/tf", qos_state())?,
+        markers: node.publisher("/sim/markers", qos_state())?,
+        episode: node.publisher("/sim/episode", qos_latched(100))?,
+        mavs,
+        commands: rx,
+    };
+    node.logger.info(&format!(
+        "{} MAVs, mode {:?}, {} episode(s) from seed {}, {} Hz sim time per step",
+        n,
+        params.mode,
+        if params.episodes == 0 { "endless".to_string() } else { params.episodes.to_string() },
+        params.seed,
+        params.rate_hz
+    ));
+    wait_for_controllers(&node, &params).await;
+    let mut sim = Sim { node, params, io, global_step: 0, last_commands: vec![None; n], episode_start: Time::default() };
+    let mut episode = 0u32;
+    while sim.params.episodes == 0 || episode < sim.params.episodes {
+        let result = sim.run_episode(episode).await?;
+        println!("{}", serde_json::to_string(&convert::outcome_of(&result))?);
+        episode += 1;
+    }
+    // Let reliable writers deliver the last results before the participant goes away.
+    smol::Timer::after(Duration::from_millis(300)).await;
+    Ok(())
+}
+
+/// Wait (bounded by `startup_wait_s`) until every MAV's command topic has a publisher, so that the
+/// first lockstep step does not start before the controllers are there.
+async fn wait_for_controllers(node: &RosNode, params: &SimParams) {
+    if params.mode != Mode::Lockstep || params.startup_wait_s <= 0.0 {
+        return;
+    }
+    let deadline = Instant::now() + Duration::from_secs_f64(params.startup_wait_s);
+    let n = params.settings.team_size;
+    loop {
+        let missing: Vec<usize> = (0..n).filter(|i| node.node.publisher_count(&format!("/mav_{i}/cmd")) == 0).collect();
+        if missing.is_empty() {
+            return;
+        }
+        if Instant::now() >= deadline {
+            node.logger.warn(&format!("no controller publishes /mav_N/cmd for MAVs {missing:?} after {} s; starting anyway", params.startup_wait_s));
+            return;
+        }
+        smol::Timer::after(Duration::from_millis(50)).await;
+    }
+}
+
+struct Sim {
+    node: RosNode,
+    params: SimParams,
+    io: Io,
+    global_step: u64,
+    last_commands: Vec<Option<Command>>,
+    /// Stamp of the current episode's first step: older commands belong to an earlier episode.
+    episode_start: Time,
+}
+
+impl Sim {
+    fn stamp(&self) -> Time {
+        convert::sim_time(self.global_step, self.params.step_period_ns())
+    }
+
+    fn publish_mav(&self, world: &World, i: usize, episode: u32, stamp: Time) {
+        let io = &self.io.mavs[i];
+        let odom = convert::odometry(world, i, stamp, self.params.step_period_ns() as f64 * 1e-9, self.last_commands[i].as_ref());
+        warn_publish(&self.node, "odometry", io.odom.publish(odom));
+        warn_publish(&self.node, "battery", io.battery.publish(convert::battery(world, i, stamp)));
+        warn_publish(&self.node, "status", io.status.publish(convert::status(world, i, episode, stamp)));
+    }
+
+    /// Everything about the current state, in the order a controller needs it: clock, target, then
+    /// each MAV (odometry last, so a controller has the target before the pose it answers).
+    fn publish_state(&self, world: &World, episode: u32) {
+        let stamp = self.stamp();
+        warn_publish(&self.node, "/clock", self.io.clock.publish(Clock { clock: stamp }));
+        warn_publish(&self.node, "/sim/target", self.io.target.publish(convert::target(world, stamp)));
+        warn_publish(&self.node, "/tf", self.io.tf.publish(convert::transforms(world, stamp)));
+        for i in 0..world.mavs.len() {
+            self.publish_mav(world, i, episode, stamp);
+        }
+        let every = self.params.markers_every.max(1);
+        if world.step % every == 0 || world.ended || self.params.mode == Mode::Realtime {
+            warn_publish(&self.node, "/sim/markers", self.io.markers.publish(convert::markers(world, stamp)));
+        }
+    }
+
+    async fn run_episode(&mut self, episode: u32) -> Result<EpisodeResult> {
+        let seed = self.params.seed.wrapping_add(episode as u64);
+        let mut world = World::from_seed(&self.params.settings, seed);
+        let n = world.mavs.len();
+        self.last_commands = vec![None; n];
+        self.episode_start = self.stamp();
+        let mut missed = vec![0u32; n];
+        let mut uncontrolled = vec![false; n];
+        let period = Duration::from_nanos(self.params.step_period_ns());
+        let mut next_tick = Instant::now() + period;
+        self.node.logger.info(&format!("episode {episode} (seed {seed}) starts"));
+        while !world.ended {
+            self.publish_state(&world, episode);
+            let commands = match self.params.mode {
+                Mode::Lockstep => self.collect_lockstep(&world, episode, &mut missed, &mut uncontrolled).await,
+                Mode::Realtime => {
+                    smol::Timer::at(next_tick).await;
+                    next_tick += period;
+                    if Instant::now() > next_tick {
+                        next_tick = Instant::now() + period;
+                    }
+                    self.collect_latest(&world)
+                }
+            };
+            world.step(&commands);
+            for (i, c) in commands.iter().enumerate() {
+                self.last_commands[i] = Some(*c);
+            }
+            self.global_step += 1;
+        }
+        self.publish_state(&world, episode);
+        let result = convert::episode_result(&world, episode, self.stamp());
+        warn_publish(&self.node, "/sim/episode", self.io.episode.publish(result.clone()));
+        self.node.logger.info(&format!(
+            "episode {episode} (seed {seed}) ended after {} steps: {}",
+            world.step,
+            if world.success { "target hit" } else { "no hit" }
+        ));
+        self.global_step += 1;
+        Ok(result)
+    }
+
+    /// Take a command off the wire if it answers `stamp`; log and drop malformed ones.
+    fn accept(&self, i: usize, msg: &MavCommand, stamp: Time, n: usize) -> Option<Command> {
+        if i >= n {
+            return None;
+        }
+        if msg.header.stamp != stamp {
+            if msg.header.stamp > stamp {
+                self.node.logger.warn(&format!("/mav_{i}/cmd: stamp {:?} is ahead of the current step {:?}; dropped", msg.header.stamp, stamp));
+            }
+            return None;
+        }
+        match sanitise(msg) {
+            Ok((cmd, note)) => {
+                if let Some(note) = note {
+                    self.node.logger.warn(&format!("/mav_{i}/cmd: {note}"));
+                }
+                Some(cmd)
+            }
+            Err(e) => {
+                self.node.logger.warn(&format!("/mav_{i}/cmd: {e}; dropped"));
+                None
+            }
+        }
+    }
+
+    async fn collect_lockstep(&self, world: &World, episode: u32, missed: &mut [u32], uncontrolled: &mut [bool]) -> Vec<Command> {
+        let n = world.mavs.len();
+        let stamp = self.stamp();
+        let mut got: Vec<Option<Command>> = vec![None; n];
+        let waiting = |got: &[Option<Command>], uncontrolled: &[bool]| -> Vec<usize> {
+            (0..n).filter(|&i| world.mavs[i].flying() && got[i].is_none() && !uncontrolled[i]).collect()
+        };
+        let deadline = Instant::now() + Duration::from_millis(self.params.lockstep_timeout_ms);
+        let resend = Duration::from_millis(self.params.resend_ms);
+        let mut next_resend = Instant::now() + resend;
+        loop {
+            let missing = waiting(&got, uncontrolled);
+            if missing.is_empty() {
+                break;
+            }
+            let now = Instant::now();
+            if now >= deadline {
+                break;
+            }
+            if now >= next_resend {
+                // Re-send the state to the MAVs that have not answered (lost or late-discovered).
+                warn_publish(&self.node, "/sim/target", self.io.target.publish(convert::target(world, stamp)));
+                for &i in &missing {
+                    self.publish_mav(world, i, episode, stamp);
+                }
+                next_resend = now + resend;
+            }
+            let wake = deadline.min(next_resend);
+            futures::select! {
+                m = self.io.commands.recv().fuse() => {
+                    if let Ok((i, msg)) = m {
+                        if let Some(cmd) = self.accept(i, &msg, stamp, n) {
+                            got[i] = Some(cmd);
+                            if uncontrolled[i] {
+                                uncontrolled[i] = false;
+                                self.node.logger.info(&format!("mav_{i} answers again"));
+                            }
+                        }
+                    }
+                }
+                _ = FutureExt::fuse(smol::Timer::at(wake)) => {}
+            }
+        }
+        // Drain commands that arrived together, e.g. from MAVs we had stopped waiting for.
+        while let Ok((i, msg)) = self.io.commands.try_recv() {
+            if let Some(cmd) = self.accept(i, &msg, stamp, n) {
+                got[i] = Some(cmd);
+            }
+        }
+        let mut commands = vec![Command::default(); n];
+        for i in (0..n).filter(|&i| world.mavs[i].flying()) {
+            match got[i] {
+                Some(c) => {
+                    commands[i] = c;
+                    missed[i] = 0;
+                }
+                None => {
+                    missed[i] += 1;
+                    if !uncontrolled[i] {
+                        self.node.logger.warn(&format!(
+                            "mav_{i}: no command for step {} within {} ms; it flies straight without detonating",
+                            world.step, self.params.lockstep_timeout_ms
+                        ));
+                    }
+                    if missed[i] >= self.params.dropout_steps && !uncontrolled[i] {
+                        uncontrolled[i] = true;
+                        self.node.logger.warn(&format!("mav_{i}: {} steps without a command; no longer waiting for it", missed[i]));
+                    }
+                }
+            }
+        }
+        commands
+    }
+
+    /// Real time: the newest valid command of each MAV (any stamp not from the future).
+    fn collect_latest(&mut self, world: &World) -> Vec<Command> {
+        let n = world.mavs.len();
+        let stamp = self.stamp();
+        while let Ok((i, msg)) = self.io.commands.try_recv() {
+            if i >= n || msg.header.stamp > stamp || msg.header.stamp < self.episode_start {
+                continue;
+            }
+            match sanitise(&msg) {
+                Ok((cmd, _)) => self.last_commands[i] = Some(cmd),
+                Err(e) => self.node.logger.warn(&format!("/mav_{i}/cmd: {e}; dropped")),
+            }
+        }
+        (0..n).map(|i| self.last_commands[i].unwrap_or_default()).collect()
+    }
+}
+
+/// Value checks of parameter changes (the read-only list refuses the rest after start-up).
+pub fn validator() -> crate::ros::ParamCallback {
+    Box::new(|name, value| match (name, value) {
+        ("rate_hz", ParameterValue::Double(r)) if !(r.is_finite() && *r > 0.0) => Err(format!("rate_hz: expected > 0, got {r}")),
+        _ => Ok(()),
+    })
+}
