@@ -27,7 +27,7 @@ fi
 ip link set lo up
 ip link set lo multicast on
 ip route add 224.0.0.0/4 dev lo 2>/dev/null || true
-if ip -o link show | grep -v ': lo:' | grep -q .; then
+if tail -n +3 /proc/self/net/dev | cut -d: -f1 | tr -d " " | grep -vx lo | grep -q .; then
   echo "scripts/test.sh: the test namespace has a non-loopback interface; refusing to run" >&2
   exit 2
 fi

@@ -9,7 +9,7 @@
 use serde::{Deserialize, Serialize};
 
 /// A ROS 2 message type: `PACKAGE/msg/NAME`.
-pub trait RosMessage: Serialize + for<'de> Deserialize<'de> + Clone + Send + 'static {
+pub trait RosMessage: Serialize + for<'de> Deserialize<'de> + Clone + Send + Sync + 'static {
     const PACKAGE: &'static str;
     const NAME: &'static str;
 
@@ -261,6 +261,25 @@ pub mod rosgraph_msgs {
     }
 
     ros_message!("rosgraph_msgs", Clock);
+}
+
+pub mod rcl_interfaces {
+    use super::builtin_interfaces::Time;
+    use super::*;
+
+    /// rcl_interfaces/msg/Log: what /rosout carries.
+    #[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+    pub struct Log {
+        pub stamp: Time,
+        pub level: u8,
+        pub name: String,
+        pub msg: String,
+        pub file: String,
+        pub function: String,
+        pub line: u32,
+    }
+
+    ros_message!("rcl_interfaces", Log);
 }
 
 pub mod tf2_msgs {

@@ -185,7 +185,19 @@ impl RosNode {
     /// Parse the command line and environment, create the context and the node with its parameters.
     /// `validator` sees every parameter change before it is made; `on_set` after.
     pub fn new(spec: NodeSpec, validator: Option<ParamCallback>, on_set: Option<ParamCallback>) -> Result<Self> {
-        let (own_args, args) = split_args(std::env::args())?;
+        Self::with_args(spec, std::env::args().collect(), domain_id_from_env()?, localhost_only_from_env(), validator, on_set)
+    }
+
+    /// As [`RosNode::new`] with explicit arguments and DDS settings (for tests and embedding).
+    pub fn with_args(
+        spec: NodeSpec,
+        argv: Vec<String>,
+        domain: u16,
+        localhost_only: bool,
+        validator: Option<ParamCallback>,
+        on_set: Option<ParamCallback>,
+    ) -> Result<Self> {
+        let (own_args, args) = split_args(argv)?;
         let namespace = args.namespace.clone().unwrap_or_else(|| spec.namespace.to_string());
         let name = args.node_name.clone().unwrap_or_else(|| spec.name.to_string());
         let min_level = args.log_level.as_deref().map(Level::parse).transpose()?.unwrap_or(Level::Info);
@@ -235,21 +247,27 @@ impl RosNode {
         let clock = SimClock::default();
         clock.use_sim_time.store(use_sim_time, std::sync::atomic::Ordering::Relaxed);
         let clock_for_set = clock.clone();
+        let set_logger: Arc<Mutex<Option<Logger>>> = Arc::new(Mutex::new(None));
+        let logger_slot = set_logger.clone();
         options = options.parameter_set_action(Box::new(move |n, v| {
             if n == "use_sim_time" {
                 if let ParameterValue::Boolean(b) = v {
                     clock_for_set.use_sim_time.store(*b, std::sync::atomic::Ordering::Relaxed);
                 }
             }
-            match &on_set {
+            let result = match &on_set {
                 Some(f) => f(n, v),
                 None => Ok(()),
+            };
+            // Only changes after start-up are news (the slot is empty while declaring).
+            if let (Ok(()), Ok(Some(logger))) = (&result, logger_slot.lock().as_deref()) {
+                logger.info(&format!("parameter {n} set to {v:?}"));
             }
+            result
         }));
 
-        let domain = domain_id_from_env()?;
         let mut builder = DomainParticipantBuilder::new(domain);
-        if localhost_only_from_env() {
+        if localhost_only {
             builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
         }
         let participant = builder.build().with_context(|| format!("creating the DDS participant on domain {domain}"))?;
@@ -263,6 +281,9 @@ impl RosNode {
         }
         let log_name = format!("{}{}", namespace.trim_start_matches('/').replace('/', "."), if namespace == "/" { name.clone() } else { format!(".{name}") });
         let logger = Logger { handle: Arc::new(node.logging_handle()), name: log_name, min_level, clock: clock.clone() };
+        if let Ok(mut slot) = set_logger.lock() {
+            *slot = Some(logger.clone());
+        }
         let mut me = RosNode { node, namespace, name, args, own_args, logger, clock, clock_sub: None };
         me.clock_sub = Some(me.subscribe::<Clock>("/clock", qos_state())?);
         Ok(me)

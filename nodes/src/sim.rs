@@ -188,14 +188,18 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         });
         let sub = node.subscribe::<MavCommand>(&format!("/mav_{i}/cmd"), qos_state())?;
         let tx = tx.clone();
+        let logger = node.logger.clone();
         executor
             .spawn(async move {
                 let mut stream = Box::pin(sub.async_stream());
                 while let Some(m) = stream.next().await {
-                    if let Ok((cmd, _)) = m {
-                        if tx.send((i, cmd)).await.is_err() {
-                            break;
+                    match m {
+                        Ok((cmd, _)) => {
+                            if tx.send((i, cmd)).await.is_err() {
+                                break;
+                            }
                         }
+                        Err(e) => logger.warn(&format!("/mav_{i}/cmd: malformed message dropped: {e:?}")),
                     }
                 }
             })

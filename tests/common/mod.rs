@@ -1,0 +1,279 @@
+//! Shared harness of the DDS integration tests: real node processes (killed on drop), a test-side
+//! DDS peer built on the same ros2-client layer, and deadlines with messages on every wait.
+//!
+//! Every participant is loopback-only (`ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`) and the suite must
+//! run inside the private network namespace that `scripts/test.sh` creates; each test has its own
+//! ROS domain id.
+#![allow(dead_code)]
+
+use std::fs::File;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use futures::StreamExt;
+use mavteam_core::{GenomeFile, Provenance, GENE_COUNT};
+use mavteam_msgs::RosMessage;
+use mavteam_nodes::ros::{qos_state, NodeSpec, RosNode};
+use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
+use ros2_client::{Name, Parameter, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName};
+
+pub fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+/// Refuse to run DDS tests where multicast could leave the machine.
+pub fn assert_private_network() {
+    // /proc/self/net/dev lists the interfaces of this process's network namespace.
+    let dev = std::fs::read_to_string("/proc/self/net/dev").unwrap_or_default();
+    let ifaces: Vec<String> = dev.lines().skip(2).filter_map(|l| l.split(':').next()).map(|n| n.trim().to_string()).collect();
+    assert!(
+        ifaces.iter().all(|i| i == "lo"),
+        "DDS tests must run in a loopback-only network namespace (scripts/test.sh makes one); interfaces here: {ifaces:?}"
+    );
+}
+
+pub fn bin(name: &str) -> PathBuf {
+    let p = match name {
+        "mav_sim" => env!("CARGO_BIN_EXE_mav_sim"),
+        "target_tracker" => env!("CARGO_BIN_EXE_target_tracker"),
+        "mav_controller" => env!("CARGO_BIN_EXE_mav_controller"),
+        "mavteam" => env!("CARGO_BIN_EXE_mavteam"),
+        other => panic!("unknown binary {other}"),
+    };
+    PathBuf::from(p)
+}
+
+pub struct TempDir(pub PathBuf);
+
+impl TempDir {
+    pub fn new(tag: &str) -> Self {
+        let p = std::env::temp_dir().join(format!("mavteam-dds-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&p);
+        std::fs::create_dir_all(&p).unwrap();
+        TempDir(p)
+    }
+
+    pub fn genome(&self, name: &str, genes: &[(usize, f64)]) -> PathBuf {
+        let mut g = [0.0; GENE_COUNT];
+        for &(i, v) in genes {
+            g[i] = v;
+        }
+        let p = self.0.join(name);
+        GenomeFile::new(g, Provenance { tool: "test".into(), ..Default::default() }).save(&p).unwrap();
+        p
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// The processes of one test, killed (SIGTERM, then SIGKILL) on drop; their output goes to log files
+/// that a failing test prints.
+pub struct Procs {
+    pub domain: u16,
+    pub children: Vec<(String, Child)>,
+    logs: PathBuf,
+}
+
+pub fn command(program: &Path, domain: u16) -> Command {
+    let mut cmd = Command::new(program);
+    cmd.current_dir(repo()).env("ROS_DOMAIN_ID", domain.to_string()).env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST").stdin(Stdio::null());
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        cmd.pre_exec(|| {
+            libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+            Ok(())
+        });
+    }
+    cmd
+}
+
+impl Procs {
+    pub fn new(domain: u16) -> Self {
+        assert_private_network();
+        let logs = std::env::temp_dir().join(format!("mavteam-dds-logs-{domain}-{}", std::process::id()));
+        std::fs::create_dir_all(&logs).unwrap();
+        Procs { domain, children: Vec::new(), logs }
+    }
+
+    /// Start `bin` with `--ros-args ARGS`; stdout and stderr to `<tag>.log`.
+    pub fn start(&mut self, tag: &str, binary: &str, ros_args: &[&str]) -> u32 {
+        let log = File::create(self.logs.join(format!("{tag}.log"))).unwrap();
+        let mut cmd = command(&bin(binary), self.domain);
+        cmd.arg("--ros-args").args(ros_args).stdout(log.try_clone().unwrap()).stderr(log);
+        let child = cmd.spawn().unwrap_or_else(|e| panic!("starting {binary}: {e}"));
+        let pid = child.id();
+        self.children.push((tag.to_string(), child));
+        pid
+    }
+
+    /// The usual team: sim, tracker, one controller per MAV (all flying `genome`).
+    pub fn team(&mut self, team_size: usize, genome: &Path, sim_args: &[&str]) {
+        let team = format!("team_size:={team_size}");
+        let mut args = vec!["-p", team.as_str()];
+        args.extend_from_slice(sim_args);
+        self.start("mav_sim", "mav_sim", &args);
+        self.start("target_tracker", "target_tracker", &[]);
+        for i in 0..team_size {
+            let ns = format!("__ns:=/mav_{i}");
+            let g = format!("genome_file:={}", genome.display());
+            self.start(&format!("mav_{i}"), "mav_controller", &["-r", &ns, "-p", &g]);
+        }
+    }
+
+    pub fn kill(&mut self, tag: &str) {
+        let (_, child) = self.children.iter_mut().find(|(t, _)| t == tag).unwrap_or_else(|| panic!("no process {tag}"));
+        let _ = child.kill();
+        let _ = child.wait();
+    }
+
+    pub fn logs(&self) -> String {
+        let mut out = String::new();
+        for (tag, _) in &self.children {
+            let text = std::fs::read_to_string(self.logs.join(format!("{tag}.log"))).unwrap_or_default();
+            let tail: Vec<&str> = text.lines().rev().take(15).collect();
+            out.push_str(&format!("--- {tag} (last lines)\n{}\n", tail.into_iter().rev().collect::<Vec<_>>().join("\n")));
+        }
+        out
+    }
+}
+
+impl Drop for Procs {
+    fn drop(&mut self) {
+        for (_, c) in &mut self.children {
+            unsafe {
+                libc::kill(c.id() as i32, libc::SIGTERM);
+            }
+        }
+        let deadline = Instant::now() + Duration::from_secs(3);
+        for (_, c) in &mut self.children {
+            while Instant::now() < deadline && matches!(c.try_wait(), Ok(None)) {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+        if std::thread::panicking() {
+            eprintln!("{}", self.logs());
+        }
+        let _ = std::fs::remove_dir_all(&self.logs);
+    }
+}
+
+/// A DDS participant on the test's side, over the same layer as the nodes.
+pub struct Peer {
+    pub node: RosNode,
+    executor: Arc<smol::Executor<'static>>,
+}
+
+/// Messages of one subscription.
+pub struct Inbox<M> {
+    rx: smol::channel::Receiver<M>,
+    topic: String,
+}
+
+impl<M> Inbox<M> {
+    /// The next message, or panic naming the topic and what was awaited.
+    pub fn next(&self, within: Duration, what: &str) -> M {
+        self.try_next(within).unwrap_or_else(|| panic!("no message on {} within {within:?}: expected {what}", self.topic))
+    }
+
+    pub fn try_next(&self, within: Duration) -> Option<M> {
+        smol::block_on(async {
+            futures::select! {
+                m = futures::FutureExt::fuse(self.rx.recv()) => m.ok(),
+                _ = futures::FutureExt::fuse(smol::Timer::after(within)) => None,
+            }
+        })
+    }
+
+    /// The first message satisfying `pred` before `within` has passed.
+    pub fn until(&self, within: Duration, what: &str, mut pred: impl FnMut(&M) -> bool) -> M {
+        let deadline = Instant::now() + within;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match self.try_next(left) {
+                Some(m) if pred(&m) => return m,
+                Some(_) => {}
+                None => panic!("no message on {} within {within:?} satisfying: {what}", self.topic),
+            }
+        }
+    }
+}
+
+impl Peer {
+    pub fn new(domain: u16) -> Self {
+        assert_private_network();
+        let spec = NodeSpec { name: "test_peer", namespace: "/", parameters: vec![], read_only: vec![] };
+        let mut node = RosNode::with_args(spec, vec!["test".into()], domain, true, None, None).expect("test peer node");
+        let executor = Arc::new(smol::Executor::new());
+        let ex = executor.clone();
+        std::thread::spawn(move || smol::block_on(ex.run(futures::future::pending::<()>())));
+        node.spawn_background(&executor).unwrap();
+        Peer { node, executor }
+    }
+
+    pub fn subscribe<M: RosMessage>(&mut self, topic: &str) -> Inbox<M> {
+        self.subscribe_qos(topic, qos_state())
+    }
+
+    pub fn subscribe_qos<M: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Inbox<M> {
+        let sub = self.node.subscribe::<M>(topic, qos).unwrap();
+        let (tx, rx) = smol::channel::unbounded();
+        self.executor
+            .spawn(async move {
+                let mut s = Box::pin(sub.async_stream());
+                while let Some(m) = s.next().await {
+                    if let Ok((msg, _)) = m {
+                        if tx.send(msg).await.is_err() {
+                            break;
+                        }
+                    }
+                }
+            })
+            .detach();
+        Inbox { rx, topic: topic.to_string() }
+    }
+
+    pub fn publisher<M: RosMessage>(&mut self, topic: &str) -> ros2_client::Publisher<M> {
+        self.node.publisher::<M>(topic, qos_state()).unwrap()
+    }
+
+    /// `ros2 param set NODE NAME VALUE`: (successful, reason).
+    pub fn set_parameter(&mut self, node: &str, name: &str, value: ParameterValue) -> (bool, String) {
+        let qos = QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 });
+        let client = self
+            .node
+            .node
+            .create_client::<SetParametersRequest, SetParametersResponse>(
+                ServiceMapping::Enhanced,
+                &Name::new(node, "set_parameters").unwrap(),
+                &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
+                qos.clone(),
+                qos,
+            )
+            .unwrap();
+        let request = SetParametersRequest { parameter: vec![Parameter { name: name.into(), value }.into()] };
+        let node_ref = &self.node.node;
+        smol::block_on(async {
+            let call = async {
+                client.wait_for_service(node_ref).await;
+                let id = client.async_send_request(request).await.expect("sending set_parameters");
+                client.async_receive_response(id).await.expect("set_parameters response")
+            };
+            futures::select! {
+                r = futures::FutureExt::fuse(call) => {
+                    let r: SetParametersResponse = r;
+                    let first = &r.results[0];
+                    (first.successful, first.reason.clone())
+                }
+                _ = futures::FutureExt::fuse(smol::Timer::after(Duration::from_secs(20))) => panic!("{node}/set_parameters did not answer within 20 s"),
+            }
+        })
+    }
+}

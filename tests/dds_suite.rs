@@ -1,0 +1,359 @@
+//! The node suite over real DDS between real processes (issue: node suite). Each test has its own ROS
+//! domain id (110..=129) and kills its processes on drop.
+
+mod common;
+
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use common::*;
+use mavteam_core::{run_episode, GenomeFile, ScenarioSettings};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, GenomeInfo, MavCommand, MavStatus};
+use mavteam_msgs::rosgraph_msgs::Clock;
+use mavteam_nodes::convert::outcome_of;
+use mavteam_nodes::ros::qos_latched;
+use ros2_client::ParameterValue;
+
+fn offline_json(genome: &std::path::Path, team_size: usize, seed: u64) -> String {
+    let settings = ScenarioSettings { team_size, ..Default::default() };
+    let network = GenomeFile::load(genome).unwrap().network();
+    serde_json::to_string(&run_episode(&settings, &network, seed, None).outcome()).unwrap()
+}
+
+fn default_genome() -> std::path::PathBuf {
+    repo().join("params/genomes/default.genome.json")
+}
+
+fn paper_genome() -> std::path::PathBuf {
+    repo().join("params/genomes/paper.genome.json")
+}
+
+fn lockstep_matches_offline(domain: u16, team_size: usize, genome: &std::path::Path, first_seed: u64, episodes: u32) {
+    let mut peer = Peer::new(domain);
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let mut procs = Procs::new(domain);
+    let (e, s) = (format!("episodes:={episodes}"), format!("seed:={first_seed}"));
+    procs.team(team_size, genome, &["-p", &e, "-p", &s]);
+    for k in 0..episodes as u64 {
+        let r = results.next(Duration::from_secs(60), &format!("the EpisodeResult of episode {k}"));
+        assert_eq!(r.seed, first_seed + k);
+        let over_dds = serde_json::to_string(&outcome_of(&r)).unwrap();
+        assert_eq!(over_dds, offline_json(genome, team_size, first_seed + k), "seed {} over DDS vs offline", first_seed + k);
+    }
+}
+
+#[test]
+fn lockstep_team_of_four_equals_offline() {
+    lockstep_matches_offline(110, 4, &default_genome(), 11, 3);
+}
+
+#[test]
+fn lockstep_single_mav_equals_offline() {
+    lockstep_matches_offline(111, 1, &default_genome(), 21, 3);
+}
+
+#[test]
+fn lockstep_paper_genome_misses_identically() {
+    // The paper-exact genome detonates away from the target: long episodes, exits and misses.
+    lockstep_matches_offline(112, 4, &paper_genome(), 5, 2);
+}
+
+#[test]
+fn launcher_prints_the_offline_json() {
+    let domain = 113;
+    assert_private_network();
+    let out = command(&bin("mavteam"), domain)
+        .args(["run", "--team-size", "1", "--episodes", "2", "--seed", "31"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "mavteam run failed: {}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(str::to_string).collect();
+    assert_eq!(lines, vec![offline_json(&default_genome(), 1, 31), offline_json(&default_genome(), 1, 32)]);
+}
+
+#[test]
+fn realtime_completes_episodes_and_clock_advances() {
+    let domain = 114;
+    let mut peer = Peer::new(domain);
+    let clock = peer.subscribe::<Clock>("/clock");
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let mut procs = Procs::new(domain);
+    procs.team(1, &default_genome(), &["-p", "mode:=realtime", "-p", "rate_hz:=200.0", "-p", "episodes:=2", "-p", "seed:=3"]);
+    let first = clock.next(Duration::from_secs(30), "a /clock message").clock;
+    let mut last = first;
+    let mut distinct = 1;
+    while distinct < 50 {
+        let t = clock.next(Duration::from_secs(10), "/clock to keep advancing").clock;
+        assert!(t >= last, "/clock went backwards: {last:?} -> {t:?}");
+        if t > last {
+            distinct += 1;
+        }
+        last = t;
+    }
+    assert!(last.to_nanos() - first.to_nanos() >= 49 * 5_000_000, "49 steps of 5 ms of sim time at least");
+    for k in 0..2 {
+        let r = results.next(Duration::from_secs(60), &format!("real-time episode {k}'s result"));
+        assert_eq!(r.mavs.len(), 1);
+        assert!(!r.mavs[0].cause.is_empty(), "a verdict for the MAV");
+    }
+}
+
+#[test]
+fn genome_swap_through_the_parameter_service() {
+    let domain = 115;
+    let dir = TempDir::new("swap");
+    let yaw = dir.genome("yaw.genome.json", &[(25, 30.0)]);
+    let pitch = dir.genome("pitch.genome.json", &[(26, 30.0)]);
+    let bad = dir.0.join("bad.genome.json");
+    std::fs::write(&bad, std::fs::read_to_string(&pitch).unwrap().replace("\"genes\": [", "\"genes\": [1.0, ")).unwrap();
+    let mut peer = Peer::new(domain);
+    let cmds = peer.subscribe::<MavCommand>("/mav_0/cmd");
+    let genome_info = peer.subscribe_qos::<GenomeInfo>("/mav_0/genome", qos_latched(1));
+    let mut procs = Procs::new(domain);
+    // Endless lockstep episodes of one MAV that never detonates.
+    procs.team(1, &yaw, &["-p", "episodes:=0"]);
+    let info = genome_info.next(Duration::from_secs(30), "the latched genome info");
+    assert!(info.genome_file.ends_with("yaw.genome.json"));
+    cmds.until(Duration::from_secs(30), "a command with yaw = +1", |c| c.yaw == 1.0 && c.pitch == 0.0);
+
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParameterValue::String(pitch.display().to_string()));
+    assert!(ok, "a good genome is accepted: {reason}");
+    cmds.until(Duration::from_secs(10), "commands of the new genome (pitch = +1)", |c| c.pitch == 1.0 && c.yaw == 0.0);
+    genome_info.until(Duration::from_secs(10), "genome info naming pitch.genome.json", |g| g.genome_file.ends_with("pitch.genome.json"));
+
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParameterValue::String(bad.display().to_string()));
+    assert!(!ok, "a bad genome is refused");
+    assert!(reason.contains("bad.genome.json") && reason.contains("genes: expected 29"), "the reason names file and field: {reason}");
+    // The old genome keeps flying.
+    for _ in 0..20 {
+        let c = cmds.next(Duration::from_secs(10), "commands after the refused swap");
+        assert!(c.pitch == 1.0 && c.yaw == 0.0, "still the pitch genome: {c:?}");
+    }
+    assert!(genome_info.try_next(Duration::from_millis(300)).is_none(), "no new genome info after a refusal");
+
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "mav_id", ParameterValue::Integer(3));
+    assert!(!ok && reason.contains("start-up"), "{reason}");
+    let (ok, reason) = peer.set_parameter("/mav_sim", "seed", ParameterValue::Integer(3));
+    assert!(!ok && reason.contains("start-up"), "{reason}");
+}
+
+#[test]
+fn a_killed_controller_does_not_hang_the_episode() {
+    let domain = 116;
+    let mut peer = Peer::new(domain);
+    let status = peer.subscribe::<MavStatus>("/mav_1/status");
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let mut procs = Procs::new(domain);
+    procs.team(4, &paper_genome(), &["-p", "episodes:=1", "-p", "seed:=5", "-p", "lockstep_timeout_ms:=300"]);
+    status.until(Duration::from_secs(30), "mav_1 flying at step 20", |s| s.step >= 20 && s.state == MavStatus::STATE_FLYING);
+    procs.kill("mav_1");
+    let started = Instant::now();
+    let r = results.next(Duration::from_secs(120), "a verdict after mav_1's controller was killed");
+    assert_eq!(r.mavs.len(), 4);
+    assert!(r.mavs.iter().all(|m| !m.cause.is_empty()), "every MAV has a cause: {r:?}");
+    assert!(started.elapsed() < Duration::from_secs(120));
+}
+
+fn children_of(pid: u32) -> Vec<u32> {
+    let mut out = Vec::new();
+    for e in std::fs::read_dir("/proc").unwrap().flatten() {
+        let Ok(p) = e.file_name().to_string_lossy().parse::<u32>() else { continue };
+        if let Ok(stat) = std::fs::read_to_string(format!("/proc/{p}/stat")) {
+            let after = &stat[stat.rfind(')').map_or(0, |i| i + 2)..];
+            let fields: Vec<&str> = after.split_whitespace().collect();
+            if fields.get(1).and_then(|f| f.parse::<u32>().ok()) == Some(pid) && fields[0] != "Z" {
+                out.push(p);
+            }
+        }
+    }
+    out
+}
+
+fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).map(|s| !s[s.rfind(')').unwrap_or(0)..].trim_start_matches(") ").starts_with('Z')).unwrap_or(false)
+}
+
+fn start_launcher(domain: u16) -> std::process::Child {
+    command(&bin("mavteam"), domain).args(["run", "--episodes", "1000", "--team-size", "2"]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap()
+}
+
+fn wait_for_children(pid: u32, n: usize) -> Vec<u32> {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let c = children_of(pid);
+        if c.len() >= n {
+            return c;
+        }
+        assert!(Instant::now() < deadline, "the launcher started {} of {n} children within 20 s", c.len());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+fn wait_exit(child: &mut std::process::Child, within: Duration) -> std::process::ExitStatus {
+    let deadline = Instant::now() + within;
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        assert!(Instant::now() < deadline, "the launcher did not exit within {within:?}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[test]
+fn launcher_stops_every_child_on_sigterm() {
+    assert_private_network();
+    let mut launcher = start_launcher(117);
+    let kids = wait_for_children(launcher.id(), 4);
+    std::thread::sleep(Duration::from_millis(500));
+    unsafe {
+        libc::kill(launcher.id() as i32, libc::SIGTERM);
+    }
+    let status = wait_exit(&mut launcher, Duration::from_secs(15));
+    assert!(!status.success(), "stopped by a signal: not a normal end");
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while kids.iter().any(|&k| alive(k)) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let left: Vec<u32> = kids.into_iter().filter(|&k| alive(k)).collect();
+    assert!(left.is_empty(), "children still running after SIGTERM: {left:?}");
+}
+
+#[test]
+fn launcher_reports_a_crashed_child() {
+    assert_private_network();
+    let mut launcher = start_launcher(118);
+    let kids = wait_for_children(launcher.id(), 4);
+    let controller = *kids
+        .iter()
+        .find(|&&k| std::fs::read_to_string(format!("/proc/{k}/cmdline")).unwrap_or_default().contains("__ns:=/mav_1"))
+        .expect("the controller of mav_1 among the children");
+    std::thread::sleep(Duration::from_millis(500));
+    unsafe {
+        libc::kill(controller as i32, libc::SIGKILL);
+    }
+    let status = wait_exit(&mut launcher, Duration::from_secs(15));
+    assert_eq!(status.code(), Some(1));
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(launcher.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert!(stderr.contains("mav_1") && stderr.contains("killed by a signal"), "the report names the child: {stderr}");
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while kids.iter().any(|&k| alive(k)) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    assert!(kids.iter().all(|&k| !alive(k)), "the other children were stopped");
+}
+
+#[test]
+fn use_sim_time_follows_a_rosgraph_clock() {
+    use mavteam_msgs::builtin_interfaces::Time;
+    use mavteam_msgs::rcl_interfaces::Log;
+    let domain = 119;
+    let mut peer = Peer::new(domain);
+    let rosout = peer.subscribe::<Log>("/rosout");
+    let clock = peer.publisher::<Clock>("/clock");
+    let mut procs = Procs::new(domain);
+    procs.start("target_tracker", "target_tracker", &["-p", "use_sim_time:=true"]);
+    let stamp = Time { sec: 4242, nanosec: 500 };
+    // Publish the clock until the node has it, then make it log something.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let mut n = 0;
+    loop {
+        clock.publish(Clock { clock: stamp }).unwrap();
+        let (ok, _) = peer.set_parameter("/target_tracker", "noise_std_gu", ParameterValue::Double(0.1 * (n % 5) as f64 + 0.1));
+        assert!(ok);
+        n += 1;
+        if let Some(log) = rosout.try_next(Duration::from_millis(300)) {
+            if log.name == "target_tracker" && log.msg.contains("noise_std_gu") && log.stamp == stamp {
+                break;
+            }
+        }
+        assert!(Instant::now() < deadline, "no rosout line of /target_tracker stamped with the published /clock");
+    }
+    let (ok, reason) = peer.set_parameter("/target_tracker", "dropout_probability", ParameterValue::Double(2.0));
+    assert!(!ok && reason.contains("dropout_probability"), "{reason}");
+}
+
+/// A MavCommand that is too short: the type name matches, the bytes do not.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+struct TruncatedCommand {
+    header: mavteam_msgs::std_msgs::Header,
+}
+
+impl mavteam_msgs::RosMessage for TruncatedCommand {
+    const PACKAGE: &'static str = "mav_team_msgs";
+    const NAME: &'static str = "MavCommand";
+}
+
+#[test]
+fn malformed_and_out_of_range_commands_are_dropped_or_clamped_with_a_log_line() {
+    use mavteam_msgs::nav_msgs::Odometry;
+    use mavteam_msgs::rcl_interfaces::Log;
+    let domain = 120;
+    let mut peer = Peer::new(domain);
+    let rosout = peer.subscribe::<Log>("/rosout");
+    let odom = peer.subscribe::<Odometry>("/mav_0/odom");
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let cmd = peer.publisher::<MavCommand>("/mav_0/cmd");
+    let junk = peer.publisher::<TruncatedCommand>("/mav_0/cmd");
+    let mut procs = Procs::new(domain);
+    // No controller: the test answers. A pitch of +5 (clamped to +1) loops the MAV into the ceiling
+    // or a wall quickly; each step also gets a NaN command, a stale one and a truncated one first.
+    procs.start("mav_sim", "mav_sim", &["-p", "team_size:=1", "-p", "episodes:=1", "-p", "lockstep_timeout_ms:=2000", "-p", "startup_wait_s:=0.0"]);
+    let mut previous: Option<mavteam_msgs::builtin_interfaces::Time> = None;
+    let deadline = Instant::now() + Duration::from_secs(90);
+    let result = loop {
+        assert!(Instant::now() < deadline, "the episode did not end within 90 s");
+        if let Some(r) = results.try_next(Duration::from_millis(1)) {
+            break r;
+        }
+        let Some(o) = odom.try_next(Duration::from_millis(200)) else { continue };
+        if previous == Some(o.header.stamp) {
+            continue;
+        }
+        let header = o.header.clone();
+        junk.publish(TruncatedCommand { header: header.clone() }).unwrap();
+        cmd.publish(MavCommand { header: header.clone(), yaw: f64::NAN, pitch: 0.0, roll: 0.0, detonate: false }).unwrap();
+        if let Some(p) = previous {
+            cmd.publish(MavCommand {
+                header: mavteam_msgs::std_msgs::Header { stamp: p, frame_id: String::new() },
+                yaw: 0.0,
+                pitch: -1.0,
+                roll: 0.0,
+                detonate: true,
+            })
+            .unwrap();
+        }
+        cmd.publish(MavCommand { header, yaw: 0.0, pitch: 5.0, roll: 0.0, detonate: false }).unwrap();
+        previous = Some(o.header.stamp);
+    };
+    assert_eq!(result.mavs[0].cause, "exited", "flew with pitch clamped to +1 and never detonated: {result:?}");
+    let mut seen_nan = false;
+    let mut seen_clamp = false;
+    let mut seen_malformed = false;
+    while let Some(l) = rosout.try_next(Duration::from_millis(500)) {
+        if l.name == "mav_sim" && l.level == 30 {
+            seen_nan |= l.msg.contains("yaw = NaN is not finite; dropped");
+            seen_clamp |= l.msg.contains("pitch outside [-1, 1], clamped");
+            seen_malformed |= l.msg.contains("malformed message dropped");
+        }
+        if seen_nan && seen_clamp && seen_malformed {
+            break;
+        }
+    }
+    assert!(seen_nan && seen_clamp && seen_malformed, "rosout warnings: NaN {seen_nan}, clamp {seen_clamp}, malformed {seen_malformed}");
+    // The pitch-only flight: the offline model with a constant pitch of +1 ends the same way.
+    let offline = run_episode(
+        &ScenarioSettings { team_size: 1, ..Default::default() },
+        &mavteam_core::Network::new({
+            let mut g = [0.0; mavteam_core::GENE_COUNT];
+            g[26] = 30.0;
+            g
+        }),
+        1,
+        None,
+    );
+    assert_eq!(serde_json::to_string(&outcome_of(&result)).unwrap(), serde_json::to_string(&offline.outcome()).unwrap());
+}
