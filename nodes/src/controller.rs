@@ -112,6 +112,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     let mut target: Option<PointStamped> = None;
     let mut waiting: Option<(Odometry, Instant)> = None;
     let mut last: Option<MavCommand> = None;
+    let mut warned_no_target = false;
     loop {
         let wake = waiting.as_ref().map(|(_, t)| *t).unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
         let mut ready: Option<Odometry> = None;
@@ -152,7 +153,10 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
         }
         let Some(odom) = ready else { continue };
         let Some(t) = target.as_ref() else {
-            node.logger.warn("odometry arrived before any target broadcast; not answering yet");
+            if !warned_no_target {
+                node.logger.warn("odometry arrived before any target broadcast; not answering until one arrives");
+                warned_no_target = true;
+            }
             continue;
         };
         let pose = odom.pose.pose;

@@ -392,3 +392,38 @@ where
 }
 
 use futures::FutureExt;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ros_args::params_from_file;
+
+    /// Every shipped node parameter file names only declared parameters, with their types and the
+    /// defaults the code declares (so the files document the code).
+    #[test]
+    fn shipped_parameter_files_match_the_node_specs() {
+        let params = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params");
+        for (file, spec, ns) in [
+            ("mav_sim.yaml", crate::sim::spec(), "/"),
+            ("target_tracker.yaml", crate::tracker::spec(), "/"),
+            ("mav_controller.yaml", crate::controller::spec(), "/mav_3"),
+        ] {
+            let path = params.join(file);
+            let values = params_from_file(&path, ns, spec.name).unwrap_or_else(|e| panic!("{e}"));
+            assert_eq!(values.len(), spec.parameters.len(), "{file} lists every parameter of {}", spec.name);
+            for (name, value) in values {
+                let declared = spec.parameters.iter().find(|(n, _)| *n == name).unwrap_or_else(|| panic!("{file}: {name} is not a parameter of {}", spec.name));
+                assert_eq!(&to_ros_value(&value), &declared.1, "{file}: {name} is the declared default");
+            }
+        }
+    }
+
+    #[test]
+    fn overrides_are_coerced_or_refused() {
+        assert_eq!(coerce("x", &ParameterValue::Double(1.0), ParameterValue::Integer(2)).unwrap(), ParameterValue::Double(2.0));
+        assert!(coerce("x", &ParameterValue::Integer(1), ParameterValue::String("a".into()))
+            .unwrap_err()
+            .to_string()
+            .contains("parameter x: expected an integer"));
+    }
+}

@@ -236,9 +236,9 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
 }
 
 /// Wait (bounded by `startup_wait_s`) until every MAV's command topic has a publisher, so that the
-/// first lockstep step does not start before the controllers are there.
+/// first step does not start before the controllers are there (in either mode).
 async fn wait_for_controllers(node: &RosNode, params: &SimParams) {
-    if params.mode != Mode::Lockstep || params.startup_wait_s <= 0.0 {
+    if params.startup_wait_s <= 0.0 {
         return;
     }
     let deadline = Instant::now() + Duration::from_secs_f64(params.startup_wait_s);

@@ -30,6 +30,15 @@ enum Mode {
 enum Cmd {
     /// Fly a team (the default command).
     Run(RunArgs),
+    /// Measure lockstep steps per second over DDS for team sizes 1, 4 and 16, and the real-time tick
+    /// jitter at 50 Hz as seen by a /clock subscriber.
+    Bench {
+        /// Episodes per team size (the first one, with discovery, is not timed).
+        #[arg(long, default_value_t = 6)]
+        episodes: u32,
+        #[arg(long, default_value = "params/genomes/default.genome.json")]
+        genome: PathBuf,
+    },
 }
 
 #[derive(clap::Args, Clone)]
@@ -143,7 +152,14 @@ fn spawn(name: &str, program: &Path, args: &[String], verbose: bool, events: mps
     Ok(Proc { name: name.to_string(), child })
 }
 
-fn run(a: RunArgs) -> Result<ExitCode> {
+/// A started team: its processes and the channel of their events.
+struct Suite {
+    /// Killed when the suite is dropped.
+    _procs: Vec<Proc>,
+    events: mpsc::Receiver<Event>,
+}
+
+fn launch(a: &RunArgs) -> Result<Suite> {
     if a.team_size == 0 || a.team_size > 256 {
         bail!("--team-size: expected 1..=256, got {}", a.team_size);
     }
@@ -157,10 +173,6 @@ fn run(a: RunArgs) -> Result<ExitCode> {
             bail!("--params-file {}: no such file", p.display());
         }
     }
-    let stop = Arc::new(AtomicBool::new(false));
-    let flag = stop.clone();
-    ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst)).context("installing the SIGINT/SIGTERM handler")?;
-
     let (tx, rx) = mpsc::channel();
     let mode = if a.mode == Mode::Lockstep { "lockstep" } else { "realtime" };
     let extra: Vec<String> = a.params_file.iter().flat_map(|p| ["--params-file".to_string(), p.display().to_string()]).collect();
@@ -223,6 +235,20 @@ fn run(a: RunArgs) -> Result<ExitCode> {
         }));
     }
     drop(tx);
+    Ok(Suite { _procs: procs, events: rx })
+}
+
+fn install_stop_flag() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst)).context("installing the SIGINT/SIGTERM handler")?;
+    Ok(stop)
+}
+
+fn run(a: RunArgs) -> Result<ExitCode> {
+    let stop = install_stop_flag()?;
+    let suite = launch(&a)?;
+    let rx = &suite.events;
     let mut episodes_seen = 0;
     loop {
         if stop.load(Ordering::SeqCst) {
@@ -248,13 +274,113 @@ fn run(a: RunArgs) -> Result<ExitCode> {
     }
 }
 
+/// Episode lines of a suite with their arrival times, until `n` arrived or a child exited.
+fn collect_episodes(suite: &Suite, n: u32, stop: &AtomicBool) -> Result<Vec<(std::time::Instant, serde_json::Value)>> {
+    let mut out = Vec::new();
+    while out.len() < n as usize {
+        if stop.load(Ordering::SeqCst) {
+            bail!("stopped on signal");
+        }
+        match suite.events.recv_timeout(Duration::from_secs(120)) {
+            Ok(Event::Episode(line)) => out.push((std::time::Instant::now(), serde_json::from_str(&line).context("episode JSON")?)),
+            Ok(Event::Exited(name, code)) if name != "mav_sim" || out.len() < n as usize => bail!("{name} exited ({code:?}) during the benchmark"),
+            Ok(Event::Exited(..)) => break,
+            Err(_) => bail!("no episode within 120 s"),
+        }
+    }
+    Ok(out)
+}
+
+fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
+    let stop = install_stop_flag()?;
+    if episodes < 2 {
+        bail!("--episodes: expected at least 2 (the first is not timed)");
+    }
+    println!("lockstep over DDS, genome {}, {episodes} episodes per team size (first untimed):", genome.display());
+    for team_size in [1usize, 4, 16] {
+        let a = RunArgs { genome: genome.clone(), team_size, episodes, ..RunArgs::default() };
+        let suite = launch(&a)?;
+        let lines = collect_episodes(&suite, episodes, &stop)?;
+        drop(suite);
+        let steps: u64 = lines[1..].iter().map(|(_, v)| v["steps"].as_u64().unwrap_or(0)).sum();
+        let seconds = lines.last().map(|l| l.0).unwrap_or_else(std::time::Instant::now).duration_since(lines[0].0).as_secs_f64();
+        println!(
+            "  team size {team_size:>2}: {steps} steps in {seconds:.3} s = {:.0} steps/s ({:.0} MAV-steps/s)",
+            steps as f64 / seconds,
+            (steps * team_size as u64) as f64 / seconds
+        );
+    }
+    // Real time at 50 Hz: arrival times of /clock at a subscriber in this process.
+    let spec = mavteam_nodes::ros::NodeSpec { name: "mavteam_bench", namespace: "/", parameters: vec![], read_only: vec![] };
+    let mut peer = mavteam_nodes::ros::RosNode::with_args(
+        spec,
+        vec!["mavteam".into()],
+        mavteam_nodes::ros_args::domain_id_from_env()?,
+        mavteam_nodes::ros_args::localhost_only_from_env(),
+        None,
+        None,
+    )?;
+    let executor = Arc::new(smol::Executor::new());
+    peer.spawn_background(&executor)?;
+    let clock = peer.subscribe::<mavteam_msgs::rosgraph_msgs::Clock>("/clock", mavteam_nodes::ros::qos_state())?;
+    let arrivals = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let sink = arrivals.clone();
+    executor
+        .spawn(async move {
+            use futures::StreamExt;
+            let mut s = Box::pin(clock.async_stream());
+            while let Some(m) = s.next().await {
+                if let Ok((c, _)) = m {
+                    if let Ok(mut v) = sink.lock() {
+                        v.push((std::time::Instant::now(), c.clock));
+                    }
+                }
+            }
+        })
+        .detach();
+    let ex = executor.clone();
+    std::thread::spawn(move || smol::block_on(ex.run(futures::future::pending::<()>())));
+    let a = RunArgs { genome, team_size: 4, episodes: 2, mode: Mode::Realtime, ..RunArgs::default() };
+    let suite = launch(&a)?;
+    collect_episodes(&suite, 2, &stop)?;
+    drop(suite);
+    let v = arrivals.lock().map_err(|_| anyhow::anyhow!("lock"))?.clone();
+    // One arrival per distinct stamp (the sim publishes /clock once per tick).
+    let mut ticks: Vec<std::time::Instant> = Vec::new();
+    let mut last = None;
+    for (t, stamp) in v {
+        if Some(stamp) != last {
+            ticks.push(t);
+            last = Some(stamp);
+        }
+    }
+    let mut intervals: Vec<f64> = ticks.windows(2).map(|w| w[1].duration_since(w[0]).as_secs_f64() * 1e3).collect();
+    if intervals.len() < 10 {
+        bail!("only {} /clock ticks seen in real time", ticks.len());
+    }
+    intervals.sort_by(f64::total_cmp);
+    let n = intervals.len();
+    let mean = intervals.iter().sum::<f64>() / n as f64;
+    let sd = (intervals.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64).sqrt();
+    let p = |q: f64| intervals[((n - 1) as f64 * q).round() as usize];
+    println!(
+        "real time, 4 MAVs at 50 Hz (target 20 ms), {n} tick intervals at a /clock subscriber: mean {mean:.3} ms, sd {sd:.3} ms, p1 {:.3} ms, median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
+        p(0.01),
+        p(0.5),
+        p(0.99),
+        intervals[n - 1]
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let args = match cli.command {
-        Some(Cmd::Run(a)) => a,
-        None => RunArgs::default(),
+    let result = match cli.command {
+        Some(Cmd::Run(a)) => run(a),
+        None => run(RunArgs::default()),
+        Some(Cmd::Bench { episodes, genome }) => bench(episodes, genome),
     };
-    match run(args) {
+    match result {
         Ok(code) => code,
         Err(e) => {
             eprintln!("mavteam: error: {e:#}");
