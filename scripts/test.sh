@@ -12,6 +12,7 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   echo "== build (registries reachable here)"
   cargo fetch --locked 2>/dev/null || cargo fetch
   cargo test --workspace --no-run --quiet
+  cargo build --workspace --release --quiet   # the interop tests drive the release binaries
   if [[ -x scripts/setup-python.sh ]]; then
     scripts/setup-python.sh
   fi
@@ -33,3 +34,5 @@ if tail -n +3 /proc/self/net/dev | cut -d: -f1 | tr -d " " | grep -vx lo | grep 
 fi
 [[ "${1:-}" == "--" ]] && shift
 cargo test --workspace --offline "$@"
+echo "== interop tests against real rclpy and Cyclone DDS (pytest)"
+MAVTEAM_BIN_DIR="$here/target/release" .venv/bin/python -m pytest -q -p no:cacheprovider tests/interop
