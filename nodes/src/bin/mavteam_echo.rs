@@ -1,0 +1,38 @@
+//! `mavteam_echo`: republishes every std_msgs/msg/Header from `ping` on `pong`, unchanged; the Rust
+//! side of the round-trip latency benchmark (tests/interop/bench_pingpong.py).
+use std::sync::Arc;
+
+use anyhow::Result;
+use futures::StreamExt;
+use mavteam_msgs::std_msgs::Header;
+use mavteam_nodes::ros::{qos_state, NodeSpec, RosNode};
+
+async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> Result<()> {
+    node.spawn_background(&executor)?;
+    let pong = node.publisher::<Header>("pong", qos_state())?;
+    let ping = node.subscribe::<Header>("ping", qos_state())?;
+    let mut pings = Box::pin(ping.async_stream());
+    while let Some(m) = pings.next().await {
+        match m {
+            Ok((h, _)) => {
+                if let Err(e) = pong.publish(h) {
+                    node.logger.warn(&format!("pong failed: {e:?}"));
+                }
+            }
+            Err(e) => node.logger.warn(&format!("ping: malformed message dropped: {e:?}")),
+        }
+    }
+    Ok(())
+}
+
+fn main() {
+    let result = (|| {
+        let node = RosNode::new(NodeSpec { name: "mavteam_echo", namespace: "/", parameters: vec![], read_only: vec![] }, None, None)?;
+        let executor = Arc::new(smol::Executor::new());
+        mavteam_nodes::ros::run_node(executor.clone(), run(node, executor))
+    })();
+    if let Err(e) = result {
+        eprintln!("mavteam_echo: error: {e:#}");
+        std::process::exit(1);
+    }
+}
