@@ -24,7 +24,8 @@ pub enum NoDetonation {
     WholeSet,
 }
 
-/// Fitness settings beyond the paper are added by later issues; these are the paper's.
+/// Equation (1)'s settings, plus two terms beyond the paper (off by default). Terms at their
+/// default are left out of the serialised settings, so a paper-exact config hashes as before.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct FitnessSettings {
@@ -32,11 +33,22 @@ pub struct FitnessSettings {
     pub no_detonation: NoDetonation,
     /// alpha of a test (or set) without detonation, GU. Paper: 1386.54.
     pub no_detonation_distance_gu: f64,
+    /// Beyond the paper: added to f times the share of the tests that hit (fitness points). Default 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub success_bonus: f64,
+    /// Beyond the paper: subtracted from f per MAV that exited, averaged over the tests (fitness points
+    /// per MAV). Default 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub exit_penalty: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl Default for FitnessSettings {
     fn default() -> Self {
-        FitnessSettings { no_detonation: NoDetonation::PerTest, no_detonation_distance_gu: ARENA_DIAGONAL_GU }
+        FitnessSettings { no_detonation: NoDetonation::PerTest, no_detonation_distance_gu: ARENA_DIAGONAL_GU, success_bonus: 0.0, exit_penalty: 0.0 }
     }
 }
 
@@ -118,7 +130,14 @@ pub fn evaluate_tests(tests: &[TestSummary], settings: &FitnessSettings) -> Team
         NoDetonation::WholeSet if detonating_tests == 0 => (settings.no_detonation_distance_gu, 0.0),
         NoDetonation::WholeSet => (sum_d / detonating_tests as f64, sum_e / detonating_tests as f64),
     };
-    TeamEvaluation { fitness: -alpha + beta, alpha, beta, tests: tests.len() as u32, successes, causes, mav_steps }
+    let mut fitness = -alpha + beta;
+    if settings.success_bonus != 0.0 {
+        fitness += settings.success_bonus * successes as f64 / n;
+    }
+    if settings.exit_penalty != 0.0 {
+        fitness -= settings.exit_penalty * causes[Cause::Exited.index()] as f64 / n;
+    }
+    TeamEvaluation { fitness, alpha, beta, tests: tests.len() as u32, successes, causes, mav_steps }
 }
 
 /// Fly a team (clones of `network`) through one test per seed and score it.
@@ -144,6 +163,19 @@ mod tests {
         assert_eq!(e.fitness, -e.alpha + e.beta);
         assert_eq!(e.successes, 1);
         assert_eq!(e.mav_steps, 20);
+    }
+
+    #[test]
+    fn success_bonus_and_exit_penalty() {
+        let mut hit = test(Some((10.0, 800)));
+        hit.causes[Cause::Exited.index()] = 2;
+        let settings = FitnessSettings { success_bonus: 2000.0, exit_penalty: 100.0, ..Default::default() };
+        let e = evaluate_tests(&[hit, test(None)], &settings);
+        let paper = evaluate_tests(&[hit, test(None)], &FitnessSettings::default());
+        assert_eq!(e.fitness, paper.fitness + 2000.0 * 0.5 - 100.0 * 2.0 / 2.0);
+        // At their defaults the new terms leave the serialised settings as the paper's.
+        let json = serde_json::to_string(&FitnessSettings::default()).unwrap();
+        assert!(!json.contains("success_bonus") && !json.contains("exit_penalty"), "{json}");
     }
 
     #[test]

@@ -41,6 +41,22 @@ pub struct GaSettings {
     /// Episodes on which each replication's final best genome is validated to choose the overall
     /// best (seeds derived from `seed`, disjoint from `mav-evolve evaluate`'s). Default 200.
     pub validation_episodes: u32,
+    /// Beyond the paper: start the MAVs closer to the central area in early generations. Default
+    /// none (absent from the serialised config).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub curriculum: Option<Curriculum>,
+}
+
+/// A curriculum on the start positions: in generation g < `generations`, the corners' inset from the
+/// side walls is `start_inset_gu` moved linearly towards the scenario's own `start_inset_gu`; from
+/// generation `generations` on, the scenario as configured.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Curriculum {
+    /// Generations over which the start positions move out to the corners.
+    pub generations: u32,
+    /// Inset from the side walls at generation 0, GU (e.g. 300: about 100-200 GU from the area).
+    pub start_inset_gu: f64,
 }
 
 impl Default for GaSettings {
@@ -60,6 +76,7 @@ impl Default for GaSettings {
             replications: 5,
             checkpoint_every: 25,
             validation_episodes: 200,
+            curriculum: None,
         }
     }
 }
@@ -104,10 +121,34 @@ impl EvolutionConfig {
                 return Err(ModelError::setting(field, format!("expected a finite number >= 0, got {v}")));
             }
         }
+        if let Some(c) = &g.curriculum {
+            let start = ScenarioSettings { start_inset_gu: c.start_inset_gu, ..self.scenario.clone() };
+            start.validate().map_err(|e| ModelError::setting("ga.curriculum.start_inset_gu", e.to_string()))?;
+            if c.generations == 0 {
+                return Err(ModelError::setting("ga.curriculum.generations", "expected > 0 (or no curriculum)".into()));
+            }
+        }
+        for (field, v) in [("fitness.success_bonus", self.fitness.success_bonus), ("fitness.exit_penalty", self.fitness.exit_penalty)] {
+            if !v.is_finite() {
+                return Err(ModelError::setting(field, format!("expected a finite number, got {v}")));
+            }
+        }
         if !self.fitness.no_detonation_distance_gu.is_finite() {
             return Err(ModelError::setting("fitness.no_detonation_distance_gu", "expected a finite number".into()));
         }
         Ok(())
+    }
+
+    /// The scenario the GA evaluates generation `generation` in (the curriculum's, early on).
+    pub fn scenario_for(&self, generation: u32) -> ScenarioSettings {
+        let mut s = self.scenario.clone();
+        if let Some(c) = &self.ga.curriculum {
+            if generation < c.generations {
+                let progress = generation as f64 / c.generations as f64;
+                s.start_inset_gu = c.start_inset_gu + (self.scenario.start_inset_gu - c.start_inset_gu) * progress;
+            }
+        }
+        s
     }
 
     /// The config as a JSON value (recorded in genome provenance and hashed).

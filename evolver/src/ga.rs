@@ -35,6 +35,7 @@ pub fn initial_population(config: &EvolutionConfig, replication: u32) -> Vec<Gen
 
 /// Evaluate every team of a generation (in parallel; order of the result = team order).
 pub fn evaluate_generation(config: &EvolutionConfig, replication: u32, generation: u32, population: &[Genes]) -> Vec<TeamEvaluation> {
+    let scenario = config.scenario_for(generation);
     population
         .par_iter()
         .enumerate()
@@ -43,7 +44,7 @@ pub fn evaluate_generation(config: &EvolutionConfig, replication: u32, generatio
             let tests: Vec<TestSummary> = (0..config.ga.tests_per_team)
                 .map(|test| {
                     let seed = test_seed(config.ga.seed, replication, generation, team, test);
-                    TestSummary::of(&run_episode(&config.scenario, &network, seed, None))
+                    TestSummary::of(&run_episode(&scenario, &network, seed, None))
                 })
                 .collect();
             evaluate_tests(&tests, &config.fitness)

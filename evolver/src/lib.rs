@@ -1,5 +1,6 @@
 //! mavteam-evolver: the offline GA over mavteam-core, plus the command-line tools around it.
 
+pub mod ablate;
 pub mod bench;
 pub mod config;
 pub mod evaluate;
@@ -7,4 +8,4 @@ pub mod ga;
 pub mod plot;
 pub mod run;
 
-pub use config::{EvolutionConfig, GaSettings};
+pub use config::{Curriculum, EvolutionConfig, GaSettings};

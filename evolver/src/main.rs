@@ -106,6 +106,23 @@ enum Command {
         #[arg(long)]
         settings: Option<PathBuf>,
     },
+    /// Evolve each config, fly every replication's best on held-out episodes, print a Markdown table.
+    Ablate {
+        /// Evolution configs (one row each).
+        configs: Vec<PathBuf>,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 1000)]
+        episodes: u64,
+        /// First held-out seed.
+        #[arg(long, default_value_t = 1_000_000)]
+        seed: u64,
+        /// Team size flown in the held-out episodes.
+        #[arg(long, default_value_t = 4)]
+        team_size: usize,
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Draw Figs. 4-8 (and 10 for one-MAV runs) from an evolve folder into DIR/plots/.
     Plot { dir: PathBuf },
     /// Measure MAV-steps per second of real evolution generations.
@@ -220,6 +237,18 @@ fn run(cli: Cli) -> Result<()> {
             let settings = scenario(settings.as_deref(), team_size)?;
             let network = GenomeFile::load(&genome)?.network();
             print_json(&evaluate::evaluate(&settings, &network, seed, episodes))
+        }
+        Command::Ablate { configs, out, episodes, seed, team_size, quiet } => {
+            if configs.is_empty() || episodes == 0 {
+                bail!("ablate: give at least one config and --episodes >= 1");
+            }
+            let o = mavteam_evolver::ablate::AblationOptions { out, episodes, first_seed: seed, team_size, progress: !quiet };
+            let rows = mavteam_evolver::ablate::ablate(&configs, &o)?;
+            let table = mavteam_evolver::ablate::markdown(&rows, &o);
+            std::fs::write(o.out.join("ablation.md"), &table).with_context(|| format!("writing {}", o.out.join("ablation.md").display()))?;
+            std::fs::write(o.out.join("ablation.json"), serde_json::to_string_pretty(&rows)?)?;
+            print!("{table}");
+            Ok(())
         }
         Command::Plot { dir } => {
             for f in plot::plot_run(&dir)? {
