@@ -175,6 +175,16 @@ fn alive(pid: u32) -> bool {
     std::fs::read_to_string(format!("/proc/{pid}/stat")).map(|s| !s[s.rfind(')').unwrap_or(0)..].trim_start_matches(") ").starts_with('Z')).unwrap_or(false)
 }
 
+/// Within 5 s every pid in `kids` is gone (or a zombie).
+fn assert_all_stopped(kids: &[u32], when: &str) {
+    let deadline = Instant::now() + Duration::from_secs(5);
+    while kids.iter().any(|&k| alive(k)) && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let left: Vec<&u32> = kids.iter().filter(|&&k| alive(k)).collect();
+    assert!(left.is_empty(), "children still running {when}: {left:?}");
+}
+
 fn start_launcher(domain: u16) -> std::process::Child {
     command(&bin("mavteam"), domain).args(["run", "--episodes", "1000", "--team-size", "2"]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap()
 }
@@ -213,12 +223,7 @@ fn launcher_stops_every_child_on_sigterm() {
     }
     let status = wait_exit(&mut launcher, Duration::from_secs(15));
     assert!(!status.success(), "stopped by a signal: not a normal end");
-    let deadline = Instant::now() + Duration::from_secs(5);
-    while kids.iter().any(|&k| alive(k)) && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    let left: Vec<u32> = kids.into_iter().filter(|&k| alive(k)).collect();
-    assert!(left.is_empty(), "children still running after SIGTERM: {left:?}");
+    assert_all_stopped(&kids, "after SIGTERM to the launcher");
 }
 
 #[test]
@@ -239,11 +244,7 @@ fn launcher_reports_a_crashed_child() {
     let mut stderr = String::new();
     std::io::Read::read_to_string(launcher.stderr.as_mut().unwrap(), &mut stderr).unwrap();
     assert!(stderr.contains("mav_1") && stderr.contains("killed by a signal"), "the report names the child: {stderr}");
-    let deadline = Instant::now() + Duration::from_secs(5);
-    while kids.iter().any(|&k| alive(k)) && Instant::now() < deadline {
-        std::thread::sleep(Duration::from_millis(50));
-    }
-    assert!(kids.iter().all(|&k| !alive(k)), "the other children were stopped");
+    assert_all_stopped(&kids, "after a child crashed");
 }
 
 #[test]

@@ -50,7 +50,8 @@ pub fn ablate(configs: &[PathBuf], o: &AblationOptions) -> Result<Vec<AblationRo
         let dir = o.out.join(&name);
         let opts = RunOptions { out: dir.clone(), resume: true, progress: o.progress, timing: true, stop_after: None, only_replication: None };
         evolve(&config, &opts).with_context(|| format!("evolving {}", path.display()))?;
-        let replications = (0..config.ga.replications).map(|r| held_out(&dir.join(format!("rep_{r}/best.genome.json")), &config, o)).collect::<Result<Vec<_>>>()?;
+        let replications =
+            (0..config.ga.replications).map(|r| held_out(&dir.join(format!("rep_{r}/best.genome.json")), &config, o)).collect::<Result<Vec<_>>>()?;
         let pooled_successes = replications.iter().map(|h| h.successes).sum();
         let pooled_episodes = replications.iter().map(|h| h.episodes).sum();
         let best_genome = dir.join("best.genome.json");
