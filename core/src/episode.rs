@@ -291,7 +291,7 @@ pub fn run_episode(settings: &ScenarioSettings, network: &Network, seed: u64, mu
         }
         world.step(&commands);
     }
-    if let Some(o) = observer.as_deref_mut() {
+    if let Some(o) = observer {
         o.observe(&world, None);
     }
     world

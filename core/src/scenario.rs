@@ -228,7 +228,7 @@ mod tests {
                 let (f, _, _) = body_axes(st.attitude);
                 assert!(f.z.abs() < 1e-12, "level start");
                 let to_centre = horizontal_angle_deg(f, st.position, s.arena_centre());
-                assert!(to_centre < 1e-9 || to_centre > 360.0 - 1e-9, "facing the centre: {to_centre}");
+                assert!(!(1e-9..=360.0 - 1e-9).contains(&to_centre), "facing the centre: {to_centre}");
             }
         }
     }

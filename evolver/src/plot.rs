@@ -65,7 +65,8 @@ where
     area.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let x_max = data.iter().flatten().map(|p| p.0).fold(1.0, f64::max);
     let (mut y_min, mut y_max) = data.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
-    if !(y_max > y_min) {
+    // A flat (or NaN-free empty) series still needs a non-empty range.
+    if y_max.partial_cmp(&y_min) != Some(std::cmp::Ordering::Greater) {
         y_min -= 1.0;
         y_max += 1.0;
     }

@@ -19,7 +19,7 @@ struct Cdr(Vec<u8>);
 
 impl Cdr {
     fn align(mut self, n: usize) -> Self {
-        while self.0.len() % n != 0 {
+        while !self.0.len().is_multiple_of(n) {
             self.0.push(0);
         }
         self
@@ -28,42 +28,42 @@ impl Cdr {
         self.0.push(v);
         self
     }
-    fn u32(mut self, v: u32) -> Self {
+    fn u32(self, v: u32) -> Self {
         let mut s = self.align(4);
         s.0.extend(v.to_le_bytes());
         s
     }
-    fn i32(mut self, v: i32) -> Self {
+    fn i32(self, v: i32) -> Self {
         let mut s = self.align(4);
         s.0.extend(v.to_le_bytes());
         s
     }
-    fn u64(mut self, v: u64) -> Self {
+    fn u64(self, v: u64) -> Self {
         let mut s = self.align(8);
         s.0.extend(v.to_le_bytes());
         s
     }
-    fn f32(mut self, v: f32) -> Self {
+    fn f32(self, v: f32) -> Self {
         let mut s = self.align(4);
         s.0.extend(v.to_le_bytes());
         s
     }
-    fn f64(mut self, v: f64) -> Self {
+    fn f64(self, v: f64) -> Self {
         let mut s = self.align(8);
         s.0.extend(v.to_le_bytes());
         s
     }
     /// ROS string: u32 length including the NUL, bytes, NUL.
-    fn string(mut self, s: &str) -> Self {
+    fn string(self, s: &str) -> Self {
         let mut c = self.u32(s.len() as u32 + 1);
         c.0.extend(s.as_bytes());
         c.0.push(0);
         c
     }
-    fn time(mut self, sec: i32, nanosec: u32) -> Self {
+    fn time(self, sec: i32, nanosec: u32) -> Self {
         self.i32(sec).u32(nanosec)
     }
-    fn header(mut self, sec: i32, nanosec: u32, frame: &str) -> Self {
+    fn header(self, sec: i32, nanosec: u32, frame: &str) -> Self {
         self.time(sec, nanosec).string(frame)
     }
 }

@@ -290,7 +290,7 @@ impl Sim {
             self.publish_mav(world, i, episode, stamp);
         }
         let every = self.params.markers_every.max(1);
-        if world.step % every == 0 || world.ended || self.params.mode == Mode::Realtime {
+        if world.step.is_multiple_of(every) || world.ended || self.params.mode == Mode::Realtime {
             warn_publish(&self.node, "/sim/markers", self.io.markers.publish(convert::markers(world, stamp)));
         }
     }
