@@ -323,18 +323,18 @@ impl RosNode {
             .detach();
         if let Some(sub) = self.clock_sub.take() {
             let sim = self.clock.sim.clone();
-            executor
-                .spawn(async move {
-                    let mut stream = Box::pin(sub.async_stream());
-                    while let Some(msg) = stream.next().await {
-                        if let Ok((c, _)) = msg {
-                            if let Ok(mut t) = sim.lock() {
-                                *t = Some(c.clock);
-                            }
-                        }
+            let logger = self.logger.clone();
+            spawn_forward(
+                executor,
+                sub,
+                move |c: Clock| {
+                    if let Ok(mut t) = sim.lock() {
+                        *t = Some(c.clock);
                     }
-                })
-                .detach();
+                    true
+                },
+                move |e| logger.warn(&format!("/clock: malformed message dropped: {e}")),
+            );
         }
         Ok(())
     }
@@ -368,6 +368,31 @@ impl RosNode {
     pub fn param_bool(&self, name: &str) -> bool {
         matches!(self.param(name), ParameterValue::Boolean(true))
     }
+}
+
+/// Hand every message of `sub` to `on_message` from a task on `executor`, until it returns false;
+/// messages that do not decode go to `on_error` (with what was wrong) and are dropped.
+pub fn spawn_forward<M: RosMessage>(
+    executor: &smol::Executor<'static>,
+    sub: Subscription<M>,
+    mut on_message: impl FnMut(M) -> bool + Send + 'static,
+    on_error: impl Fn(String) + Send + 'static,
+) {
+    executor
+        .spawn(async move {
+            let mut stream = Box::pin(sub.async_stream());
+            while let Some(m) = stream.next().await {
+                match m {
+                    Ok((msg, _)) => {
+                        if !on_message(msg) {
+                            break;
+                        }
+                    }
+                    Err(e) => on_error(format!("{e:?}")),
+                }
+            }
+        })
+        .detach();
 }
 
 /// Run a node's main future with its background tasks on one executor until the future ends, or

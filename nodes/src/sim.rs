@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _, Result};
-use futures::{FutureExt, StreamExt};
+use futures::FutureExt;
 use mavteam_core::{Command, ScenarioSettings, World};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
@@ -21,7 +21,7 @@ use mavteam_msgs::visualization_msgs::MarkerArray;
 use ros2_client::{ParameterValue, Publisher};
 
 use crate::convert;
-use crate::ros::{qos_latched, qos_state, NodeSpec, RosNode};
+use crate::ros::{qos_latched, qos_state, spawn_forward, NodeSpec, RosNode};
 
 /// How the sim advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -189,21 +189,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         let sub = node.subscribe::<MavCommand>(&format!("/mav_{i}/cmd"), qos_state())?;
         let tx = tx.clone();
         let logger = node.logger.clone();
-        executor
-            .spawn(async move {
-                let mut stream = Box::pin(sub.async_stream());
-                while let Some(m) = stream.next().await {
-                    match m {
-                        Ok((cmd, _)) => {
-                            if tx.send((i, cmd)).await.is_err() {
-                                break;
-                            }
-                        }
-                        Err(e) => logger.warn(&format!("/mav_{i}/cmd: malformed message dropped: {e:?}")),
-                    }
-                }
-            })
-            .detach();
+        spawn_forward(&executor, sub, move |cmd| tx.try_send((i, cmd)).is_ok(), move |e| logger.warn(&format!("/mav_{i}/cmd: malformed message dropped: {e}")));
     }
     let io = Io {
         clock: node.publisher("/clock", qos_state())?,

@@ -12,7 +12,6 @@ use std::process::{Child, Command, Stdio};
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use futures::StreamExt;
 use mavteam_core::{GenomeFile, Provenance, GENE_COUNT};
 use mavteam_msgs::RosMessage;
 use mavteam_nodes::ros::{qos_state, NodeSpec, RosNode};
@@ -225,18 +224,13 @@ impl Peer {
     pub fn subscribe_qos<M: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Inbox<M> {
         let sub = self.node.subscribe::<M>(topic, qos).unwrap();
         let (tx, rx) = smol::channel::unbounded();
-        self.executor
-            .spawn(async move {
-                let mut s = Box::pin(sub.async_stream());
-                while let Some(m) = s.next().await {
-                    if let Ok((msg, _)) = m {
-                        if tx.send(msg).await.is_err() {
-                            break;
-                        }
-                    }
-                }
-            })
-            .detach();
+        let name = topic.to_string();
+        mavteam_nodes::ros::spawn_forward(
+            &self.executor,
+            sub,
+            move |msg| tx.try_send(msg).is_ok(),
+            move |e| eprintln!("test peer: {name}: undecodable message: {e}"),
+        );
         Inbox { rx, topic: topic.to_string() }
     }
 

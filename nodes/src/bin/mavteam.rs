@@ -325,19 +325,17 @@ fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
     let clock = peer.subscribe::<mavteam_msgs::rosgraph_msgs::Clock>("/clock", mavteam_nodes::ros::qos_state())?;
     let arrivals = Arc::new(std::sync::Mutex::new(Vec::new()));
     let sink = arrivals.clone();
-    executor
-        .spawn(async move {
-            use futures::StreamExt;
-            let mut s = Box::pin(clock.async_stream());
-            while let Some(m) = s.next().await {
-                if let Ok((c, _)) = m {
-                    if let Ok(mut v) = sink.lock() {
-                        v.push((std::time::Instant::now(), c.clock));
-                    }
-                }
+    mavteam_nodes::ros::spawn_forward(
+        &executor,
+        clock,
+        move |c: mavteam_msgs::rosgraph_msgs::Clock| {
+            if let Ok(mut v) = sink.lock() {
+                v.push((std::time::Instant::now(), c.clock));
             }
-        })
-        .detach();
+            true
+        },
+        |e| eprintln!("/clock: malformed message dropped: {e}"),
+    );
     let ex = executor.clone();
     std::thread::spawn(move || smol::block_on(ex.run(futures::future::pending::<()>())));
     let a = RunArgs { genome, team_size: 4, episodes: 2, mode: Mode::Realtime, ..RunArgs::default() };
