@@ -132,6 +132,12 @@ enum Command {
         /// Generations to run per measurement.
         #[arg(long, default_value_t = 30)]
         generations: u32,
+        /// Override the config's team size.
+        #[arg(long)]
+        team_size: Option<usize>,
+        /// Override the population (parents = population / 10, 10 offspring each).
+        #[arg(long)]
+        population: Option<usize>,
     },
 }
 
@@ -256,8 +262,18 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Bench { config, generations } => {
-            let cfg = EvolutionConfig::load(&config)?;
+        Command::Bench { config, generations, team_size, population } => {
+            let mut cfg = EvolutionConfig::load(&config)?;
+            if let Some(k) = team_size {
+                cfg.scenario.team_size = k;
+            }
+            if let Some(p) = population {
+                cfg.ga.population = p;
+                cfg.ga.parents = (p / 10).max(1);
+                cfg.ga.offspring_per_parent = p / cfg.ga.parents;
+            }
+            cfg.validate().context("bench settings")?;
+            println!("team size {}, population {}, {generations} generations from scratch", cfg.scenario.team_size, cfg.ga.population);
             let all = rayon::current_num_threads();
             let one = bench::measure(&cfg, generations, 1)?;
             let many = bench::measure(&cfg, generations, all)?;
