@@ -168,9 +168,14 @@ fn scenario(settings: Option<&Path>, team_size: Option<usize>) -> Result<Scenari
     Ok(s)
 }
 
+/// One line on stdout; a closed pipe is an error to report, not a panic (println! would panic).
+fn emit(line: &str) -> Result<()> {
+    use std::io::Write;
+    writeln!(std::io::stdout().lock(), "{line}").context("writing to stdout")
+}
+
 fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
-    println!("{}", serde_json::to_string(value)?);
-    Ok(())
+    emit(&serde_json::to_string(value)?)
 }
 
 fn main() {
@@ -253,12 +258,12 @@ fn run(cli: Cli) -> Result<()> {
             let table = mavteam_evolver::ablate::markdown(&rows, &o);
             std::fs::write(o.out.join("ablation.md"), &table).with_context(|| format!("writing {}", o.out.join("ablation.md").display()))?;
             std::fs::write(o.out.join("ablation.json"), serde_json::to_string_pretty(&rows)?)?;
-            print!("{table}");
+            emit(table.trim_end())?;
             Ok(())
         }
         Command::Plot { dir } => {
             for f in plot::plot_run(&dir)? {
-                println!("{}", f.display());
+                emit(&f.display().to_string())?;
             }
             Ok(())
         }
@@ -273,12 +278,12 @@ fn run(cli: Cli) -> Result<()> {
                 cfg.ga.offspring_per_parent = p / cfg.ga.parents;
             }
             cfg.validate().context("bench settings")?;
-            println!("team size {}, population {}, {generations} generations from scratch", cfg.scenario.team_size, cfg.ga.population);
+            emit(&format!("team size {}, population {}, {generations} generations from scratch", cfg.scenario.team_size, cfg.ga.population))?;
             let all = rayon::current_num_threads();
             let one = bench::measure(&cfg, generations, 1)?;
             let many = bench::measure(&cfg, generations, all)?;
             for f in [&one, &many] {
-                println!(
+                emit(&format!(
                     "scalar path, {} thread(s): {:.2} M MAV-steps/s ({} MAV-steps in {:.2} s), {:.3} s/generation, projected {:.1} s per {}-generation replication",
                     f.threads,
                     f.mav_steps_per_s / 1e6,
@@ -287,9 +292,9 @@ fn run(cli: Cli) -> Result<()> {
                     f.seconds_per_generation,
                     f.projected_replication_s,
                     cfg.ga.generations
-                );
+                ))?;
             }
-            println!("thread scaling: {:.2}x on {all} threads", many.mav_steps_per_s / one.mav_steps_per_s);
+            emit(&format!("thread scaling: {:.2}x on {all} threads", many.mav_steps_per_s / one.mav_steps_per_s))?;
             print_json(&serde_json::json!({ "one_thread": one, "all_threads": many }))
         }
     }

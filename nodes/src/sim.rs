@@ -3,6 +3,7 @@
 //! arrived (re-sending the state to the ones that have not answered), then step. Real time: step at a
 //! fixed rate with the latest command of each MAV.
 
+use std::io::Write;
 use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -213,7 +214,11 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
     let mut episode = 0u32;
     while sim.params.episodes == 0 || episode < sim.params.episodes {
         let result = sim.run_episode(episode).await?;
-        println!("{}", serde_json::to_string(&convert::outcome_of(&result))?);
+        // stdout carries one JSON line per episode (the launcher reads it); a closed pipe is logged.
+        let line = serde_json::to_string(&convert::outcome_of(&result))?;
+        if let Err(e) = writeln!(std::io::stdout().lock(), "{line}") {
+            sim.node.logger.warn(&format!("stdout: {e}; episode result still on /sim/episode"));
+        }
         episode += 1;
     }
     // Let reliable writers deliver the last results before the participant goes away.

@@ -77,6 +77,12 @@ impl Default for RunArgs {
     }
 }
 
+/// One line on stdout; a closed pipe is an error to report, not a panic.
+fn out(line: &str) -> Result<()> {
+    use std::io::Write;
+    writeln!(std::io::stdout().lock(), "{line}").context("writing to stdout")
+}
+
 fn sibling(name: &str) -> Result<PathBuf> {
     let me = std::env::current_exe().context("locating the mavteam executable")?;
     let p = me.with_file_name(name);
@@ -257,7 +263,7 @@ fn run(a: RunArgs) -> Result<ExitCode> {
         }
         match rx.recv_timeout(Duration::from_millis(100)) {
             Ok(Event::Episode(line)) => {
-                println!("{line}");
+                out(&line)?;
                 episodes_seen += 1;
             }
             Ok(Event::Exited(name, code)) => {
@@ -296,7 +302,7 @@ fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
     if episodes < 2 {
         bail!("--episodes: expected at least 2 (the first is not timed)");
     }
-    println!("lockstep over DDS, genome {}, {episodes} episodes per team size (first untimed):", genome.display());
+    out(&format!("lockstep over DDS, genome {}, {episodes} episodes per team size (first untimed):", genome.display()))?;
     for team_size in [1usize, 4, 16] {
         let a = RunArgs { genome: genome.clone(), team_size, episodes, ..RunArgs::default() };
         let suite = launch(&a)?;
@@ -304,11 +310,11 @@ fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
         drop(suite);
         let steps: u64 = lines[1..].iter().map(|(_, v)| v["steps"].as_u64().unwrap_or(0)).sum();
         let seconds = lines.last().map(|l| l.0).unwrap_or_else(std::time::Instant::now).duration_since(lines[0].0).as_secs_f64();
-        println!(
+        out(&format!(
             "  team size {team_size:>2}: {steps} steps in {seconds:.3} s = {:.0} steps/s ({:.0} MAV-steps/s)",
             steps as f64 / seconds,
             (steps * team_size as u64) as f64 / seconds
-        );
+        ))?;
     }
     // Real time at 50 Hz: arrival times of /clock at a subscriber in this process.
     let spec = mavteam_nodes::ros::NodeSpec { name: "mavteam_bench", namespace: "/", parameters: vec![], read_only: vec![] };
@@ -361,13 +367,13 @@ fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
     let mean = intervals.iter().sum::<f64>() / n as f64;
     let sd = (intervals.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64).sqrt();
     let p = |q: f64| intervals[((n - 1) as f64 * q).round() as usize];
-    println!(
+    out(&format!(
         "real time, 4 MAVs at 50 Hz (target 20 ms), {n} tick intervals at a /clock subscriber: mean {mean:.3} ms, sd {sd:.3} ms, p1 {:.3} ms, median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
         p(0.01),
         p(0.5),
         p(0.99),
         intervals[n - 1]
-    );
+    ))?;
     Ok(ExitCode::SUCCESS)
 }
 
