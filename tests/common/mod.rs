@@ -168,6 +168,7 @@ impl Drop for Procs {
 pub struct Peer {
     pub node: RosNode,
     executor: Arc<smol::Executor<'static>>,
+    param_clients: std::collections::HashMap<String, ros2_client::service::Client<SetParametersRequest, SetParametersResponse>>,
 }
 
 /// Messages of one subscription.
@@ -214,7 +215,7 @@ impl Peer {
         let ex = executor.clone();
         std::thread::spawn(move || smol::block_on(ex.run(futures::future::pending::<()>())));
         node.spawn_background(&executor).unwrap();
-        Peer { node, executor }
+        Peer { node, executor, param_clients: Default::default() }
     }
 
     pub fn subscribe<M: RosMessage>(&mut self, topic: &str) -> Inbox<M> {
@@ -238,36 +239,42 @@ impl Peer {
         self.node.publisher::<M>(topic, qos_state()).unwrap()
     }
 
-    /// `ros2 param set NODE NAME VALUE`: (successful, reason).
+    /// `ros2 param set NODE NAME VALUE`: (successful, reason). One client per node, kept; a request
+    /// whose answer does not come within 5 s is sent again (a fresh client's response reader may not
+    /// be matched by the server yet, and DDS drops the answer), up to 20 s in all.
     pub fn set_parameter(&mut self, node: &str, name: &str, value: ParameterValue) -> (bool, String) {
-        let qos = QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 });
-        let client = self
-            .node
-            .node
-            .create_client::<SetParametersRequest, SetParametersResponse>(
-                ServiceMapping::Enhanced,
-                &Name::new(node, "set_parameters").unwrap(),
-                &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
-                qos.clone(),
-                qos,
-            )
-            .unwrap();
-        let request = SetParametersRequest { parameter: vec![Parameter { name: name.into(), value }.into()] };
+        if !self.param_clients.contains_key(node) {
+            let qos = QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 });
+            let client = self
+                .node
+                .node
+                .create_client::<SetParametersRequest, SetParametersResponse>(
+                    ServiceMapping::Enhanced,
+                    &Name::new(node, "set_parameters").unwrap(),
+                    &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
+                    qos.clone(),
+                    qos,
+                )
+                .unwrap();
+            self.param_clients.insert(node.to_string(), client);
+        }
+        let client = &self.param_clients[node];
         let node_ref = &self.node.node;
+        let deadline = Instant::now() + Duration::from_secs(20);
         smol::block_on(async {
-            let call = async {
-                client.wait_for_service(node_ref).await;
+            client.wait_for_service(node_ref).await;
+            while Instant::now() < deadline {
+                let request = SetParametersRequest { parameter: vec![Parameter { name: name.into(), value: value.clone() }.into()] };
                 let id = client.async_send_request(request).await.expect("sending set_parameters");
-                client.async_receive_response(id).await.expect("set_parameters response")
-            };
-            futures::select! {
-                r = futures::FutureExt::fuse(call) => {
-                    let r: SetParametersResponse = r;
-                    let first = &r.results[0];
-                    (first.successful, first.reason.clone())
+                futures::select! {
+                    r = futures::FutureExt::fuse(client.async_receive_response(id)) => {
+                        let r: SetParametersResponse = r.expect("set_parameters response");
+                        return (r.results[0].successful, r.results[0].reason.clone());
+                    }
+                    _ = futures::FutureExt::fuse(smol::Timer::after(Duration::from_secs(5))) => {}
                 }
-                _ = futures::FutureExt::fuse(smol::Timer::after(Duration::from_secs(20))) => panic!("{node}/set_parameters did not answer within 20 s"),
             }
+            panic!("{node}/set_parameters did not answer within 20 s (4 requests)")
         })
     }
 }
