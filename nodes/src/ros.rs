@@ -395,6 +395,22 @@ pub fn spawn_forward<M: RosMessage>(
         .detach();
 }
 
+/// The whole `main()` of a node binary: build the node, run `body` with it on an executor until the
+/// body ends or SIGINT/SIGTERM arrives; any error goes to stderr as `BINARY: error: ...`, exit 1.
+pub fn node_main<Fut>(binary: &str, build: impl FnOnce() -> Result<RosNode>, body: impl FnOnce(RosNode, Arc<smol::Executor<'static>>) -> Fut)
+where
+    Fut: std::future::Future<Output = Result<()>> + Send + 'static,
+{
+    let result = build().and_then(|node| {
+        let executor = Arc::new(smol::Executor::new());
+        run_node(executor.clone(), body(node, executor))
+    });
+    if let Err(e) = result {
+        eprintln!("{binary}: error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
 /// Run a node's main future with its background tasks on one executor until the future ends, or
 /// until SIGINT/SIGTERM (then `Ok`).
 pub fn run_node<F>(executor: Arc<smol::Executor<'static>>, main: F) -> Result<()>

@@ -2,16 +2,14 @@
 use std::sync::{Arc, Mutex};
 
 use mavteam_nodes::controller;
+use mavteam_nodes::ros::{node_main, RosNode};
 
 fn main() {
-    let result = (|| {
-        let pending = Arc::new(Mutex::new(None));
-        let node = mavteam_nodes::ros::RosNode::new(controller::spec(), Some(controller::validator()), Some(controller::on_set(pending.clone())))?;
-        let executor = Arc::new(smol::Executor::new());
-        mavteam_nodes::ros::run_node(executor.clone(), controller::run(node, executor, pending))
-    })();
-    if let Err(e) = result {
-        eprintln!("mav_controller: error: {e:#}");
-        std::process::exit(1);
-    }
+    let pending = Arc::new(Mutex::new(None));
+    let slot = pending.clone();
+    node_main(
+        "mav_controller",
+        || RosNode::new(controller::spec(), Some(controller::validator()), Some(controller::on_set(slot))),
+        |node, ex| controller::run(node, ex, pending),
+    );
 }

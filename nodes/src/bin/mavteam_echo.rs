@@ -26,13 +26,6 @@ async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> Resul
 }
 
 fn main() {
-    let result = (|| {
-        let node = RosNode::new(NodeSpec { name: "mavteam_echo", namespace: "/", parameters: vec![], read_only: vec![] }, None, None)?;
-        let executor = Arc::new(smol::Executor::new());
-        mavteam_nodes::ros::run_node(executor.clone(), run(node, executor))
-    })();
-    if let Err(e) = result {
-        eprintln!("mavteam_echo: error: {e:#}");
-        std::process::exit(1);
-    }
+    let spec = || NodeSpec { name: "mavteam_echo", namespace: "/", parameters: vec![], read_only: vec![] };
+    mavteam_nodes::ros::node_main("mavteam_echo", || RosNode::new(spec(), None, None), run);
 }
