@@ -6,4 +6,5 @@
     mav_id: -1                # MAV index; -1 = from the namespace /mav_N
     settings_file: ""         # scenario settings (for the Table II reading); "" = the paper's scenario
     wait_for_target: true     # answer a step only once the target broadcast for it has arrived
-    target_timeout_ms: 200    # ... or after this long, with the latest broadcast
+    target_timeout_ms: 500    # ... or after this long, with the latest broadcast (within an episode the target
+                              # does not move, so only an episode's first step can be affected)

@@ -31,7 +31,7 @@ pub fn spec() -> NodeSpec {
             ("mav_id", ParameterValue::Integer(-1)),
             ("settings_file", ParameterValue::String(String::new())),
             ("wait_for_target", ParameterValue::Boolean(true)),
-            ("target_timeout_ms", ParameterValue::Integer(200)),
+            ("target_timeout_ms", ParameterValue::Integer(500)),
         ],
         read_only: vec!["mav_id", "settings_file"],
     }
