@@ -30,8 +30,10 @@ def test_rclpy_echoes_our_interfaces_and_sees_the_genome_swap(ros, procs):
            "mavs": [{"id": m.id, "cause": m.cause, "steps": m.steps, "energy": m.energy_fu,
                      "position": [m.position.x, m.position.y, m.position.z]} for m in r.mavs]}
     assert got == want
-    assert cmds and all(-1.0 <= c.yaw <= 1.0 and c.header.frame_id == "mav_0/base_link" for c in cmds)
-    assert any(s.state == MavStatus.STATE_FLYING for s in status)
+    # The episodes go on (episodes:=0): commands and status keep coming even if rclpy matched late.
+    ros.wait_for(lambda: len(cmds) > 10, 30, "MavCommand messages on /mav_0/cmd in rclpy")
+    assert all(-1.0 <= c.yaw <= 1.0 and c.header.frame_id == "mav_0/base_link" for c in cmds)
+    ros.wait_for(lambda: any(s.state == MavStatus.STATE_FLYING for s in status), 30, "a MavStatus of a flying MAV in rclpy")
     first = ros.wait_for(lambda: genomes[-1] if genomes else None, 30, "the latched GenomeInfo")
     assert first.genome_file.endswith("default.genome.json") and len(first.genes) == 29
     assert json.loads(first.provenance_json)["settings_hash"].startswith("sha256:")
