@@ -358,3 +358,26 @@ fn malformed_and_out_of_range_commands_are_dropped_or_clamped_with_a_log_line() 
     );
     assert_eq!(serde_json::to_string(&outcome_of(&result)).unwrap(), serde_json::to_string(&offline.outcome()).unwrap());
 }
+
+#[test]
+fn ros_command_line_remaps_renames_and_params_files_on_real_processes() {
+    use mavteam_msgs::rcl_interfaces::Log;
+    let domain = 121;
+    let dir = TempDir::new("cmdline");
+    let params = dir.0.join("p.yaml");
+    std::fs::write(&params, "/**:\n  ros__parameters:\n    noise_std_gu: 9.0\n/satellite:\n  ros__parameters:\n    latency_s: 0.5\n").unwrap();
+    let mut peer = Peer::new(domain);
+    let rosout = peer.subscribe::<Log>("/rosout");
+    let remapped = peer.subscribe::<MavCommand>("/elsewhere/cmd");
+    let mut procs = Procs::new(domain);
+    procs.start("mav_sim", "mav_sim", &["-p", "team_size:=1", "-p", "episodes:=0", "-p", "startup_wait_s:=0.0", "-p", "lockstep_timeout_ms:=100"]);
+    let p = params.display().to_string();
+    procs.start("target_tracker", "target_tracker", &["-r", "__node:=satellite", "--params-file", &p]);
+    procs.start("mav_0", "mav_controller", &["-r", "__ns:=/mav_0", "-r", "cmd:=/elsewhere/cmd"]);
+    // The renamed tracker read both sections of the file; the remapped controller publishes elsewhere.
+    rosout.until(Duration::from_secs(30), "the renamed tracker's start-up line with the file's values", |l| {
+        l.name == "satellite" && l.msg.contains("noise 9 GU") && l.msg.contains("latency 0.5 s")
+    });
+    let c = remapped.next(Duration::from_secs(30), "the controller's commands on the remapped topic");
+    assert_eq!(c.header.frame_id, "mav_0/base_link");
+}
