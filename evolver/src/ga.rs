@@ -3,9 +3,8 @@
 //! Every random draw comes from a seed derived from (run seed, replication, generation, team, test),
 //! never from shared state, so a generation's result is the same for any thread count or order.
 
-use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::rng::{derive_seed, ModelRng};
-use mavteam_core::{run_episode, Cause, Network, TeamEvaluation, GENE_COUNT};
+use mavteam_core::{evaluate_team, Cause, Network, TeamEvaluation, GENE_COUNT};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -40,14 +39,8 @@ pub fn evaluate_generation(config: &EvolutionConfig, replication: u32, generatio
         .par_iter()
         .enumerate()
         .map(|(team, genes)| {
-            let network = Network::new(*genes);
-            let tests: Vec<TestSummary> = (0..config.ga.tests_per_team)
-                .map(|test| {
-                    let seed = test_seed(config.ga.seed, replication, generation, team, test);
-                    TestSummary::of(&run_episode(&scenario, &network, seed, None))
-                })
-                .collect();
-            evaluate_tests(&tests, &config.fitness)
+            let seeds: Vec<u64> = (0..config.ga.tests_per_team).map(|test| test_seed(config.ga.seed, replication, generation, team, test)).collect();
+            evaluate_team(&scenario, &Network::new(*genes), &seeds, &config.fitness)
         })
         .collect()
 }
