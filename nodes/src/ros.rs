@@ -141,9 +141,6 @@ impl Logger {
     pub fn warn(&self, msg: &str) {
         self.log(Level::Warn, msg)
     }
-    pub fn error(&self, msg: &str) {
-        self.log(Level::Error, msg)
-    }
 }
 
 /// The node's notion of now: wall time, or the latest `/clock` when `use_sim_time` is true.
@@ -162,10 +159,6 @@ impl SimClock {
             Time { sec: d.as_secs() as i32, nanosec: d.subsec_nanos() }
         }
     }
-
-    pub fn uses_sim_time(&self) -> bool {
-        self.use_sim_time.load(std::sync::atomic::Ordering::Relaxed)
-    }
 }
 
 /// A running node: the ros2-client node plus what ros2-client does not do for us.
@@ -174,8 +167,6 @@ pub struct RosNode {
     pub namespace: String,
     pub name: String,
     pub args: RosArgs,
-    /// The process's own (non-ROS) arguments, program name first.
-    pub own_args: Vec<String>,
     pub logger: Logger,
     pub clock: SimClock,
     clock_sub: Option<Subscription<Clock>>,
@@ -197,7 +188,8 @@ impl RosNode {
         validator: Option<ParamCallback>,
         on_set: Option<ParamCallback>,
     ) -> Result<Self> {
-        let (own_args, args) = split_args(argv)?;
+        // Non-ROS arguments are ignored, as rclcpp leaves them to the application; ours take none.
+        let (_own_args, args) = split_args(argv)?;
         let namespace = args.namespace.clone().unwrap_or_else(|| spec.namespace.to_string());
         let name = args.node_name.clone().unwrap_or_else(|| spec.name.to_string());
         let min_level = args.log_level.as_deref().map(Level::parse).transpose()?.unwrap_or(Level::Info);
@@ -284,7 +276,7 @@ impl RosNode {
         if let Ok(mut slot) = set_logger.lock() {
             *slot = Some(logger.clone());
         }
-        let mut me = RosNode { node, namespace, name, args, own_args, logger, clock, clock_sub: None };
+        let mut me = RosNode { node, namespace, name, args, logger, clock, clock_sub: None };
         me.clock_sub = Some(me.subscribe::<Clock>("/clock", qos_state())?);
         Ok(me)
     }

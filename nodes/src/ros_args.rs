@@ -68,19 +68,6 @@ impl ParamValue {
             other => ParamValue::from_yaml(&other),
         }
     }
-
-    pub fn type_name(&self) -> &'static str {
-        match self {
-            ParamValue::Bool(_) => "bool",
-            ParamValue::Integer(_) => "integer",
-            ParamValue::Double(_) => "double",
-            ParamValue::String(_) => "string",
-            ParamValue::BoolArray(_) => "bool array",
-            ParamValue::IntegerArray(_) => "integer array",
-            ParamValue::DoubleArray(_) => "double array",
-            ParamValue::StringArray(_) => "string array",
-        }
-    }
 }
 
 /// Errors of the ROS command line, naming the argument or file.
