@@ -1,7 +1,9 @@
 //! Criterion benchmark of the model's step function: one step of a 4-MAV world (inputs, network,
-//! World::step), and a whole episode. `cargo bench -p mavteam-core`.
+//! World::step), a whole episode, and 64 episodes on the scalar and on the batched path (throughput
+//! in MAV-steps). `cargo bench -p mavteam-core`.
 
-use criterion::{black_box, criterion_group, criterion_main, Criterion};
+use criterion::{black_box, criterion_group, criterion_main, Criterion, Throughput};
+use mavteam_core::batch::{self, Job};
 use mavteam_core::episode::team_commands;
 use mavteam_core::{run_episode, GenomeFile, ScenarioSettings, World};
 
@@ -28,5 +30,18 @@ fn step(c: &mut Criterion) {
     c.bench_function("episode (4 MAVs, seed 1, default genome)", |b| b.iter(|| run_episode(&settings, &network, black_box(1), None)));
 }
 
-criterion_group!(benches, step);
+fn episodes(c: &mut Criterion) {
+    let settings = ScenarioSettings::default();
+    let network = genome();
+    let genes = *network.genes();
+    let jobs: Vec<Job> = (0..64).map(|seed| Job { genes: &genes, seed }).collect();
+    let mav_steps: u64 = batch::run(&settings, &jobs).iter().map(|e| e.summary().mav_steps).sum();
+    let mut group = c.benchmark_group("64 episodes (4 MAVs, default genome)");
+    group.throughput(Throughput::Elements(mav_steps));
+    group.bench_function("scalar run_episode", |b| b.iter(|| jobs.iter().map(|j| run_episode(&settings, &network, black_box(j.seed), None).step).sum::<u32>()));
+    group.bench_function(format!("batched, {} lanes", batch::lane_width()), |b| b.iter(|| batch::run(&settings, black_box(&jobs)).len()));
+    group.finish();
+}
+
+criterion_group!(benches, step, episodes);
 criterion_main!(benches);

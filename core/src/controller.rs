@@ -13,18 +13,20 @@
 //! | 25..=28 | biases of yaw, pitch, roll, detonation                   |
 
 use crate::flight::PaperRotation;
-use crate::sensors::{Inputs, INPUT_COUNT};
+use crate::kernel;
+use crate::sensors::Inputs;
 
 /// Architecture name recorded in genome files.
 pub const ARCHITECTURE: &str = "paper3d-8in-4out";
 /// Number of genes of [`ARCHITECTURE`].
 pub const GENE_COUNT: usize = 29;
 
-const YAW_WEIGHTS: usize = 0;
-const PITCH_WEIGHTS: usize = 8;
-const ROLL_WEIGHTS: usize = 16;
-const DETONATION_WEIGHT: usize = 24;
-const BIASES: usize = 25;
+/// First gene of each block of the layout above ([`kernel::act`] reads them).
+pub const YAW_WEIGHTS: usize = 0;
+pub const PITCH_WEIGHTS: usize = 8;
+pub const ROLL_WEIGHTS: usize = 16;
+pub const DETONATION_WEIGHT: usize = 24;
+pub const BIASES: usize = 25;
 
 /// One step's motor output: rotations in [-1, 1] (paper signs, degrees at the default scale) and the
 /// detonation decision.
@@ -61,24 +63,10 @@ impl Network {
         &self.genes
     }
 
-    fn weighted_sum(&self, first_weight: usize, bias: usize, x: &[f64; INPUT_COUNT]) -> f64 {
-        let mut sum = 0.0;
-        for (w, xi) in self.genes[first_weight..first_weight + INPUT_COUNT].iter().zip(x) {
-            sum += w * xi;
-        }
-        sum + self.genes[BIASES + bias]
-    }
-
-    /// Forward pass: inputs of this step to this step's command.
+    /// Forward pass: inputs of this step to this step's command ([`kernel::act`]).
     pub fn act(&self, inputs: &Inputs) -> Command {
-        let x = inputs.as_array();
-        let detonation_sum = self.genes[DETONATION_WEIGHT] * inputs.distance + self.genes[BIASES + 3];
-        Command {
-            yaw: libm::tanh(self.weighted_sum(YAW_WEIGHTS, 0, &x)),
-            pitch: libm::tanh(self.weighted_sum(PITCH_WEIGHTS, 1, &x)),
-            roll: libm::tanh(self.weighted_sum(ROLL_WEIGHTS, 2, &x)),
-            detonate: detonation_sum > 0.0,
-        }
+        let out = kernel::act(&self.genes, &inputs.as_array());
+        Command { yaw: out.yaw, pitch: out.pitch, roll: out.roll, detonate: out.detonate }
     }
 }
 

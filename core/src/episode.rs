@@ -19,9 +19,10 @@ use glam::{DQuat, DVec3};
 use serde::Serialize;
 
 use crate::controller::{Command, Network};
-use crate::flight::{body_axes, horizontal_angle_deg, paper_to_flu, pitch_deg, roll_deg, rotate_body};
+use crate::flight::{body_axes, horizontal_angle_deg, pitch_deg, roll_deg};
+use crate::kernel::{self, V3};
 use crate::scenario::{Scenario, ScenarioSettings};
-use crate::sensors::{GrayCode, Inputs, RawInputs};
+use crate::sensors::{GrayCode, Inputs, RawInputs, TableEdges};
 
 /// How a MAV's test ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
@@ -102,9 +103,10 @@ pub fn raw_inputs(position: DVec3, attitude: DQuat, target: DVec3) -> RawInputs 
     }
 }
 
-/// Discretised inputs for a MAV pose.
+/// Discretised inputs for a MAV pose ([`kernel::sense`], what every path computes).
 pub fn inputs(position: DVec3, attitude: DQuat, target: DVec3, code: GrayCode) -> Inputs {
-    Inputs::from_raw(&raw_inputs(position, attitude, target), code)
+    let (x, _) = kernel::sense(position.into(), &kernel::axes(attitude.into()), target.into(), TableEdges::get(code));
+    Inputs::from_vector(&x)
 }
 
 /// The world of one test.
@@ -156,18 +158,21 @@ impl World {
             mav.steps = step_index;
             let command = commands.get(i).copied().unwrap_or_default();
             if command.detonate {
-                let distance_gu = mav.position.distance(self.target);
+                let distance_gu = kernel::distance(mav.position.into(), self.target.into());
                 hit |= distance_gu <= s.success_radius_gu;
                 self.detonations.push(Detonation { mav: i, step: step_index, position: mav.position, distance_gu, energy_fu: mav.energy });
                 mav.cause = Some(Cause::Detonated);
                 continue;
             }
             let before = mav.position;
-            mav.attitude = rotate_body(mav.attitude, paper_to_flu(command.rotation(s.max_turn_deg)));
-            let (forward, _, _) = body_axes(mav.attitude);
-            mav.position = before + forward * s.speed_gu_per_step;
+            let outputs = kernel::Outputs { yaw: command.yaw, pitch: command.pitch, roll: command.roll, detonate: false };
+            let (about_x, about_y, about_z) = kernel::flu_rotation(&outputs, s.max_turn_deg);
+            let attitude = kernel::rotate_body(mav.attitude.into(), about_x, about_y, about_z);
+            let forward = kernel::axes(attitude).forward;
+            mav.attitude = attitude.into();
+            mav.position = V3::from(before).add(forward.scale(s.speed_gu_per_step)).into();
             mav.energy = mav.energy.saturating_sub(s.move_cost_fu);
-            if !s.inside_arena(mav.position) {
+            if !kernel::inside_box(mav.position.into(), s.arena_extent()) {
                 mav.cause = Some(Cause::Exited);
             } else {
                 moved.push((i, before));
@@ -178,7 +183,7 @@ impl World {
             for b in a + 1..moved.len() {
                 let (ia, a0) = moved[a];
                 let (ib, b0) = moved[b];
-                if closest_approach_sq(a0, self.mavs[ia].position, b0, self.mavs[ib].position) < limit_sq {
+                if kernel::closest_approach_sq(a0.into(), self.mavs[ia].position.into(), b0.into(), self.mavs[ib].position.into()) < limit_sq {
                     self.mavs[ia].cause = Some(Cause::Collided);
                     self.mavs[ib].cause = Some(Cause::Collided);
                 }
@@ -226,16 +231,6 @@ impl World {
                 .collect(),
         }
     }
-}
-
-/// Squared minimum distance between two points moving linearly from a0->a1 and b0->b1 over one step.
-fn closest_approach_sq(a0: DVec3, a1: DVec3, b0: DVec3, b1: DVec3) -> f64 {
-    let d0 = a0 - b0;
-    let dv = (a1 - a0) - (b1 - b0);
-    let dv2 = dv.dot(dv);
-    let t = if dv2 > 0.0 { (-d0.dot(dv) / dv2).clamp(0.0, 1.0) } else { 0.0 };
-    let d = d0 + dv * t;
-    d.dot(d)
 }
 
 /// One MAV's line of the episode result (`mav-evolve episode` schema).

@@ -15,6 +15,8 @@
 
 use glam::{DQuat, DVec3};
 
+use crate::kernel::{self, Quat, V3};
+
 /// Body-axis rotation rates in the paper's convention, degrees per step.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PaperRotation {
@@ -36,7 +38,8 @@ pub struct FluRotation {
 
 /// The one conversion from the paper's signs to FLU body rotations.
 pub fn paper_to_flu(r: PaperRotation) -> FluRotation {
-    FluRotation { about_x_rad: deg_to_rad(r.roll_deg), about_y_rad: -deg_to_rad(r.pitch_deg), about_z_rad: -deg_to_rad(r.yaw_deg) }
+    let (about_x_rad, about_y_rad, about_z_rad) = kernel::paper_to_flu_rad(r.yaw_deg, r.pitch_deg, r.roll_deg);
+    FluRotation { about_x_rad, about_y_rad, about_z_rad }
 }
 
 pub fn deg_to_rad(deg: f64) -> f64 {
@@ -60,16 +63,17 @@ pub fn level_attitude(heading_rad: f64) -> DQuat {
 
 /// Apply one step's body rotations: yaw first, then pitch, then roll, each about the body axes as
 /// they stand after the previous one (intrinsic z-y-x). Renormalised so the attitude never drifts.
+/// The arithmetic is [`kernel::rotate_body`], which serves angles up to 90 degrees (the settings
+/// cap `max_turn_deg` there).
 pub fn rotate_body(attitude: DQuat, r: FluRotation) -> DQuat {
-    let yaw = axis_quat(DVec3::Z, r.about_z_rad);
-    let pitch = axis_quat(DVec3::Y, r.about_y_rad);
-    let roll = axis_quat(DVec3::X, r.about_x_rad);
-    (attitude * yaw * pitch * roll).normalize()
+    kernel::rotate_body(attitude.into(), r.about_x_rad, r.about_y_rad, r.about_z_rad).into()
 }
 
 /// Body axes in world coordinates: (forward, left, up).
 pub fn body_axes(attitude: DQuat) -> (DVec3, DVec3, DVec3) {
-    (attitude * DVec3::X, attitude * DVec3::Y, attitude * DVec3::Z)
+    let q = Quat::from(attitude);
+    let axis = |x, y, z| DVec3::from(q.rotate(V3::splat(x, y, z)));
+    (axis(1.0, 0.0, 0.0), axis(0.0, 1.0, 0.0), axis(0.0, 0.0, 1.0))
 }
 
 /// Pitch in the paper's sense, degrees in [-90, 90], + nose up.

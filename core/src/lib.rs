@@ -8,12 +8,17 @@
 //! - [`fitness`]: equation (1).
 //! - [`genome`]: genome files.
 //! - [`rng`]: seeded ChaCha8 and seed derivation.
+//! - [`kernel`]: the model's arithmetic, written once over [`lanes::Real`] (one `f64` or N lanes).
+//! - [`batch`]: many episodes at once, vectorised, the same bits as [`episode`].
 
+pub mod batch;
 pub mod controller;
 pub mod episode;
 pub mod fitness;
 pub mod flight;
 pub mod genome;
+pub mod kernel;
+pub mod lanes;
 pub mod rng;
 pub mod scenario;
 pub mod sensors;

@@ -41,7 +41,7 @@ pub struct ScenarioSettings {
     pub energy_fu: u32,
     /// Energy spent per step of flight, FU. Paper: 1.
     pub move_cost_fu: u32,
-    /// Rotation per step for a controller output of 1.0, degrees. Paper: 1.
+    /// Rotation per step for a controller output of 1.0, degrees, at most 90. Paper: 1.
     pub max_turn_deg: f64,
     /// Safety cap on steps per test. Default 1000 (= energy / cost: nobody can fly longer).
     pub max_steps: u32,
@@ -87,6 +87,10 @@ impl Default for ScenarioSettings {
     }
 }
 
+/// Largest `max_turn_deg`: the model's rotation sine/cosine ([`crate::kernel::sincos_quarter_turn`])
+/// serves half-angles up to pi/4.
+pub const MAX_TURN_LIMIT_DEG: f64 = 90.0;
+
 /// Initial pose of one MAV.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StartPose {
@@ -105,6 +109,9 @@ pub struct Scenario {
 impl ScenarioSettings {
     /// Check ranges; the error names the field and what was expected.
     pub fn validate(&self) -> Result<(), ModelError> {
+        if !(self.max_turn_deg <= MAX_TURN_LIMIT_DEG) {
+            return Err(ModelError::setting("max_turn_deg", format!("expected at most {MAX_TURN_LIMIT_DEG} degrees per step, got {}", self.max_turn_deg)));
+        }
         let positive = [
             ("arena_x_gu", self.arena_x_gu),
             ("arena_y_gu", self.arena_y_gu),
@@ -164,9 +171,14 @@ impl ScenarioSettings {
         DVec3::new(self.arena_x_gu / 2.0, self.arena_y_gu / 2.0, self.arena_z_gu / 2.0)
     }
 
+    /// The arena box's extent along X, Y, Z, GU (the box is [0, x] x [0, y] x [0, z]).
+    pub fn arena_extent(&self) -> [f64; 3] {
+        [self.arena_x_gu, self.arena_y_gu, self.arena_z_gu]
+    }
+
     /// Is `p` inside the arena box (faces included)?
     pub fn inside_arena(&self, p: DVec3) -> bool {
-        p.x >= 0.0 && p.x <= self.arena_x_gu && p.y >= 0.0 && p.y <= self.arena_y_gu && p.z >= 0.0 && p.z <= self.arena_z_gu
+        crate::kernel::inside_box(p.into(), self.arena_extent())
     }
 
     /// The scenario of one test, a pure function of the settings and the seed. Draw order: target x,

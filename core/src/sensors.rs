@@ -42,32 +42,33 @@ pub fn discretise_psi(psi_deg: f64, code: GrayCode) -> [u8; 4] {
 }
 
 /// Table II exactly as printed (see [`GrayCode::PaperTable`]).
+/// Upper edges (closed) of Table II's rows after the first, with their codes, in table order.
+const PAPER_ROWS: [(f64, u8); 15] = [
+    (33.75, 0b0011),
+    (56.25, 0b0010),
+    (78.75, 0b0110),
+    (101.25, 0b0111),
+    (123.75, 0b0101),
+    (146.25, 0b0100),
+    (168.75, 0b1100),
+    (191.25, 0b1101),
+    (213.75, 0b1111),
+    (236.25, 0b1110),
+    (258.75, 0b1010),
+    (281.25, 0b1011),
+    (303.75, 0b1001),
+    (326.25, 0b1000),
+    (348.75, 0b1000), // the row `326.25 < psi < 348.75`, open at 348.75
+];
+
 fn paper_table_gray(psi: f64) -> [u8; 4] {
-    // Upper edges (closed) of the rows after the first, with their codes, in table order.
-    const ROWS: [(f64, u8); 15] = [
-        (33.75, 0b0011),
-        (56.25, 0b0010),
-        (78.75, 0b0110),
-        (101.25, 0b0111),
-        (123.75, 0b0101),
-        (146.25, 0b0100),
-        (168.75, 0b1100),
-        (191.25, 0b1101),
-        (213.75, 0b1111),
-        (236.25, 0b1110),
-        (258.75, 0b1010),
-        (281.25, 0b1011),
-        (303.75, 0b1001),
-        (326.25, 0b1000),
-        (348.75, 0b1000), // the row `326.25 < psi < 348.75`, open at 348.75
-    ];
     if psi <= 11.25 {
         return bits4(0b0000);
     }
     if psi >= 348.75 {
         return bits4(0b0001);
     }
-    for (upper, code) in ROWS {
+    for (upper, code) in PAPER_ROWS {
         if psi <= upper {
             return bits4(code);
         }
@@ -84,18 +85,20 @@ fn bits4(code: u8) -> [u8; 4] {
 /// the arena diagonal 1386.54 (the paper's last row). Larger distances (impossible inside the arena)
 /// are clamped to 0.10.
 pub fn discretise_distance(d_gu: f64) -> f64 {
-    const FIRST: f64 = 15.0;
-    const STEP: f64 = 76.19;
-    if d_gu <= FIRST {
+    if d_gu <= DISTANCE_FIRST_GU {
         return 1.0;
     }
     for k in 1..18u32 {
-        if d_gu <= FIRST + STEP * k as f64 {
+        if d_gu <= DISTANCE_FIRST_GU + DISTANCE_STEP_GU * k as f64 {
             return level(20 - k, 20);
         }
     }
     0.10
 }
+
+/// Table I: the first level's upper edge and the bin width, GU.
+const DISTANCE_FIRST_GU: f64 = 15.0;
+const DISTANCE_STEP_GU: f64 = 76.19;
 
 /// `n / d` computed from integers so the levels are the exact nearest doubles of 0.95, 0.90, ...
 fn level(n: u32, d: u32) -> f64 {
@@ -113,14 +116,20 @@ fn symmetric_tenths(x: f64, dead: f64, edges: &[f64; 10]) -> f64 {
     level(k as u32, 10).copysign(x)
 }
 
+/// Table III dead zone, GU.
+const DELTA_H_DEAD_GU: f64 = 15.0;
+
 /// Table III upper edges in GU: 73.5, 132.0, ... (step 58.5) up to 541.5, then the paper's 584.0.
 const DELTA_H_EDGES: [f64; 10] = [73.5, 132.0, 190.5, 249.0, 307.5, 366.0, 424.5, 483.0, 541.5, 584.0];
 
 /// Table III: delta height (GU, target height minus MAV height; positive = target above) to
 /// -1.0..=1.0 in tenths; `|dh| <= 15` is 0.0.
 pub fn discretise_delta_h(delta_h_gu: f64) -> f64 {
-    symmetric_tenths(delta_h_gu, 15.0, &DELTA_H_EDGES)
+    symmetric_tenths(delta_h_gu, DELTA_H_DEAD_GU, &DELTA_H_EDGES)
 }
+
+/// Table IV dead zone, degrees.
+const ATTITUDE_DEAD_DEG: f64 = 2.0;
 
 /// Table IV upper edges in degrees: 18, 36, ..., 180.
 const ATTITUDE_EDGES: [f64; 10] = [18.0, 36.0, 54.0, 72.0, 90.0, 108.0, 126.0, 144.0, 162.0, 180.0];
@@ -128,7 +137,102 @@ const ATTITUDE_EDGES: [f64; 10] = [18.0, 36.0, 54.0, 72.0, 90.0, 108.0, 126.0, 1
 /// Table IV: pitch (+ nose up) or roll (+ right wing down) in degrees to -1.0..=1.0 in tenths;
 /// `|angle| <= 2` is 0.0, `2 < |angle| <= 18` is 0.1.
 pub fn discretise_attitude(angle_deg: f64) -> f64 {
-    symmetric_tenths(angle_deg, 2.0, &ATTITUDE_EDGES)
+    symmetric_tenths(angle_deg, ATTITUDE_DEAD_DEG, &ATTITUDE_EDGES)
+}
+
+/// Tables I-IV in the form the model's arithmetic ([`crate::kernel::sense`]) compares against: the
+/// same edges as the functions above, with the angle edges of Tables II and IV as sines and cosines
+/// so no angle is ever computed from a pose (docs/performance.md, "Discretisation without angles").
+/// Built once per [`GrayCode`] from the table constants above.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableEdges {
+    /// Table II code of psi = 0 (the first row), gray bits as 0.0/1.0.
+    pub psi_first_code: [f64; 4],
+    /// Table II's 16 edges as 8 mirror pairs (psi_j and 360 - psi_j, psi_j = 11.25 + 22.5 j).
+    pub psi_pairs: [PsiEdgePair; 8],
+    /// Table IV (pitch): sines of the dead zone and the edges below 90 degrees (|pitch| <= 90).
+    pub pitch_sines: [f64; 5],
+    /// Table IV (roll): (sin, cos) of the dead zone and the edges below 180 degrees.
+    pub roll_edges: [(f64, f64); 10],
+    /// Table III: the dead zone and the upper edges but the last, GU (beyond 541.5 is 1.0 anyway).
+    pub delta_h_edges: [f64; 10],
+    /// Table I: 15 GU and the 17 edges `15 + 76.19 k`, GU.
+    pub distance_edges: [f64; 18],
+}
+
+/// Two Table II edges mirrored about the nose: the left one at psi_j, the right one at 360 - psi_j.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PsiEdgePair {
+    pub sin: f64,
+    pub cos: f64,
+    pub left: PsiEdge,
+    pub right: PsiEdge,
+}
+
+/// One Table II edge: whether psi exactly on it counts as beyond, and how the gray bits change
+/// (-1, 0, +1 each) when psi crosses it counter-clockwise.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PsiEdge {
+    pub inclusive: bool,
+    pub toggles: [f64; 4],
+}
+
+/// Table II's 16 psi edges, degrees.
+fn psi_edge_deg(j: usize) -> f64 {
+    11.25 + 22.5 * j as f64
+}
+
+impl TableEdges {
+    /// The edges for a reading of Table II (built on first use, then shared).
+    pub fn get(code: GrayCode) -> &'static TableEdges {
+        static PAPER: std::sync::OnceLock<TableEdges> = std::sync::OnceLock::new();
+        static GRAY16: std::sync::OnceLock<TableEdges> = std::sync::OnceLock::new();
+        match code {
+            GrayCode::PaperTable => PAPER.get_or_init(|| TableEdges::build(code)),
+            GrayCode::Gray16 => GRAY16.get_or_init(|| TableEdges::build(code)),
+        }
+    }
+
+    fn build(code: GrayCode) -> TableEdges {
+        // The code of psi beyond exactly `count` edges, and whether an edge itself counts as beyond,
+        // exactly as `discretise_psi` bins: the paper's rows close at their upper edge except the
+        // last (`psi >= 348.75` is 0001); gray16 sectors are [lo, hi).
+        let code_after = |count: usize| -> [u8; 4] {
+            match code {
+                GrayCode::PaperTable => match count {
+                    0 => bits4(0b0000),
+                    16 => bits4(0b0001),
+                    c => bits4(PAPER_ROWS[c - 1].1),
+                },
+                GrayCode::Gray16 => {
+                    let sector = (count % 16) as u8;
+                    bits4(sector ^ (sector >> 1))
+                }
+            }
+        };
+        let inclusive = |j: usize| match code {
+            GrayCode::PaperTable => j == 15,
+            GrayCode::Gray16 => true,
+        };
+        let edge = |j: usize| {
+            let (before, after) = (code_after(j), code_after(j + 1));
+            PsiEdge { inclusive: inclusive(j), toggles: core::array::from_fn(|b| after[b] as f64 - before[b] as f64) }
+        };
+        let sin_cos = |deg: f64| libm::sincos(deg.to_radians());
+        let psi_pairs = core::array::from_fn(|j| {
+            let (sin, cos) = sin_cos(psi_edge_deg(j));
+            PsiEdgePair { sin, cos, left: edge(j), right: edge(15 - j) }
+        });
+        let attitude_edges: Vec<f64> = std::iter::once(ATTITUDE_DEAD_DEG).chain(ATTITUDE_EDGES).collect();
+        TableEdges {
+            psi_first_code: code_after(0).map(f64::from),
+            psi_pairs,
+            pitch_sines: core::array::from_fn(|i| libm::sin(attitude_edges[i].to_radians())),
+            roll_edges: core::array::from_fn(|i| sin_cos(attitude_edges[i])),
+            delta_h_edges: core::array::from_fn(|i| if i == 0 { DELTA_H_DEAD_GU } else { DELTA_H_EDGES[i - 1] }),
+            distance_edges: core::array::from_fn(|k| DISTANCE_FIRST_GU + DISTANCE_STEP_GU * k as f64),
+        }
+    }
 }
 
 /// The raw (continuous) quantities behind the inputs, in the paper's conventions.
@@ -166,6 +270,11 @@ impl Inputs {
             delta_h: discretise_delta_h(raw.delta_h_gu),
             distance: discretise_distance(raw.distance_gu),
         }
+    }
+
+    /// From the network's input vector (the inverse of [`Inputs::as_array`]).
+    pub fn from_vector(x: &[f64; INPUT_COUNT]) -> Self {
+        Inputs { gray: [x[0] as u8, x[1] as u8, x[2] as u8, x[3] as u8], pitch: x[4], roll: x[5], delta_h: x[6], distance: x[7] }
     }
 
     /// The network's input vector, in the documented order.

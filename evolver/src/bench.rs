@@ -6,10 +6,11 @@ use anyhow::Result;
 use serde::Serialize;
 
 use crate::config::EvolutionConfig;
-use crate::ga::{evaluate_generation, initial_population, next_population};
+use crate::ga::{evaluate_generation_with, initial_population, next_population, EvalPath};
 
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchFigure {
+    pub path: EvalPath,
     pub threads: usize,
     pub generations: u32,
     pub mav_steps: u64,
@@ -20,15 +21,16 @@ pub struct BenchFigure {
     pub projected_replication_s: f64,
 }
 
-/// Evolve `generations` generations of replication 0 from scratch on a pool of `threads` threads.
-pub fn measure(config: &EvolutionConfig, generations: u32, threads: usize) -> Result<BenchFigure> {
+/// Evolve `generations` generations of replication 0 from scratch on a pool of `threads` threads,
+/// flying the episodes on `path`.
+pub fn measure(config: &EvolutionConfig, generations: u32, threads: usize, path: EvalPath) -> Result<BenchFigure> {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
     let (mav_steps, seconds) = pool.install(|| {
         let mut population = initial_population(config, 0);
         let mut mav_steps = 0u64;
         let started = Instant::now();
         for g in 0..generations {
-            let evaluations = evaluate_generation(config, 0, g, &population);
+            let evaluations = evaluate_generation_with(path, config, 0, g, &population);
             mav_steps += evaluations.iter().map(|e| e.mav_steps).sum::<u64>();
             population = next_population(config, 0, g, &population, &evaluations);
         }
@@ -36,6 +38,7 @@ pub fn measure(config: &EvolutionConfig, generations: u32, threads: usize) -> Re
     });
     let per_gen = seconds / generations.max(1) as f64;
     Ok(BenchFigure {
+        path,
         threads,
         generations,
         mav_steps,

@@ -3,6 +3,8 @@
 //! Every random draw comes from a seed derived from (run seed, replication, generation, team, test),
 //! never from shared state, so a generation's result is the same for any thread count or order.
 
+use mavteam_core::batch::{self, Job};
+use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::rng::{derive_seed, ModelRng};
 use mavteam_core::{evaluate_team, Cause, Network, TeamEvaluation, GENE_COUNT};
 use rayon::prelude::*;
@@ -32,17 +34,47 @@ pub fn initial_population(config: &EvolutionConfig, replication: u32) -> Vec<Gen
         .collect()
 }
 
+/// Which implementation flies a generation's episodes. Both give the same bits (tested); `batched`
+/// is the fast one and the default, `scalar` the reference one episode at a time.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EvalPath {
+    Scalar,
+    #[default]
+    Batched,
+}
+
+/// Episodes per parallel work item of the batched path: enough to keep the lanes refilled, few
+/// enough that two threads share a 100-team generation evenly.
+const JOBS_PER_CHUNK: usize = 64;
+
 /// Evaluate every team of a generation (in parallel; order of the result = team order).
 pub fn evaluate_generation(config: &EvolutionConfig, replication: u32, generation: u32, population: &[Genes]) -> Vec<TeamEvaluation> {
+    evaluate_generation_with(EvalPath::Batched, config, replication, generation, population)
+}
+
+/// [`evaluate_generation`] on a chosen path.
+pub fn evaluate_generation_with(path: EvalPath, config: &EvolutionConfig, replication: u32, generation: u32, population: &[Genes]) -> Vec<TeamEvaluation> {
     let scenario = config.scenario_for(generation);
-    population
-        .par_iter()
-        .enumerate()
-        .map(|(team, genes)| {
-            let seeds: Vec<u64> = (0..config.ga.tests_per_team).map(|test| test_seed(config.ga.seed, replication, generation, team, test)).collect();
-            evaluate_team(&scenario, &Network::new(*genes), &seeds, &config.fitness)
-        })
-        .collect()
+    let tests = config.ga.tests_per_team;
+    let seed = |team: usize, test: usize| test_seed(config.ga.seed, replication, generation, team, test);
+    match path {
+        EvalPath::Scalar => population
+            .par_iter()
+            .enumerate()
+            .map(|(team, genes)| {
+                let seeds: Vec<u64> = (0..tests).map(|test| seed(team, test)).collect();
+                evaluate_team(&scenario, &Network::new(*genes), &seeds, &config.fitness)
+            })
+            .collect(),
+        EvalPath::Batched => {
+            let jobs: Vec<Job> =
+                population.iter().enumerate().flat_map(|(team, genes)| (0..tests).map(move |test| Job { genes, seed: seed(team, test) })).collect();
+            let summaries: Vec<TestSummary> =
+                jobs.par_chunks(JOBS_PER_CHUNK).flat_map_iter(|chunk| batch::run(&scenario, chunk).into_iter().map(|end| end.summary())).collect();
+            summaries.chunks(tests.max(1)).map(|team_tests| evaluate_tests(team_tests, &config.fitness)).collect()
+        }
+    }
 }
 
 /// Team indices from best to worst fitness (ties: lower index first).
@@ -188,5 +220,31 @@ impl GenerationStats {
         fields.push(self.mav_steps.to_string());
         fields.push(format!("{:.3}", self.wall_s));
         fields.join(",")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Generations of a real run (selection and mutation in between) evaluated on both paths, and on
+    /// 1 and 2 threads: the same evaluations, bit for bit.
+    #[test]
+    fn scalar_and_batched_paths_evaluate_alike() {
+        let mut config = EvolutionConfig::default();
+        config.ga.population = 30;
+        config.ga.parents = 3;
+        config.ga.offspring_per_parent = 10;
+        let mut population = initial_population(&config, 0);
+        let pools: Vec<rayon::ThreadPool> = [1, 2].iter().map(|&n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap()).collect();
+        for generation in 0..6 {
+            let reference = pools[0].install(|| evaluate_generation_with(EvalPath::Scalar, &config, 0, generation, &population));
+            for pool in &pools {
+                let batched = pool.install(|| evaluate_generation_with(EvalPath::Batched, &config, 0, generation, &population));
+                let bits = |e: &[TeamEvaluation]| e.iter().map(|t| (t.fitness.to_bits(), t.alpha.to_bits(), t.beta.to_bits(), t.successes, t.causes, t.mav_steps)).collect::<Vec<_>>();
+                assert_eq!(bits(&reference), bits(&batched), "generation {generation} on {} threads", pool.current_num_threads());
+            }
+            population = next_population(&config, 0, generation, &population, &reference);
+        }
     }
 }

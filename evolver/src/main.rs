@@ -13,6 +13,7 @@ use mavteam_core::flight::{deg_to_rad, level_attitude, paper_to_flu, rotate_body
 use mavteam_core::sensors::Inputs;
 use mavteam_core::{GenomeFile, ScenarioSettings};
 use mavteam_evolver::config::{load_scenario, EvolutionConfig};
+use mavteam_evolver::ga::EvalPath;
 use mavteam_evolver::run::{evolve, RunOptions};
 use mavteam_evolver::{bench, evaluate, plot};
 
@@ -138,6 +139,9 @@ enum Command {
         /// Override the population (parents = population / 10, 10 offspring each).
         #[arg(long)]
         population: Option<usize>,
+        /// Measure only this path (default: both, and their ratio).
+        #[arg(long)]
+        path: Option<EvalPath>,
     },
 }
 
@@ -267,7 +271,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Bench { config, generations, team_size, population } => {
+        Command::Bench { config, generations, team_size, population, path } => {
             let mut cfg = EvolutionConfig::load(&config)?;
             if let Some(k) = team_size {
                 cfg.scenario.team_size = k;
@@ -280,22 +284,40 @@ fn run(cli: Cli) -> Result<()> {
             cfg.validate().context("bench settings")?;
             emit(&format!("team size {}, population {}, {generations} generations from scratch", cfg.scenario.team_size, cfg.ga.population))?;
             let all = rayon::current_num_threads();
-            let one = bench::measure(&cfg, generations, 1)?;
-            let many = bench::measure(&cfg, generations, all)?;
-            for f in [&one, &many] {
+            let mut figures = Vec::new();
+            let paths = match path {
+                Some(p) => vec![p],
+                None => vec![EvalPath::Scalar, EvalPath::Batched],
+            };
+            for path in paths {
+                for threads in [1, all] {
+                    let f = bench::measure(&cfg, generations, threads, path)?;
+                    emit(&format!(
+                        "{:?} path, {} thread(s): {:.2} M MAV-steps/s ({} MAV-steps in {:.2} s), {:.4} s/generation, projected {:.1} s per {}-generation replication",
+                        f.path,
+                        f.threads,
+                        f.mav_steps_per_s / 1e6,
+                        f.mav_steps,
+                        f.seconds,
+                        f.seconds_per_generation,
+                        f.projected_replication_s,
+                        cfg.ga.generations
+                    ))?;
+                    figures.push(f);
+                }
+            }
+            let rate = |i: usize| figures[i].mav_steps_per_s;
+            if figures.len() == 4 {
                 emit(&format!(
-                    "scalar path, {} thread(s): {:.2} M MAV-steps/s ({} MAV-steps in {:.2} s), {:.3} s/generation, projected {:.1} s per {}-generation replication",
-                    f.threads,
-                    f.mav_steps_per_s / 1e6,
-                    f.mav_steps,
-                    f.seconds,
-                    f.seconds_per_generation,
-                    f.projected_replication_s,
-                    cfg.ga.generations
+                    "batched / scalar: {:.1}x on 1 thread, {:.1}x on {all}; thread scaling: scalar {:.2}x, batched {:.2}x; batched lanes: {}",
+                    rate(2) / rate(0),
+                    rate(3) / rate(1),
+                    rate(1) / rate(0),
+                    rate(3) / rate(2),
+                    mavteam_core::batch::lane_width()
                 ))?;
             }
-            emit(&format!("thread scaling: {:.2}x on {all} threads", many.mav_steps_per_s / one.mav_steps_per_s))?;
-            print_json(&serde_json::json!({ "one_thread": one, "all_threads": many }))
+            print_json(&serde_json::json!({ "lane_width": mavteam_core::batch::lane_width(), "figures": figures }))
         }
     }
 }

@@ -1,0 +1,340 @@
+//! The number type the model's arithmetic is written over: one `f64` (the scalar path, the sim node,
+//! the DDS controller) or [`Lanes`] of N `f64`s (the batched path, N episodes at once).
+//!
+//! Every operation is an IEEE-754 correctly rounded one (add, sub, mul, div, sqrt, compare, select,
+//! sign manipulation), applied lane by lane, and nothing is fused (Rust never contracts `a * b + c`
+//! into an FMA). So a function written once over [`Real`] gives the same bits in every lane as it
+//! does on one `f64`, for any N and whatever SIMD instructions the compiler picks: this is what
+//! makes the scalar and batched paths byte-identical by construction (and the tests check it).
+//!
+//! [`Lanes`] is plain arrays with element-wise loops; the compiler vectorises them (SSE2 on any
+//! x86-64, NEON on aarch64, AVX2 where [`crate::batch`] detects it at run time).
+
+use core::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
+
+/// A lane-wise boolean of a [`Real`].
+pub trait Mask: Copy + BitAnd<Output = Self> + BitOr<Output = Self> + Not<Output = Self> {
+    fn splat(v: bool) -> Self;
+    /// Is any lane true?
+    fn any(self) -> bool;
+}
+
+/// The number type of the model's arithmetic.
+pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self> + Neg<Output = Self> {
+    type Mask: Mask;
+    fn splat(v: f64) -> Self;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    /// Magnitude of `self` with the sign bit of `sign`.
+    fn copysign(self, sign: Self) -> Self;
+    /// Lanes whose sign bit is set (-0.0 included).
+    fn sign_bit(self) -> Self::Mask;
+    fn lt(self, other: Self) -> Self::Mask;
+    fn le(self, other: Self) -> Self::Mask;
+    fn gt(self, other: Self) -> Self::Mask;
+    fn ge(self, other: Self) -> Self::Mask;
+    /// Lanes holding the same bits (so -0.0 and 0.0 differ).
+    fn same_bits(self, other: Self) -> Self::Mask;
+    /// `if mask { a } else { b }`, lane by lane.
+    fn select(mask: Self::Mask, a: Self, b: Self) -> Self;
+    /// 2^k for lanes holding integers k in -1022..=1023 (exact; built from the exponent bits).
+    fn exp2_int(self) -> Self;
+
+    /// 1.0 where `mask`, else 0.0.
+    #[inline(always)]
+    fn one_where(mask: Self::Mask) -> Self {
+        Self::select(mask, Self::splat(1.0), Self::splat(0.0))
+    }
+
+    /// Rounding toward zero, exact for |x| < 2^52 (and the identity beyond, where every double is an
+    /// integer already).
+    #[inline(always)]
+    fn trunc(self) -> Self {
+        let magnitude = self.abs();
+        let two52 = Self::splat(4_503_599_627_370_496.0);
+        let nearest = (magnitude + two52) - two52;
+        let down = Self::select(nearest.gt(magnitude), nearest - Self::splat(1.0), nearest);
+        Self::select(magnitude.lt(two52), down, magnitude).copysign(self)
+    }
+}
+
+/// Bits of `k + 1023 + 2^52` hold the biased exponent 1023 + k in their low bits; shifting them to
+/// the exponent field gives 2^k.
+const EXP2_MAGIC: f64 = 4_503_599_627_371_519.0;
+
+impl Mask for bool {
+    #[inline(always)]
+    fn splat(v: bool) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self
+    }
+}
+
+impl Real for f64 {
+    type Mask = bool;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        v
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        f64::copysign(self, sign)
+    }
+    #[inline(always)]
+    fn sign_bit(self) -> bool {
+        self.is_sign_negative()
+    }
+    #[inline(always)]
+    fn lt(self, other: Self) -> bool {
+        self < other
+    }
+    #[inline(always)]
+    fn le(self, other: Self) -> bool {
+        self <= other
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> bool {
+        self > other
+    }
+    #[inline(always)]
+    fn ge(self, other: Self) -> bool {
+        self >= other
+    }
+    #[inline(always)]
+    fn same_bits(self, other: Self) -> bool {
+        self.to_bits() == other.to_bits()
+    }
+    #[inline(always)]
+    fn select(mask: bool, a: Self, b: Self) -> Self {
+        if mask {
+            a
+        } else {
+            b
+        }
+    }
+    #[inline(always)]
+    fn exp2_int(self) -> Self {
+        f64::from_bits((self + EXP2_MAGIC).to_bits() << 52)
+    }
+}
+
+/// N doubles processed lane by lane.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[repr(transparent)]
+pub struct Lanes<const N: usize>(pub [f64; N]);
+
+/// Lane-wise boolean of [`Lanes`]: all bits set (true) or clear (false), so selects are bit blends.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[repr(transparent)]
+pub struct LaneMask<const N: usize>(pub [u64; N]);
+
+impl<const N: usize> LaneMask<N> {
+    #[inline(always)]
+    pub fn lane(self, i: usize) -> bool {
+        self.0[i] != 0
+    }
+    #[inline(always)]
+    pub fn from_fn(f: impl FnMut(usize) -> bool) -> Self {
+        let mut f = f;
+        LaneMask(core::array::from_fn(|i| if f(i) { u64::MAX } else { 0 }))
+    }
+}
+
+impl<const N: usize> Lanes<N> {
+    #[inline(always)]
+    fn map2(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
+        let mut out = [0.0; N];
+        for i in 0..N {
+            out[i] = f(self.0[i], other.0[i]);
+        }
+        Lanes(out)
+    }
+    #[inline(always)]
+    fn map(self, f: impl Fn(f64) -> f64) -> Self {
+        let mut out = [0.0; N];
+        for i in 0..N {
+            out[i] = f(self.0[i]);
+        }
+        Lanes(out)
+    }
+    #[inline(always)]
+    fn compare(self, other: Self, f: impl Fn(f64, f64) -> bool) -> LaneMask<N> {
+        let mut out = [0u64; N];
+        for i in 0..N {
+            out[i] = if f(self.0[i], other.0[i]) { u64::MAX } else { 0 };
+        }
+        LaneMask(out)
+    }
+    #[inline(always)]
+    fn bits(self, f: impl Fn(u64) -> u64) -> Self {
+        self.map(|v| f64::from_bits(f(v.to_bits())))
+    }
+}
+
+macro_rules! lane_binop {
+    ($trait:ident, $method:ident, $op:tt) => {
+        impl<const N: usize> $trait for Lanes<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, other: Self) -> Self {
+                self.map2(other, |a, b| a $op b)
+            }
+        }
+    };
+}
+lane_binop!(Add, add, +);
+lane_binop!(Sub, sub, -);
+lane_binop!(Mul, mul, *);
+lane_binop!(Div, div, /);
+
+impl<const N: usize> Neg for Lanes<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn neg(self) -> Self {
+        self.map(|a| -a)
+    }
+}
+
+macro_rules! mask_binop {
+    ($trait:ident, $method:ident, $op:tt) => {
+        impl<const N: usize> $trait for LaneMask<N> {
+            type Output = Self;
+            #[inline(always)]
+            fn $method(self, other: Self) -> Self {
+                let mut out = [0u64; N];
+                for i in 0..N {
+                    out[i] = self.0[i] $op other.0[i];
+                }
+                LaneMask(out)
+            }
+        }
+    };
+}
+mask_binop!(BitAnd, bitand, &);
+mask_binop!(BitOr, bitor, |);
+
+impl<const N: usize> Not for LaneMask<N> {
+    type Output = Self;
+    #[inline(always)]
+    fn not(self) -> Self {
+        LaneMask(self.0.map(|m| !m))
+    }
+}
+
+impl<const N: usize> Mask for LaneMask<N> {
+    #[inline(always)]
+    fn splat(v: bool) -> Self {
+        LaneMask([if v { u64::MAX } else { 0 }; N])
+    }
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.0.iter().fold(0, |acc, m| acc | m) != 0
+    }
+}
+
+const SIGN: u64 = 1 << 63;
+
+impl<const N: usize> Real for Lanes<N> {
+    type Mask = LaneMask<N>;
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Lanes([v; N])
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        self.map(f64::sqrt)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        self.bits(|b| b & !SIGN)
+    }
+    #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        self.map2(sign, |m, s| f64::from_bits((m.to_bits() & !SIGN) | (s.to_bits() & SIGN)))
+    }
+    #[inline(always)]
+    fn sign_bit(self) -> LaneMask<N> {
+        let mut out = [0u64; N];
+        for i in 0..N {
+            // Arithmetic shift spreads the sign bit over the lane.
+            out[i] = ((self.0[i].to_bits() as i64) >> 63) as u64;
+        }
+        LaneMask(out)
+    }
+    #[inline(always)]
+    fn lt(self, other: Self) -> LaneMask<N> {
+        self.compare(other, |a, b| a < b)
+    }
+    #[inline(always)]
+    fn le(self, other: Self) -> LaneMask<N> {
+        self.compare(other, |a, b| a <= b)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> LaneMask<N> {
+        self.compare(other, |a, b| a > b)
+    }
+    #[inline(always)]
+    fn ge(self, other: Self) -> LaneMask<N> {
+        self.compare(other, |a, b| a >= b)
+    }
+    #[inline(always)]
+    fn same_bits(self, other: Self) -> LaneMask<N> {
+        let mut out = [0u64; N];
+        for i in 0..N {
+            out[i] = if self.0[i].to_bits() == other.0[i].to_bits() { u64::MAX } else { 0 };
+        }
+        LaneMask(out)
+    }
+    #[inline(always)]
+    fn select(mask: LaneMask<N>, a: Self, b: Self) -> Self {
+        let mut out = [0.0; N];
+        for i in 0..N {
+            out[i] = f64::from_bits((a.0[i].to_bits() & mask.0[i]) | (b.0[i].to_bits() & !mask.0[i]));
+        }
+        Lanes(out)
+    }
+    #[inline(always)]
+    fn exp2_int(self) -> Self {
+        (self + Self::splat(EXP2_MAGIC)).bits(|b| b << 52)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trunc_and_exp2_match_std() {
+        for v in [0.0, -0.0, 0.5, -0.5, 1.0, 1.5, -1.5, 2.999, -57.7, 58.49, 1e15 + 0.5, 4.6e15, -9.1e15, 1e300] {
+            assert_eq!(Real::trunc(v).to_bits(), v.trunc().to_bits(), "trunc {v}");
+            assert_eq!(Lanes::<2>([v, -v]).trunc().0.map(f64::to_bits), [v.trunc().to_bits(), (-v).trunc().to_bits()]);
+        }
+        for k in -1022..=1023 {
+            let expected = 2f64.powi(k);
+            assert_eq!(Real::exp2_int(k as f64), expected, "2^{k}");
+            assert_eq!(Lanes::<4>::splat(k as f64).exp2_int().0, [expected; 4]);
+        }
+    }
+
+    #[test]
+    fn masks_and_signs() {
+        let x = Lanes([-0.0, 0.0, -2.0, 3.0]);
+        assert_eq!(x.sign_bit(), LaneMask([u64::MAX, 0, u64::MAX, 0]));
+        assert_eq!(Lanes::splat(1.5).copysign(x).0, [-1.5, 1.5, -1.5, 1.5]);
+        assert_eq!(x.abs().0.map(f64::to_bits), [0.0f64.to_bits(), 0.0f64.to_bits(), 2.0f64.to_bits(), 3.0f64.to_bits()]);
+        let m = x.gt(Lanes::splat(0.0));
+        assert_eq!(Lanes::select(m, Lanes::splat(1.0), Lanes::splat(7.0)).0, [7.0, 7.0, 7.0, 1.0]);
+        assert!(m.any() && !(!m & m).any());
+    }
+}

@@ -1,0 +1,110 @@
+//! The batched path gives the scalar path's episodes byte for byte, for every lane width and batch
+//! size: the same (genes, seed) jobs run through `run_episode` and through `batch::run_lanes::<N>`
+//! and `batch::run`, and the end states are compared as bytes (Debug text: every f64 printed
+//! round-trip exact, so -0.0 and 0.0 differ too).
+
+use std::path::Path;
+
+use mavteam_core::batch::{self, EpisodeEnd, Job};
+use mavteam_core::episode::run_episode;
+use mavteam_core::rng::ModelRng;
+use mavteam_core::sensors::GrayCode;
+use mavteam_core::{GenomeFile, Network, ScenarioSettings, GENE_COUNT};
+
+fn shipped_genomes() -> Vec<[f64; GENE_COUNT]> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes");
+    ["default", "paper", "single-mav"]
+        .iter()
+        .map(|name| *GenomeFile::load(&dir.join(format!("{name}.genome.json"))).expect("shipped genome loads").network().genes())
+        .collect()
+}
+
+/// Shipped genomes (long flights, hits, far detonations) and random ones as in generation 0 and
+/// after mutation (early exits, collisions, spins).
+fn genomes() -> Vec<[f64; GENE_COUNT]> {
+    let mut rng = ModelRng::from_seed(99);
+    let mut all = shipped_genomes();
+    for range in [5.0, 5.0, 5.0, 1.0, 0.2, 20.0] {
+        all.push(core::array::from_fn(|_| rng.symmetric(range)));
+    }
+    all
+}
+
+fn bytes(ends: &[EpisodeEnd]) -> Vec<String> {
+    ends.iter().map(|e| format!("{e:?}")).collect()
+}
+
+fn scalar(settings: &ScenarioSettings, jobs: &[Job]) -> Vec<String> {
+    let ends: Vec<EpisodeEnd> = jobs.iter().map(|j| EpisodeEnd::of(&run_episode(settings, &Network::new(*j.genes), j.seed, None))).collect();
+    bytes(&ends)
+}
+
+fn check(settings: &ScenarioSettings, jobs: &[Job]) {
+    let expected = scalar(settings, jobs);
+    let compare = |name: &str, got: Vec<EpisodeEnd>| {
+        let got = bytes(&got);
+        for (i, (e, g)) in expected.iter().zip(&got).enumerate() {
+            assert_eq!(e, g, "{name}: job {i} differs from the scalar path");
+        }
+        assert_eq!(expected.len(), got.len());
+    };
+    compare("1 lane", batch::run_lanes::<1>(settings, jobs));
+    compare("2 lanes", batch::run_lanes::<2>(settings, jobs));
+    compare("4 lanes", batch::run_lanes::<4>(settings, jobs));
+    compare("8 lanes", batch::run_lanes::<8>(settings, jobs));
+    compare("16 lanes", batch::run_lanes::<16>(settings, jobs));
+    compare(&format!("dispatched ({} lanes)", batch::lane_width()), batch::run(settings, jobs));
+    // Batch sizes: the jobs one at a time and in uneven chunks.
+    let one_by_one: Vec<EpisodeEnd> = jobs.iter().flat_map(|j| batch::run(settings, std::slice::from_ref(j))).collect();
+    compare("batches of 1", one_by_one);
+    let chunked: Vec<EpisodeEnd> = jobs.chunks(7).flat_map(|c| batch::run(settings, c)).collect();
+    compare("batches of 7", chunked);
+}
+
+fn jobs(genomes: &[[f64; GENE_COUNT]], seeds_per_genome: u64) -> Vec<Job<'_>> {
+    genomes.iter().enumerate().flat_map(|(g, genes)| (0..seeds_per_genome).map(move |s| Job { genes, seed: 1000 * g as u64 + s })).collect()
+}
+
+/// A small arena with close starts, little energy and a wide collision distance: every end cause.
+fn crowded() -> ScenarioSettings {
+    ScenarioSettings {
+        arena_x_gu: 300.0,
+        arena_y_gu: 300.0,
+        arena_z_gu: 300.0,
+        start_inset_gu: 110.0,
+        energy_fu: 120,
+        move_cost_fu: 3,
+        collision_distance_gu: 30.0,
+        max_steps: 90,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn paper_settings_every_lane_width_and_batch_size() {
+    let genomes = genomes();
+    check(&ScenarioSettings::default(), &jobs(&genomes, 12));
+}
+
+#[test]
+fn one_mav_sixteen_mavs_and_the_other_table_reading() {
+    let genomes = genomes();
+    check(&ScenarioSettings { team_size: 1, ..Default::default() }, &jobs(&genomes, 6));
+    check(&ScenarioSettings { team_size: 16, ..Default::default() }, &jobs(&genomes, 3));
+    check(&ScenarioSettings { gray_code: GrayCode::Gray16, max_turn_deg: 7.5, ..Default::default() }, &jobs(&genomes, 6));
+    check(&crowded(), &jobs(&genomes, 6));
+}
+
+#[test]
+fn every_end_cause_is_covered_by_the_comparison() {
+    let genomes = genomes();
+    let mut seen = [0u32; 5];
+    for settings in [ScenarioSettings::default(), crowded()] {
+        for end in batch::run(&settings, &jobs(&genomes, 12)) {
+            for (total, n) in seen.iter_mut().zip(end.summary().causes) {
+                *total += n;
+            }
+        }
+    }
+    assert!(seen.iter().all(|&n| n > 0), "causes seen (detonated, exited, out_of_energy, collided, survived): {seen:?}");
+}
