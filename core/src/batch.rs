@@ -1,15 +1,24 @@
-//! Many episodes at once: structure of arrays across episodes ("lanes"), one episode per lane, the
-//! team's MAVs as separate arrays, every step computed for N lanes per instruction with
-//! [`crate::kernel`] over [`Lanes`]. A lane whose episode ends is refilled with the next episode of
-//! the queue, so lanes stay busy until the queue is drained.
+//! Many episodes at once, one MAV per lane: the state of every flying MAV of several episodes sits
+//! in structure-of-arrays vectors of N lanes, each lane carrying its episode's genes and target, and
+//! every step is computed for N MAVs per instruction with [`crate::kernel`] over [`Lanes`]. A lane
+//! is freed the step its MAV ends and refilled with a MAV of the next episode in the queue, so the
+//! vectors stay full of flying MAVs (dead team members cost nothing) until the queue drains.
 //!
 //! The arithmetic is the kernel's, the same functions [`crate::episode::World::step`] calls on one
 //! `f64`, and the step's rules (detonate, move, exit, collide, out of energy, end) are applied in the
-//! same order with lane masks instead of branches: an episode gives the same bits here as in the
-//! scalar path for any lane count, batch size or thread count (`tests/batch.rs` compares them).
+//! same order, the rare events (an end cause, a detonation, a close pair) per lane afterwards: an
+//! episode gives the same bits here as in the scalar path for any lane count, batch size or thread
+//! count (`tests/batch.rs` compares them).
 //!
-//! Lane width is picked at run time: 8 lanes compiled for AVX2 where the CPU has it, else 4 lanes of
-//! the target's baseline SIMD (SSE2 on x86-64, NEON on aarch64). Same bits either way.
+//! Collisions: a pair of team members is tested exactly (the kernel's closest approach) only when
+//! their start-of-step distance is under `collision_distance + 2 * speed + 1` GU; farther pairs cannot
+//! touch within the step, and the pair is not looked at again until the steps needed to close the
+//! gap have passed. The skipped tests are ones the scalar path computes and finds false.
+//!
+//! Lane width is picked at run time: 8 lanes compiled for AVX-512 or 4 for AVX2 where the CPU has
+//! them, else 4 lanes of the target's baseline SIMD (SSE2 on x86-64, NEON on aarch64). Same bits.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::{DQuat, DVec3};
 
@@ -64,29 +73,45 @@ impl EpisodeEnd {
 
 /// Run every job to its end; results in job order. Picks the widest lane type the CPU runs.
 pub fn run(settings: &ScenarioSettings, jobs: &[Job]) -> Vec<EpisodeEnd> {
+    in_job_order(jobs.len(), run_claiming(settings, jobs, &AtomicUsize::new(0)))
+}
+
+/// Run the jobs whose indices this caller claims from `next` (shared by several threads, each
+/// taking the next unclaimed job whenever it has room for one), with the widest lane type the CPU
+/// runs; returns (job index, end) of the jobs it ran. Which thread runs a job does not change it.
+pub fn run_claiming(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx512f") {
         // SAFETY: the CPU has AVX-512F, checked just above.
-        return unsafe { run_avx512(settings, jobs) };
+        return unsafe { run_avx512(settings, jobs, next) };
     }
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the CPU has AVX2, checked just above.
-        return unsafe { run_avx2(settings, jobs) };
+        return unsafe { run_avx2(settings, jobs, next) };
     }
-    run_lanes::<4>(settings, jobs)
+    run_lanes_claiming::<4>(settings, jobs, next)
+}
+
+/// Put (job index, end) pairs covering 0..count in job order.
+pub fn in_job_order(count: usize, ends: impl IntoIterator<Item = (usize, EpisodeEnd)>) -> Vec<EpisodeEnd> {
+    let mut results: Vec<Option<EpisodeEnd>> = vec![None; count];
+    for (job, end) in ends {
+        results[job] = Some(end);
+    }
+    results.into_iter().map(|r| r.expect("every job ran to its end")).collect()
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn run_avx512(settings: &ScenarioSettings, jobs: &[Job]) -> Vec<EpisodeEnd> {
-    run_lanes::<AVX512_LANES>(settings, jobs)
+unsafe fn run_avx512(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
+    run_lanes_claiming::<AVX512_LANES>(settings, jobs, next)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn run_avx2(settings: &ScenarioSettings, jobs: &[Job]) -> Vec<EpisodeEnd> {
-    run_lanes::<AVX2_LANES>(settings, jobs)
+unsafe fn run_avx2(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
+    run_lanes_claiming::<AVX2_LANES>(settings, jobs, next)
 }
 
 const AVX2_LANES: usize = 4;
@@ -106,75 +131,97 @@ pub fn lane_width() -> usize {
 }
 
 /// Run every job with N lanes (any N gives the same results; [`run`] picks one).
-#[inline(always)]
 pub fn run_lanes<const N: usize>(settings: &ScenarioSettings, jobs: &[Job]) -> Vec<EpisodeEnd> {
-    let mut batch = Batch::<N>::new(settings);
-    let mut results: Vec<Option<EpisodeEnd>> = vec![None; jobs.len()];
-    let mut next = 0;
-    for lane in 0..N {
-        if next < jobs.len() {
-            batch.load(lane, next, &jobs[next]);
-            next += 1;
-        }
-    }
-    while batch.active.any() {
-        let ended = batch.step();
-        for lane in 0..N {
-            if ended.lane(lane) {
-                let (job, end) = batch.unload(lane);
-                results[job] = Some(end);
-                if next < jobs.len() {
-                    batch.load(lane, next, &jobs[next]);
-                    next += 1;
-                }
+    in_job_order(jobs.len(), run_lanes_claiming::<N>(settings, jobs, &AtomicUsize::new(0)))
+}
+
+#[inline(always)]
+fn run_lanes_claiming<const N: usize>(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
+    let mut pool = Pool::<N>::new(settings);
+    let mut ends = Vec::new();
+    let mut drained = false;
+    loop {
+        while !drained && pool.free.len() >= settings.team_size {
+            let index = next.fetch_add(1, Ordering::Relaxed);
+            if index >= jobs.len() {
+                drained = true;
+                break;
             }
+            pool.load(index, &jobs[index]);
         }
+        if pool.running.is_empty() {
+            break;
+        }
+        ends.extend(pool.step());
     }
-    results.into_iter().map(|r| r.expect("every job ran to its end")).collect()
+    ends
 }
 
-/// Per-MAV cause codes in lanes: 0 while flying, else 1 + [`Cause::index`].
-fn cause_code(c: Cause) -> f64 {
-    (c.index() + 1) as f64
+/// Lanes in the pool: enough for several episodes, and at least one team.
+fn lane_count<const N: usize>(team_size: usize) -> usize {
+    (128usize.max(2 * team_size)).div_ceil(N) * N
 }
 
-/// One MAV slot of the team across the lanes.
+/// N MAV lanes.
 #[derive(Clone, Copy)]
-struct MavLanes<const N: usize> {
+struct Vector<const N: usize> {
+    /// A flying MAV occupies the lane.
+    flying: LaneMask<N>,
     position: V3<Lanes<N>>,
+    /// Position at the start of the current step.
+    before: V3<Lanes<N>>,
     attitude: Quat<Lanes<N>>,
     axes: Axes<Lanes<N>>,
     energy: Lanes<N>,
-    flying: LaneMask<N>,
-    cause: Lanes<N>,
-    steps: Lanes<N>,
-    /// The network's inputs of the last step it was evaluated, and what it gave then: the outputs
-    /// are a function of the inputs (and the lane's genes), and the discretised inputs often stay
-    /// the same for many steps, so the network and the turn's sines are only recomputed for a
-    /// slot where some lane's inputs changed. `remembered` is false until a lane's first step.
+    /// Centre distance to the target at the start of the step, GU.
+    distance: Lanes<N>,
+    genes: [Lanes<N>; GENE_COUNT],
+    target: V3<Lanes<N>>,
+    /// The network's inputs when it was last evaluated, and what it gave then: outputs are a
+    /// function of the inputs (and the lane's genes), and the discretised inputs often stay the same
+    /// for several steps, so the network and the turn's sines are recomputed only for a vector
+    /// where some lane's inputs changed. `remembered` is false until a lane's first step.
     last_inputs: [Lanes<N>; INPUT_COUNT],
     remembered: LaneMask<N>,
     detonate: LaneMask<N>,
     turn: [Quat<Lanes<N>>; 3],
 }
 
-struct Batch<'s, const N: usize> {
+/// What ended a lane's MAV during the vector pass (resolved per lane afterwards).
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Event {
+    Detonated,
+    Exited,
+    /// Moved, and cannot pay for another move: out of energy unless it collided this step.
+    Exhausted,
+}
+
+/// One running episode.
+struct Running {
+    job: usize,
+    seed: u64,
+    /// Steps completed.
+    step: u32,
+    success: bool,
+    closest: Option<Detonation>,
+    /// Every MAV's state; flying ones are read from their lanes when they end.
+    mavs: Vec<Mav>,
+    /// The lane of each flying MAV (None once it ended).
+    lanes: Vec<Option<usize>>,
+    /// Per pair (a < b, row-major): the first step at which it must be tested again.
+    pair_due: Vec<u32>,
+}
+
+struct Pool<'s, const N: usize> {
     settings: &'s ScenarioSettings,
     tables: &'static TableEdges,
-    mavs: Vec<MavLanes<N>>,
-    genes: [Lanes<N>; GENE_COUNT],
-    target: V3<Lanes<N>>,
-    step: Lanes<N>,
-    success: LaneMask<N>,
-    has_detonation: LaneMask<N>,
-    closest_distance: Lanes<N>,
-    closest_energy: Lanes<N>,
-    closest_mav: Lanes<N>,
-    closest_step: Lanes<N>,
-    closest_position: V3<Lanes<N>>,
-    active: LaneMask<N>,
-    job: [usize; N],
-    seed: [u64; N],
+    vectors: Vec<Vector<N>>,
+    /// (running episode index, MAV) of each occupied lane.
+    owner: Vec<(usize, usize)>,
+    /// Free lanes, highest first (loads take the lowest, keeping the first vectors full).
+    free: Vec<usize>,
+    running: Vec<Running>,
+    events: Vec<(usize, Event)>,
 }
 
 fn set<const N: usize>(lanes: &mut Lanes<N>, lane: usize, v: f64) {
@@ -195,206 +242,255 @@ fn set_mask<const N: usize>(m: &mut LaneMask<N>, lane: usize, v: bool) {
     m.0[lane] = if v { u64::MAX } else { 0 };
 }
 
-impl<'s, const N: usize> Batch<'s, N> {
+fn pair_index(team: usize, a: usize, b: usize) -> usize {
+    a * team + b
+}
+
+impl<'s, const N: usize> Pool<'s, N> {
     fn new(settings: &'s ScenarioSettings) -> Self {
-        // Idle lanes hold a harmless pose (finite numbers) and never count.
-        let idle = MavLanes {
+        let lanes = lane_count::<N>(settings.team_size);
+        // Free lanes hold a harmless pose (finite numbers) and never count.
+        let idle = Vector {
+            flying: LaneMask::splat(false),
             position: V3::splat(1.0, 1.0, 1.0),
+            before: V3::splat(1.0, 1.0, 1.0),
             attitude: Quat { x: Lanes::splat(0.0), y: Lanes::splat(0.0), z: Lanes::splat(0.0), w: Lanes::splat(1.0) },
             axes: Axes { forward: V3::splat(1.0, 0.0, 0.0), left_z: Lanes::splat(0.0), up_z: Lanes::splat(1.0) },
             energy: Lanes::splat(0.0),
-            flying: LaneMask::splat(false),
-            cause: Lanes::splat(0.0),
-            steps: Lanes::splat(0.0),
+            distance: Lanes::splat(0.0),
+            genes: [Lanes::splat(0.0); GENE_COUNT],
+            target: V3::splat(0.0, 0.0, 0.0),
             last_inputs: [Lanes::splat(0.0); INPUT_COUNT],
             remembered: LaneMask::splat(false),
             detonate: LaneMask::splat(false),
             turn: [Quat { x: Lanes::splat(0.0), y: Lanes::splat(0.0), z: Lanes::splat(0.0), w: Lanes::splat(1.0) }; 3],
         };
-        Batch {
+        Pool {
             settings,
             tables: TableEdges::get(settings.gray_code),
-            mavs: vec![idle; settings.team_size],
-            genes: [Lanes::splat(0.0); GENE_COUNT],
-            target: V3::splat(0.0, 0.0, 0.0),
-            step: Lanes::splat(0.0),
-            success: LaneMask::splat(false),
-            has_detonation: LaneMask::splat(false),
-            closest_distance: Lanes::splat(0.0),
-            closest_energy: Lanes::splat(0.0),
-            closest_mav: Lanes::splat(0.0),
-            closest_step: Lanes::splat(0.0),
-            closest_position: V3::splat(0.0, 0.0, 0.0),
-            active: LaneMask::splat(false),
-            job: [0; N],
-            seed: [0; N],
+            vectors: vec![idle; lanes / N],
+            owner: vec![(usize::MAX, 0); lanes],
+            free: (0..lanes).rev().collect(),
+            running: Vec::new(),
+            events: Vec::new(),
         }
     }
 
-    /// Put job `index` into `lane`, at the start of its test (the scalar path's scenario).
-    fn load(&mut self, lane: usize, index: usize, job: &Job) {
+    /// Start job `index`: its MAVs take the lowest free lanes, at the scalar path's start poses.
+    fn load(&mut self, index: usize, job: &Job) {
         let scenario = self.settings.scenario(job.seed);
-        for (slot, start) in self.mavs.iter_mut().zip(&scenario.starts) {
-            set_v3(&mut slot.position, lane, start.position);
+        let team = self.settings.team_size;
+        let episode = self.running.len();
+        let mut lanes = Vec::with_capacity(team);
+        for (m, start) in scenario.starts.iter().enumerate() {
+            let lane = self.free.pop().expect("a free lane per MAV");
+            let v = &mut self.vectors[lane / N];
+            let l = lane % N;
+            set_mask(&mut v.flying, l, true);
+            set_v3(&mut v.position, l, start.position);
             let q = start.attitude;
-            set(&mut slot.attitude.x, lane, q.x);
-            set(&mut slot.attitude.y, lane, q.y);
-            set(&mut slot.attitude.z, lane, q.z);
-            set(&mut slot.attitude.w, lane, q.w);
+            set(&mut v.attitude.x, l, q.x);
+            set(&mut v.attitude.y, l, q.y);
+            set(&mut v.attitude.z, l, q.z);
+            set(&mut v.attitude.w, l, q.w);
             let axes = kernel::axes(Quat::from(q));
-            set_v3(&mut slot.axes.forward, lane, axes.forward.into());
-            set(&mut slot.axes.left_z, lane, axes.left_z);
-            set(&mut slot.axes.up_z, lane, axes.up_z);
-            set(&mut slot.energy, lane, self.settings.energy_fu as f64);
-            set_mask(&mut slot.flying, lane, true);
-            set(&mut slot.cause, lane, 0.0);
-            set(&mut slot.steps, lane, 0.0);
-            set_mask(&mut slot.remembered, lane, false);
+            set_v3(&mut v.axes.forward, l, axes.forward.into());
+            set(&mut v.axes.left_z, l, axes.left_z);
+            set(&mut v.axes.up_z, l, axes.up_z);
+            set(&mut v.energy, l, self.settings.energy_fu as f64);
+            for (g, value) in v.genes.iter_mut().zip(job.genes) {
+                set(g, l, *value);
+            }
+            set_v3(&mut v.target, l, scenario.target);
+            set_mask(&mut v.remembered, l, false);
+            self.owner[lane] = (episode, m);
+            lanes.push(Some(lane));
         }
-        for (g, v) in self.genes.iter_mut().zip(job.genes) {
-            set(g, lane, *v);
-        }
-        set_v3(&mut self.target, lane, scenario.target);
-        set(&mut self.step, lane, 0.0);
-        set_mask(&mut self.success, lane, false);
-        set_mask(&mut self.has_detonation, lane, false);
-        set_mask(&mut self.active, lane, true);
-        self.job[lane] = index;
-        self.seed[lane] = job.seed;
+        let mavs = scenario.starts.iter().map(|s| Mav { position: s.position, attitude: s.attitude, energy: self.settings.energy_fu, cause: None, steps: 0 }).collect();
+        self.running.push(Running { job: index, seed: job.seed, step: 0, success: false, closest: None, mavs, lanes, pair_due: vec![0; team * team] });
     }
 
-    /// Take the ended episode out of `lane`.
-    fn unload(&mut self, lane: usize) -> (usize, EpisodeEnd) {
-        set_mask(&mut self.active, lane, false);
-        let mavs = self
-            .mavs
-            .iter()
-            .map(|m| {
-                let code = m.cause.0[lane];
-                let a = &m.attitude;
-                Mav {
-                    position: get_v3(&m.position, lane),
-                    attitude: DQuat::from_xyzw(a.x.0[lane], a.y.0[lane], a.z.0[lane], a.w.0[lane]),
-                    energy: m.energy.0[lane] as u32,
-                    cause: (code > 0.0).then(|| Cause::ALL[code as usize - 1]),
-                    steps: m.steps.0[lane] as u32,
-                }
-            })
-            .collect();
-        let closest = self.has_detonation.lane(lane).then(|| Detonation {
-            mav: self.closest_mav.0[lane] as usize,
-            step: self.closest_step.0[lane] as u32,
-            position: get_v3(&self.closest_position, lane),
-            distance_gu: self.closest_distance.0[lane],
-            energy_fu: self.closest_energy.0[lane] as u32,
-        });
-        let end = EpisodeEnd { seed: self.seed[lane], success: self.success.lane(lane), steps: self.step.0[lane] as u32, closest, mavs };
-        (self.job[lane], end)
+    /// The MAV in `lane` ends with `cause` at `step`: its state goes to its episode, the lane is freed.
+    fn end_mav(&mut self, lane: usize, cause: Cause, step: u32) {
+        let (episode, m) = self.owner[lane];
+        let v = &mut self.vectors[lane / N];
+        let l = lane % N;
+        set_mask(&mut v.flying, l, false);
+        let a = &v.attitude;
+        self.running[episode].mavs[m] = Mav {
+            position: get_v3(&v.position, l),
+            attitude: DQuat::from_xyzw(a.x.0[l], a.y.0[l], a.z.0[l], a.w.0[l]),
+            energy: v.energy.0[l] as u32,
+            cause: Some(cause),
+            steps: step,
+        };
+        self.running[episode].lanes[m] = None;
+        self.owner[lane] = (usize::MAX, 0);
+        self.free.push(lane);
     }
 
-    /// One step of every active lane ([`World::step`]'s rules, masked); returns the lanes whose
-    /// episode ended with it.
+    /// One step of every running episode ([`World::step`]'s rules); returns the episodes it ended.
     #[inline(always)]
-    fn step(&mut self) -> LaneMask<N> {
+    fn step(&mut self) -> Vec<(usize, EpisodeEnd)> {
         let s = self.settings;
         let c = Lanes::<N>::splat;
-        let step_index = self.step + c(1.0);
-        let mut hit = LaneMask::splat(false);
-        let mut moved = Vec::with_capacity(self.mavs.len());
-        let mut before = Vec::with_capacity(self.mavs.len());
-        for (m, mav) in self.mavs.iter_mut().enumerate() {
-            let flying = mav.flying & self.active;
-            before.push(mav.position);
+        let min_energy = c(s.move_cost_fu.max(1) as f64);
+        self.events.clear();
+        // The vector pass: sense, act, detonate, turn, fly, exit, for every flying lane at once.
+        for (index, v) in self.vectors.iter_mut().enumerate() {
+            let flying = v.flying;
             if !flying.any() {
-                moved.push(LaneMask::splat(false));
                 continue;
             }
-            mav.steps = Lanes::select(flying, step_index, mav.steps);
-            let (x, distance_gu) = kernel::sense(mav.position, &mav.axes, self.target, self.tables);
-            let mut unchanged = mav.remembered;
-            for (now, before) in x.iter().zip(&mav.last_inputs) {
+            let (x, distance_gu) = kernel::sense(v.position, &v.axes, v.target, self.tables);
+            let mut unchanged = v.remembered;
+            for (now, before) in x.iter().zip(&v.last_inputs) {
                 unchanged = unchanged & now.same_bits(*before);
             }
             let changed = !unchanged;
             if (changed & flying).any() {
-                let out = kernel::act(&self.genes, &x);
+                let out = kernel::act(&v.genes, &x);
                 let (about_x, about_y, about_z) = kernel::flu_rotation(&out, s.max_turn_deg);
                 let turn = kernel::turn(about_x, about_y, about_z);
-                for (kept, new) in mav.turn.iter_mut().zip(turn) {
+                for (kept, new) in v.turn.iter_mut().zip(turn) {
                     *kept = Quat::select(changed, new, *kept);
                 }
-                mav.detonate = (changed & out.detonate) | (!changed & mav.detonate);
-                mav.last_inputs = x;
-                mav.remembered = LaneMask::splat(true);
+                v.detonate = (changed & out.detonate) | (!changed & v.detonate);
+                v.last_inputs = x;
+                v.remembered = LaneMask::splat(true);
             }
-            // 1. Detonation where it is; the closest one so far (first on ties) is kept.
-            let detonates = mav.detonate & flying;
-            hit = hit | (detonates & distance_gu.le(c(s.success_radius_gu)));
-            let closer = detonates & (!self.has_detonation | distance_gu.lt(self.closest_distance));
-            self.closest_distance = Lanes::select(closer, distance_gu, self.closest_distance);
-            self.closest_energy = Lanes::select(closer, mav.energy, self.closest_energy);
-            self.closest_mav = Lanes::select(closer, c(m as f64), self.closest_mav);
-            self.closest_step = Lanes::select(closer, step_index, self.closest_step);
-            self.closest_position = V3::select(closer, mav.position, self.closest_position);
-            self.has_detonation = self.has_detonation | detonates;
-            mav.cause = Lanes::select(detonates, c(cause_code(Cause::Detonated)), mav.cause);
-            // 2. Rotate and fly.
+            let detonates = v.detonate & flying;
             let movers = flying & !detonates;
-            let attitude = kernel::apply_turn(mav.attitude, &mav.turn);
+            v.before = v.position;
+            v.distance = distance_gu;
+            let attitude = kernel::apply_turn(v.attitude, &v.turn);
             let axes = kernel::axes(attitude);
-            let position = mav.position.add(axes.forward.scale(c(s.speed_gu_per_step)));
-            mav.attitude = Quat::select(movers, attitude, mav.attitude);
-            mav.axes = Axes {
-                forward: V3::select(movers, axes.forward, mav.axes.forward),
-                left_z: Lanes::select(movers, axes.left_z, mav.axes.left_z),
-                up_z: Lanes::select(movers, axes.up_z, mav.axes.up_z),
+            let position = v.position.add(axes.forward.scale(c(s.speed_gu_per_step)));
+            v.attitude = Quat::select(movers, attitude, v.attitude);
+            v.axes = Axes {
+                forward: V3::select(movers, axes.forward, v.axes.forward),
+                left_z: Lanes::select(movers, axes.left_z, v.axes.left_z),
+                up_z: Lanes::select(movers, axes.up_z, v.axes.up_z),
             };
-            mav.position = V3::select(movers, position, mav.position);
-            let spent = mav.energy - c(s.move_cost_fu as f64);
-            mav.energy = Lanes::select(movers, Lanes::select(spent.lt(c(0.0)), c(0.0), spent), mav.energy);
-            // 3. Exits.
-            let exited = movers & !kernel::inside_box(mav.position, s.arena_extent());
-            mav.cause = Lanes::select(exited, c(cause_code(Cause::Exited)), mav.cause);
-            moved.push(movers & !exited);
-        }
-        // 4. Collisions of the movers still inside, pair by pair.
-        let limit_sq = c(s.collision_distance_gu * s.collision_distance_gu);
-        let near = s.collision_distance_gu + 2.0 * s.speed_gu_per_step + 1.0;
-        let near_sq = c(near * near);
-        let mut collided = vec![LaneMask::<N>::splat(false); self.mavs.len()];
-        for a in 0..self.mavs.len() {
-            for b in a + 1..self.mavs.len() {
-                // Two points that start more than limit + both steps (+1 GU for rounding) apart
-                // cannot come within the limit during the step: skip the exact test (and its
-                // division) unless some lane's pair is that near.
-                let start_gap = before[a].sub(before[b]);
-                let both = moved[a] & moved[b] & start_gap.dot(start_gap).lt(near_sq);
-                if !both.any() {
-                    continue;
+            v.position = V3::select(movers, position, v.position);
+            let spent = v.energy - c(s.move_cost_fu as f64);
+            v.energy = Lanes::select(movers, Lanes::select(spent.lt(c(0.0)), c(0.0), spent), v.energy);
+            let exited = movers & !kernel::inside_box(v.position, s.arena_extent());
+            let exhausted = movers & !exited & v.energy.lt(min_energy);
+            if (detonates | exited | exhausted).any() {
+                for l in 0..N {
+                    let event = if detonates.lane(l) {
+                        Event::Detonated
+                    } else if exited.lane(l) {
+                        Event::Exited
+                    } else if exhausted.lane(l) {
+                        Event::Exhausted
+                    } else {
+                        continue;
+                    };
+                    self.events.push((index * N + l, event));
                 }
-                let close = both & kernel::closest_approach_sq(before[a], self.mavs[a].position, before[b], self.mavs[b].position).lt(limit_sq);
-                collided[a] = collided[a] | close;
-                collided[b] = collided[b] | close;
             }
         }
-        // 5. Out of energy; and who flies on.
-        let min_energy = c(s.move_cost_fu.max(1) as f64);
-        let mut any_flying = LaneMask::splat(false);
-        for ((mav, moved), collided) in self.mavs.iter_mut().zip(&moved).zip(&collided) {
-            mav.cause = Lanes::select(*collided, c(cause_code(Cause::Collided)), mav.cause);
-            let still = *moved & !*collided;
-            let exhausted = still & mav.energy.lt(min_energy);
-            mav.cause = Lanes::select(exhausted, c(cause_code(Cause::OutOfEnergy)), mav.cause);
-            mav.flying = still & !exhausted;
-            any_flying = any_flying | mav.flying;
+        // Detonations (in lane order; ties between equally close ones go to the earlier MAV index,
+        // as the scalar path's MAV-order scan keeps the first) and exits.
+        let events = std::mem::take(&mut self.events);
+        let mut exhausted = Vec::new();
+        for &(lane, event) in &events {
+            let (episode, m) = self.owner[lane];
+            let step = self.running[episode].step + 1;
+            match event {
+                Event::Detonated => {
+                    let v = &self.vectors[lane / N];
+                    let l = lane % N;
+                    let d = Detonation { mav: m, step, position: get_v3(&v.before, l), distance_gu: v.distance.0[l], energy_fu: v.energy.0[l] as u32 };
+                    let run = &mut self.running[episode];
+                    run.success |= d.distance_gu <= s.success_radius_gu;
+                    let better = match &run.closest {
+                        None => true,
+                        Some(b) => d.distance_gu < b.distance_gu || (d.distance_gu == b.distance_gu && (d.step, d.mav) < (b.step, b.mav)),
+                    };
+                    if better {
+                        run.closest = Some(d);
+                    }
+                    self.end_mav(lane, Cause::Detonated, step);
+                }
+                Event::Exited => self.end_mav(lane, Cause::Exited, step),
+                Event::Exhausted => exhausted.push(lane),
+            }
         }
-        // 6. The end of the episode.
-        self.step = Lanes::select(self.active, step_index, self.step);
-        self.success = self.success | hit;
-        let ended = self.active & (hit | !any_flying | self.step.ge(c(s.max_steps as f64)));
-        for mav in self.mavs.iter_mut() {
-            mav.cause = Lanes::select(ended & mav.flying, c(cause_code(Cause::Survived)), mav.cause);
-            mav.flying = mav.flying & !ended;
+        self.events = events;
+        // Collisions of the movers still inside, pair by pair within each episode.
+        let team = s.team_size;
+        let limit_sq = s.collision_distance_gu * s.collision_distance_gu;
+        let near = s.collision_distance_gu + 2.0 * s.speed_gu_per_step + 1.0;
+        let mut collided = Vec::new();
+        for episode in 0..self.running.len() {
+            let step = self.running[episode].step + 1;
+            for a in 0..team {
+                let Some(lane_a) = self.running[episode].lanes[a] else { continue };
+                for b in a + 1..team {
+                    let Some(lane_b) = self.running[episode].lanes[b] else { continue };
+                    let p = pair_index(team, a, b);
+                    if self.running[episode].pair_due[p] > step {
+                        continue;
+                    }
+                    let (va, la) = (&self.vectors[lane_a / N], lane_a % N);
+                    let (vb, lb) = (&self.vectors[lane_b / N], lane_b % N);
+                    let (a0, b0) = (get_v3(&va.before, la), get_v3(&vb.before, lb));
+                    let gap = a0.distance(b0);
+                    if gap < near {
+                        let close = kernel::closest_approach_sq::<f64>(a0.into(), get_v3(&va.position, la).into(), b0.into(), get_v3(&vb.position, lb).into());
+                        if close < limit_sq {
+                            collided.push((episode, a, lane_a));
+                            collided.push((episode, b, lane_b));
+                        }
+                        self.running[episode].pair_due[p] = step + 1;
+                    } else {
+                        // The gap closes by at most 2 * speed per step.
+                        let safe_steps = ((gap - near) / (2.0 * s.speed_gu_per_step)).floor() as u32;
+                        self.running[episode].pair_due[p] = step + 1 + safe_steps;
+                    }
+                }
+            }
+        }
+        for &(episode, m, lane) in &collided {
+            if self.running[episode].lanes[m].is_some() {
+                self.end_mav(lane, Cause::Collided, self.running[episode].step + 1);
+            }
+        }
+        // Out of energy, unless collided.
+        for lane in exhausted {
+            let (episode, m) = self.owner[lane];
+            if episode != usize::MAX && self.running[episode].lanes[m] == Some(lane) {
+                self.end_mav(lane, Cause::OutOfEnergy, self.running[episode].step + 1);
+            }
+        }
+        // The end of each episode.
+        let mut ended = Vec::new();
+        let mut episode = 0;
+        while episode < self.running.len() {
+            let run = &mut self.running[episode];
+            run.step += 1;
+            let any_flying = run.lanes.iter().any(Option::is_some);
+            if run.success || !any_flying || run.step >= s.max_steps {
+                let step = run.step;
+                let survivors: Vec<usize> = run.lanes.iter().flatten().copied().collect();
+                for lane in survivors {
+                    self.end_mav(lane, Cause::Survived, step);
+                }
+                let last = self.running.len() - 1;
+                let run = self.running.swap_remove(episode);
+                if episode != last {
+                    // The episode moved from `last` to `episode`: its lanes change owner index.
+                    for lane in self.running[episode].lanes.iter().flatten() {
+                        self.owner[*lane].0 = episode;
+                    }
+                }
+                ended.push((run.job, EpisodeEnd { seed: run.seed, success: run.success, steps: run.step, closest: run.closest, mavs: run.mavs }));
+            } else {
+                episode += 1;
+            }
         }
         ended
     }

@@ -349,11 +349,8 @@ pub fn sense<R: Real>(position: V3<R>, axes: &Axes<R>, target: V3<R>, tables: &T
         let left_edge_beyond = right_half | beyond(s, zero, pair.left.inclusive);
         let right_edge_beyond = right_half & beyond(-s, zero, pair.right.inclusive);
         for (edge, is_beyond) in [(&pair.left, left_edge_beyond), (&pair.right, right_edge_beyond)] {
-            let step = R::one_where(is_beyond);
-            for (bit, toggle) in gray.iter_mut().zip(edge.toggles) {
-                if toggle != 0.0 {
-                    *bit = *bit + step * R::splat(toggle);
-                }
+            for &(bit, toggle) in edge.toggles() {
+                gray[bit] = gray[bit] + R::select(is_beyond, R::splat(toggle), zero);
             }
         }
     }

@@ -169,12 +169,19 @@ pub struct PsiEdgePair {
     pub right: PsiEdge,
 }
 
-/// One Table II edge: whether psi exactly on it counts as beyond, and how the gray bits change
-/// (-1, 0, +1 each) when psi crosses it counter-clockwise.
+/// One Table II edge: whether psi exactly on it counts as beyond, and the gray bits that change
+/// when psi crosses it counter-clockwise: `(bit, -1.0 or +1.0)`, the first `toggle_count` entries.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PsiEdge {
     pub inclusive: bool,
-    pub toggles: [f64; 4],
+    pub toggles: [(usize, f64); 4],
+    pub toggle_count: usize,
+}
+
+impl PsiEdge {
+    pub fn toggles(&self) -> &[(usize, f64)] {
+        &self.toggles[..self.toggle_count]
+    }
 }
 
 /// Table II's 16 psi edges, degrees.
@@ -216,7 +223,14 @@ impl TableEdges {
         };
         let edge = |j: usize| {
             let (before, after) = (code_after(j), code_after(j + 1));
-            PsiEdge { inclusive: inclusive(j), toggles: core::array::from_fn(|b| after[b] as f64 - before[b] as f64) }
+            let mut edge = PsiEdge { inclusive: inclusive(j), toggles: [(0, 0.0); 4], toggle_count: 0 };
+            for b in 0..4 {
+                if after[b] != before[b] {
+                    edge.toggles[edge.toggle_count] = (b, after[b] as f64 - before[b] as f64);
+                    edge.toggle_count += 1;
+                }
+            }
+            edge
         };
         let sin_cos = |deg: f64| libm::sincos(deg.to_radians());
         let psi_pairs = core::array::from_fn(|j| {

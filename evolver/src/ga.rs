@@ -7,6 +7,8 @@ use mavteam_core::batch::{self, Job};
 use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::rng::{derive_seed, ModelRng};
 use mavteam_core::{evaluate_team, Cause, Network, TeamEvaluation, GENE_COUNT};
+use std::sync::atomic::AtomicUsize;
+
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -44,10 +46,6 @@ pub enum EvalPath {
     Batched,
 }
 
-/// Episodes per parallel work item of the batched path: enough to keep the lanes refilled, few
-/// enough that two threads share a 100-team generation evenly.
-const JOBS_PER_CHUNK: usize = 64;
-
 /// Evaluate every team of a generation (in parallel; order of the result = team order).
 pub fn evaluate_generation(config: &EvolutionConfig, replication: u32, generation: u32, population: &[Genes]) -> Vec<TeamEvaluation> {
     evaluate_generation_with(EvalPath::Batched, config, replication, generation, population)
@@ -70,8 +68,11 @@ pub fn evaluate_generation_with(path: EvalPath, config: &EvolutionConfig, replic
         EvalPath::Batched => {
             let jobs: Vec<Job> =
                 population.iter().enumerate().flat_map(|(team, genes)| (0..tests).map(move |test| Job { genes, seed: seed(team, test) })).collect();
-            let summaries: Vec<TestSummary> =
-                jobs.par_chunks(JOBS_PER_CHUNK).flat_map_iter(|chunk| batch::run(&scenario, chunk).into_iter().map(|end| end.summary())).collect();
+            // One lane pool per thread, each claiming the next episode whenever it has room: the
+            // threads stay busy to the end of the generation.
+            let next = AtomicUsize::new(0);
+            let ends = (0..rayon::current_num_threads()).into_par_iter().flat_map_iter(|_| batch::run_claiming(&scenario, &jobs, &next)).collect::<Vec<_>>();
+            let summaries: Vec<TestSummary> = batch::in_job_order(jobs.len(), ends).iter().map(|end| end.summary()).collect();
             summaries.chunks(tests.max(1)).map(|team_tests| evaluate_tests(team_tests, &config.fitness)).collect()
         }
     }
