@@ -39,7 +39,7 @@ fn episodes(c: &mut Criterion) {
     let mut group = c.benchmark_group("64 episodes (4 MAVs, default genome)");
     group.throughput(Throughput::Elements(mav_steps));
     group.bench_function("scalar run_episode", |b| b.iter(|| jobs.iter().map(|j| run_episode(&settings, &network, black_box(j.seed), None).step).sum::<u32>()));
-    group.bench_function(format!("batched, {} lanes", batch::lane_width()), |b| b.iter(|| batch::run(&settings, black_box(&jobs)).len()));
+    group.bench_function(format!("batched, {:?}", batch::Isa::detect()), |b| b.iter(|| batch::run(&settings, black_box(&jobs)).len()));
     group.finish();
 }
 

@@ -71,26 +71,68 @@ impl EpisodeEnd {
     }
 }
 
+/// The instruction set a batch is compiled for (all give the same bits).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Isa {
+    /// The target's baseline SIMD (SSE2 on x86-64, NEON on aarch64), 4 lanes.
+    Baseline,
+    /// AVX2, 4 lanes (x86-64).
+    Avx2,
+    /// AVX-512F, 8 lanes (x86-64).
+    Avx512,
+}
+
+impl Isa {
+    /// The widest one this CPU runs.
+    pub fn detect() -> Isa {
+        [Isa::Avx512, Isa::Avx2].into_iter().find(|isa| isa.available()).unwrap_or(Isa::Baseline)
+    }
+
+    pub fn available(self) -> bool {
+        match self {
+            Isa::Baseline => true,
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx2 => std::arch::is_x86_feature_detected!("avx2"),
+            #[cfg(target_arch = "x86_64")]
+            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// Lanes per vector.
+    pub fn lanes(self) -> usize {
+        match self {
+            Isa::Baseline => BASELINE_LANES,
+            Isa::Avx2 => AVX2_LANES,
+            Isa::Avx512 => AVX512_LANES,
+        }
+    }
+}
+
 /// Run every job to its end; results in job order. Picks the widest lane type the CPU runs.
 pub fn run(settings: &ScenarioSettings, jobs: &[Job]) -> Vec<EpisodeEnd> {
-    in_job_order(jobs.len(), run_claiming(settings, jobs, &AtomicUsize::new(0)))
+    in_job_order(jobs.len(), run_claiming(Isa::detect(), settings, jobs, &AtomicUsize::new(0)))
 }
 
 /// Run the jobs whose indices this caller claims from `next` (shared by several threads, each
-/// taking the next unclaimed job whenever it has room for one), with the widest lane type the CPU
-/// runs; returns (job index, end) of the jobs it ran. Which thread runs a job does not change it.
-pub fn run_claiming(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
+/// taking the next unclaimed job whenever it has room for one), compiled for `isa` (one the CPU
+/// runs, else the baseline); returns (job index, end) of the jobs it ran. Which thread or
+/// instruction set runs a job does not change its result.
+pub fn run_claiming(isa: Isa, settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
+    if isa == Isa::Avx512 && isa.available() {
         // SAFETY: the CPU has AVX-512F, checked just above.
         return unsafe { run_avx512(settings, jobs, next) };
     }
     #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
+    if isa == Isa::Avx2 && isa.available() {
         // SAFETY: the CPU has AVX2, checked just above.
         return unsafe { run_avx2(settings, jobs, next) };
     }
-    run_lanes_claiming::<4>(settings, jobs, next)
+    let _ = isa;
+    run_lanes_claiming::<BASELINE_LANES>(settings, jobs, next)
 }
 
 /// Put (job index, end) pairs covering 0..count in job order.
@@ -114,21 +156,9 @@ unsafe fn run_avx2(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize
     run_lanes_claiming::<AVX2_LANES>(settings, jobs, next)
 }
 
+const BASELINE_LANES: usize = 4;
 const AVX2_LANES: usize = 4;
 const AVX512_LANES: usize = 8;
-
-/// Lane width [`run`] uses on this CPU.
-pub fn lane_width() -> usize {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx512f") {
-        return AVX512_LANES;
-    }
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") {
-        return AVX2_LANES;
-    }
-    4
-}
 
 /// Run every job with N lanes (any N gives the same results; [`run`] picks one).
 pub fn run_lanes<const N: usize>(settings: &ScenarioSettings, jobs: &[Job]) -> Vec<EpisodeEnd> {
@@ -306,7 +336,11 @@ impl<'s, const N: usize> Pool<'s, N> {
             self.owner[lane] = (episode, m);
             lanes.push(Some(lane));
         }
-        let mavs = scenario.starts.iter().map(|s| Mav { position: s.position, attitude: s.attitude, energy: self.settings.energy_fu, cause: None, steps: 0 }).collect();
+        let mavs = scenario
+            .starts
+            .iter()
+            .map(|s| Mav { position: s.position, attitude: s.attitude, energy: self.settings.energy_fu, cause: None, steps: 0 })
+            .collect();
         self.running.push(Running { job: index, seed: job.seed, step: 0, success: false, closest: None, mavs, lanes, pair_due: vec![0; team * team] });
     }
 

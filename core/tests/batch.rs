@@ -5,7 +5,9 @@
 
 use std::path::Path;
 
-use mavteam_core::batch::{self, EpisodeEnd, Job};
+use std::sync::atomic::AtomicUsize;
+
+use mavteam_core::batch::{self, EpisodeEnd, Isa, Job};
 use mavteam_core::episode::run_episode;
 use mavteam_core::rng::ModelRng;
 use mavteam_core::sensors::GrayCode;
@@ -53,7 +55,11 @@ fn check(settings: &ScenarioSettings, jobs: &[Job]) {
     compare("4 lanes", batch::run_lanes::<4>(settings, jobs));
     compare("8 lanes", batch::run_lanes::<8>(settings, jobs));
     compare("16 lanes", batch::run_lanes::<16>(settings, jobs));
-    compare(&format!("dispatched ({} lanes)", batch::lane_width()), batch::run(settings, jobs));
+    compare(&format!("dispatched ({:?})", Isa::detect()), batch::run(settings, jobs));
+    for isa in [Isa::Baseline, Isa::Avx2, Isa::Avx512].into_iter().filter(|isa| isa.available()) {
+        let ends = batch::run_claiming(isa, settings, jobs, &AtomicUsize::new(0));
+        compare(&format!("{isa:?}"), batch::in_job_order(jobs.len(), ends));
+    }
     // Batch sizes: the jobs one at a time and in uneven chunks.
     let one_by_one: Vec<EpisodeEnd> = jobs.iter().flat_map(|j| batch::run(settings, std::slice::from_ref(j))).collect();
     compare("batches of 1", one_by_one);

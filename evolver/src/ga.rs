@@ -3,7 +3,7 @@
 //! Every random draw comes from a seed derived from (run seed, replication, generation, team, test),
 //! never from shared state, so a generation's result is the same for any thread count or order.
 
-use mavteam_core::batch::{self, Job};
+use mavteam_core::batch::{self, Isa, Job};
 use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::rng::{derive_seed, ModelRng};
 use mavteam_core::{evaluate_team, Cause, Network, TeamEvaluation, GENE_COUNT};
@@ -48,11 +48,18 @@ pub enum EvalPath {
 
 /// Evaluate every team of a generation (in parallel; order of the result = team order).
 pub fn evaluate_generation(config: &EvolutionConfig, replication: u32, generation: u32, population: &[Genes]) -> Vec<TeamEvaluation> {
-    evaluate_generation_with(EvalPath::Batched, config, replication, generation, population)
+    evaluate_generation_with(EvalPath::Batched, Isa::detect(), config, replication, generation, population)
 }
 
-/// [`evaluate_generation`] on a chosen path.
-pub fn evaluate_generation_with(path: EvalPath, config: &EvolutionConfig, replication: u32, generation: u32, population: &[Genes]) -> Vec<TeamEvaluation> {
+/// [`evaluate_generation`] on a chosen path (and instruction set, for the batched one).
+pub fn evaluate_generation_with(
+    path: EvalPath,
+    isa: Isa,
+    config: &EvolutionConfig,
+    replication: u32,
+    generation: u32,
+    population: &[Genes],
+) -> Vec<TeamEvaluation> {
     let scenario = config.scenario_for(generation);
     let tests = config.ga.tests_per_team;
     let seed = |team: usize, test: usize| test_seed(config.ga.seed, replication, generation, team, test);
@@ -71,7 +78,8 @@ pub fn evaluate_generation_with(path: EvalPath, config: &EvolutionConfig, replic
             // One lane pool per thread, each claiming the next episode whenever it has room: the
             // threads stay busy to the end of the generation.
             let next = AtomicUsize::new(0);
-            let ends = (0..rayon::current_num_threads()).into_par_iter().flat_map_iter(|_| batch::run_claiming(&scenario, &jobs, &next)).collect::<Vec<_>>();
+            let ends =
+                (0..rayon::current_num_threads()).into_par_iter().flat_map_iter(|_| batch::run_claiming(isa, &scenario, &jobs, &next)).collect::<Vec<_>>();
             let summaries: Vec<TestSummary> = batch::in_job_order(jobs.len(), ends).iter().map(|end| end.summary()).collect();
             summaries.chunks(tests.max(1)).map(|team_tests| evaluate_tests(team_tests, &config.fitness)).collect()
         }
@@ -239,11 +247,14 @@ mod tests {
         let mut population = initial_population(&config, 0);
         let pools: Vec<rayon::ThreadPool> = [1, 2].iter().map(|&n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap()).collect();
         for generation in 0..6 {
-            let reference = pools[0].install(|| evaluate_generation_with(EvalPath::Scalar, &config, 0, generation, &population));
-            for pool in &pools {
-                let batched = pool.install(|| evaluate_generation_with(EvalPath::Batched, &config, 0, generation, &population));
-                let bits = |e: &[TeamEvaluation]| e.iter().map(|t| (t.fitness.to_bits(), t.alpha.to_bits(), t.beta.to_bits(), t.successes, t.causes, t.mav_steps)).collect::<Vec<_>>();
-                assert_eq!(bits(&reference), bits(&batched), "generation {generation} on {} threads", pool.current_num_threads());
+            let reference = pools[0].install(|| evaluate_generation_with(EvalPath::Scalar, Isa::Baseline, &config, 0, generation, &population));
+            let isas = [Isa::Baseline, Isa::Avx2, Isa::Avx512].into_iter().filter(|isa| isa.available());
+            for (pool, isa) in pools.iter().flat_map(|p| isas.clone().map(move |i| (p, i))) {
+                let batched = pool.install(|| evaluate_generation_with(EvalPath::Batched, isa, &config, 0, generation, &population));
+                let bits = |e: &[TeamEvaluation]| {
+                    e.iter().map(|t| (t.fitness.to_bits(), t.alpha.to_bits(), t.beta.to_bits(), t.successes, t.causes, t.mav_steps)).collect::<Vec<_>>()
+                };
+                assert_eq!(bits(&reference), bits(&batched), "generation {generation} on {} threads, {isa:?}", pool.current_num_threads());
             }
             population = next_population(&config, 0, generation, &population, &reference);
         }

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use glam::DVec3;
+use mavteam_core::batch::Isa;
 use mavteam_core::episode::{raw_inputs, run_episode, CsvTrace};
 use mavteam_core::flight::{deg_to_rad, level_attitude, paper_to_flu, rotate_body, PaperRotation};
 use mavteam_core::sensors::Inputs;
@@ -142,6 +143,9 @@ enum Command {
         /// Measure only this path (default: both, and their ratio).
         #[arg(long)]
         path: Option<EvalPath>,
+        /// Instruction set of the batched path (default: the widest this CPU runs).
+        #[arg(long, value_enum, default_value_t = IsaArg::Auto)]
+        isa: IsaArg,
     },
 }
 
@@ -180,6 +184,30 @@ fn emit(line: &str) -> Result<()> {
 
 fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
     emit(&serde_json::to_string(value)?)
+}
+
+/// `--isa` of `mav-evolve bench`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum IsaArg {
+    Auto,
+    Baseline,
+    Avx2,
+    Avx512,
+}
+
+impl IsaArg {
+    fn resolve(self) -> Result<Isa> {
+        let isa = match self {
+            IsaArg::Auto => return Ok(Isa::detect()),
+            IsaArg::Baseline => Isa::Baseline,
+            IsaArg::Avx2 => Isa::Avx2,
+            IsaArg::Avx512 => Isa::Avx512,
+        };
+        if !isa.available() {
+            bail!("--isa {self:?}: this CPU does not run {isa:?} (it runs {:?})", Isa::detect());
+        }
+        Ok(isa)
+    }
 }
 
 fn main() {
@@ -271,7 +299,7 @@ fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Bench { config, generations, team_size, population, path } => {
+        Command::Bench { config, generations, team_size, population, path, isa } => {
             let mut cfg = EvolutionConfig::load(&config)?;
             if let Some(k) = team_size {
                 cfg.scenario.team_size = k;
@@ -284,6 +312,7 @@ fn run(cli: Cli) -> Result<()> {
             cfg.validate().context("bench settings")?;
             emit(&format!("team size {}, population {}, {generations} generations from scratch", cfg.scenario.team_size, cfg.ga.population))?;
             let all = rayon::current_num_threads();
+            let isa = isa.resolve()?;
             let mut figures = Vec::new();
             let paths = match path {
                 Some(p) => vec![p],
@@ -291,10 +320,11 @@ fn run(cli: Cli) -> Result<()> {
             };
             for path in paths {
                 for threads in [1, all] {
-                    let f = bench::measure(&cfg, generations, threads, path)?;
+                    let f = bench::measure(&cfg, generations, threads, path, isa)?;
                     emit(&format!(
-                        "{:?} path, {} thread(s): {:.2} M MAV-steps/s ({} MAV-steps in {:.2} s), {:.4} s/generation, projected {:.1} s per {}-generation replication",
+                        "{:?} path{}, {} thread(s): {:.2} M MAV-steps/s ({} MAV-steps in {:.2} s), {:.4} s/generation, projected {:.1} s per {}-generation replication",
                         f.path,
+                        if f.path == EvalPath::Batched { format!(" ({:?}, {} lanes)", f.isa, f.lanes) } else { String::new() },
                         f.threads,
                         f.mav_steps_per_s / 1e6,
                         f.mav_steps,
@@ -309,15 +339,14 @@ fn run(cli: Cli) -> Result<()> {
             let rate = |i: usize| figures[i].mav_steps_per_s;
             if figures.len() == 4 {
                 emit(&format!(
-                    "batched / scalar: {:.1}x on 1 thread, {:.1}x on {all}; thread scaling: scalar {:.2}x, batched {:.2}x; batched lanes: {}",
+                    "batched / scalar: {:.1}x on 1 thread, {:.1}x on {all}; thread scaling: scalar {:.2}x, batched {:.2}x",
                     rate(2) / rate(0),
                     rate(3) / rate(1),
                     rate(1) / rate(0),
                     rate(3) / rate(2),
-                    mavteam_core::batch::lane_width()
                 ))?;
             }
-            print_json(&serde_json::json!({ "lane_width": mavteam_core::batch::lane_width(), "figures": figures }))
+            print_json(&serde_json::json!({ "figures": figures }))
         }
     }
 }
