@@ -2,10 +2,12 @@
 so that a Python peer flying a MAV produces the same commands bit for bit.
 
 IEEE doubles make +, -, *, / and sqrt identical in Python and Rust when done in the same order; the
-order here follows core/src/{flight,episode,sensors,controller}.rs and glam's DQuat/DVec3. tanh is a
+order here follows core/src/kernel.rs (glam's DQuat/DVec3 formulas, musl's functions). tanh is a
 port of the `libm` crate's (musl's) tanh and expm1, because CPython's math.tanh (the platform libm)
-differs from it in the last bit for about 2% of arguments. atan2 and asin only feed discretisation
-(Tables II and IV), where a last-bit difference matters only within 1e-13 degrees of a bin edge.
+differs from it in the last bit for about 2% of arguments. For Tables II and IV this port takes
+atan2/asin angles, where the Rust model compares the pose's vectors against the edges' sines and
+cosines (docs/model.md, "Discretisation without angles"); the two bin alike except within rounding
+(~1e-13 degrees) of an edge.
 """
 
 import math
