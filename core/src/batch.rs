@@ -58,16 +58,7 @@ impl EpisodeEnd {
 
     /// What the GA needs of it.
     pub fn summary(&self) -> TestSummary {
-        let mut causes = [0u32; 5];
-        for c in self.mavs.iter().filter_map(|m| m.cause) {
-            causes[c.index()] += 1;
-        }
-        TestSummary {
-            success: self.success,
-            closest: self.closest.map(|d| (d.distance_gu, d.energy_fu)),
-            causes,
-            mav_steps: self.mavs.iter().map(|m| m.steps as u64).sum(),
-        }
+        TestSummary::from_parts(self.success, self.closest.as_ref(), &self.mavs)
     }
 }
 

@@ -172,7 +172,7 @@ impl World {
             mav.attitude = attitude.into();
             mav.position = V3::from(before).add(forward.scale(s.speed_gu_per_step)).into();
             mav.energy = mav.energy.saturating_sub(s.move_cost_fu);
-            if !kernel::inside_box(mav.position.into(), s.arena_extent()) {
+            if !s.inside_arena(mav.position) {
                 mav.cause = Some(Cause::Exited);
             } else {
                 moved.push((i, before));

@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::controller::Network;
-use crate::episode::{run_episode, Cause, World};
+use crate::episode::{run_episode, Cause, Detonation, Mav, World};
 use crate::scenario::ScenarioSettings;
 use crate::sensors::ARENA_DIAGONAL_GU;
 
@@ -66,15 +66,20 @@ pub struct TestSummary {
 
 impl TestSummary {
     pub fn of(world: &World) -> Self {
+        TestSummary::from_parts(world.success, world.closest_detonation(), &world.mavs)
+    }
+
+    /// From an episode's end: success, closest detonation and the MAVs' end states.
+    pub fn from_parts(success: bool, closest: Option<&Detonation>, mavs: &[Mav]) -> Self {
         let mut causes = [0u32; 5];
         let mut mav_steps = 0u64;
-        for m in &world.mavs {
+        for m in mavs {
             if let Some(c) = m.cause {
                 causes[c.index()] += 1;
             }
             mav_steps += m.steps as u64;
         }
-        TestSummary { success: world.success, closest: world.closest_detonation().map(|d| (d.distance_gu, d.energy_fu)), causes, mav_steps }
+        TestSummary { success, closest: closest.map(|d| (d.distance_gu, d.energy_fu)), causes, mav_steps }
     }
 }
 
