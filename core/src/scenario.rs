@@ -251,5 +251,8 @@ mod tests {
         assert!(bad.validate().unwrap_err().to_string().contains("team_size"));
         let bad = ScenarioSettings { speed_gu_per_step: f64::NAN, ..Default::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("speed_gu_per_step"));
+        let bad = ScenarioSettings { max_turn_deg: 90.5, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("max_turn_deg"));
+        assert!(ScenarioSettings { max_turn_deg: 90.0, ..Default::default() }.validate().is_ok());
     }
 }
