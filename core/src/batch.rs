@@ -231,6 +231,8 @@ struct Running {
     lanes: Vec<Option<usize>>,
     /// Per pair (a < b, row-major): the first step at which it must be tested again.
     pair_due: Vec<u32>,
+    /// The earliest `pair_due` of the pairs still flying: no pair is looked at before it.
+    next_pair_check: u32,
 }
 
 struct Pool<'s, const N: usize> {
@@ -332,7 +334,17 @@ impl<'s, const N: usize> Pool<'s, N> {
             .iter()
             .map(|s| Mav { position: s.position, attitude: s.attitude, energy: self.settings.energy_fu, cause: None, steps: 0 })
             .collect();
-        self.running.push(Running { job: index, seed: job.seed, step: 0, success: false, closest: None, mavs, lanes, pair_due: vec![0; team * team] });
+        self.running.push(Running {
+            job: index,
+            seed: job.seed,
+            step: 0,
+            success: false,
+            closest: None,
+            mavs,
+            lanes,
+            pair_due: vec![0; team * team],
+            next_pair_check: 0,
+        });
     }
 
     /// The MAV in `lane` ends with `cause` at `step`: its state goes to its episode, the lane is freed.
@@ -452,12 +464,17 @@ impl<'s, const N: usize> Pool<'s, N> {
         let mut collided = Vec::new();
         for episode in 0..self.running.len() {
             let step = self.running[episode].step + 1;
+            if self.running[episode].next_pair_check > step {
+                continue;
+            }
+            let mut next_check = u32::MAX;
             for a in 0..team {
                 let Some(lane_a) = self.running[episode].lanes[a] else { continue };
                 for b in a + 1..team {
                     let Some(lane_b) = self.running[episode].lanes[b] else { continue };
                     let p = pair_index(team, a, b);
                     if self.running[episode].pair_due[p] > step {
+                        next_check = next_check.min(self.running[episode].pair_due[p]);
                         continue;
                     }
                     let (va, la) = (&self.vectors[lane_a / N], lane_a % N);
@@ -476,8 +493,10 @@ impl<'s, const N: usize> Pool<'s, N> {
                         let safe_steps = ((gap - near) / (2.0 * s.speed_gu_per_step)).floor() as u32;
                         self.running[episode].pair_due[p] = step + 1 + safe_steps;
                     }
+                    next_check = next_check.min(self.running[episode].pair_due[p]);
                 }
             }
+            self.running[episode].next_pair_check = next_check;
         }
         for &(episode, m, lane) in &collided {
             if self.running[episode].lanes[m].is_some() {
