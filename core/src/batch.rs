@@ -403,13 +403,12 @@ impl<'s, const N: usize> Pool<'s, N> {
             let attitude = kernel::apply_turn(v.attitude, &v.turn);
             let axes = kernel::axes(attitude);
             let position = v.position.add(axes.forward.scale(c(s.speed_gu_per_step)));
+            // Only movers keep flying past this step, so the axes and position are stored for every
+            // lane: a detonating lane's position is restored from `before` when it ends, and free
+            // lanes' values are never read.
             v.attitude = Quat::select(movers, attitude, v.attitude);
-            v.axes = Axes {
-                forward: V3::select(movers, axes.forward, v.axes.forward),
-                left_z: Lanes::select(movers, axes.left_z, v.axes.left_z),
-                up_z: Lanes::select(movers, axes.up_z, v.axes.up_z),
-            };
-            v.position = V3::select(movers, position, v.position);
+            v.axes = axes;
+            v.position = position;
             let spent = v.energy - c(s.move_cost_fu as f64);
             v.energy = Lanes::select(movers, Lanes::select(spent.lt(c(0.0)), c(0.0), spent), v.energy);
             let exited = movers & !kernel::inside_box(v.position, s.arena_extent());
@@ -438,8 +437,10 @@ impl<'s, const N: usize> Pool<'s, N> {
             let step = self.running[episode].step + 1;
             match event {
                 Event::Detonated => {
-                    let v = &self.vectors[lane / N];
+                    let v = &mut self.vectors[lane / N];
                     let l = lane % N;
+                    let unmoved = get_v3(&v.before, l);
+                    set_v3(&mut v.position, l, unmoved);
                     let d = Detonation { mav: m, step, position: get_v3(&v.before, l), distance_gu: v.distance.0[l], energy_fu: v.energy.0[l] as u32 };
                     let run = &mut self.running[episode];
                     run.success |= d.distance_gu <= s.success_radius_gu;

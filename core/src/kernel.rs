@@ -362,7 +362,8 @@ pub fn sense<R: Real>(position: V3<R>, axes: &Axes<R>, target: V3<R>, tables: &T
     let delta_h = target.z - position.z;
     let delta_h_bin = count_beyond(delta_h.abs(), &tables.delta_h_edges);
     // Table I.
-    let distance_gu = distance(position, target);
+    // |target - position| has the bits of glam's position.distance(target): (-d)^2 = d^2 exactly.
+    let distance_gu = to_target.dot(to_target).sqrt();
     let distance_bin = count_beyond(distance_gu, &tables.distance_edges);
     let distance_level = (R::splat(20.0) - distance_bin) / R::splat(20.0);
     (
