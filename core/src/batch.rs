@@ -241,7 +241,7 @@ struct Pool<'s, const N: usize> {
     vectors: Vec<Vector<N>>,
     /// (running episode index, MAV) of each occupied lane.
     owner: Vec<(usize, usize)>,
-    /// Free lanes, highest first (loads take the lowest, keeping the first vectors full).
+    /// Free lanes as a stack: loads take the most recently freed (the lowest ones at the start).
     free: Vec<usize>,
     running: Vec<Running>,
     events: Vec<(usize, Event)>,
@@ -441,7 +441,7 @@ impl<'s, const N: usize> Pool<'s, N> {
                     let l = lane % N;
                     let unmoved = get_v3(&v.before, l);
                     set_v3(&mut v.position, l, unmoved);
-                    let d = Detonation { mav: m, step, position: get_v3(&v.before, l), distance_gu: v.distance.0[l], energy_fu: v.energy.0[l] as u32 };
+                    let d = Detonation { mav: m, step, position: unmoved, distance_gu: v.distance.0[l], energy_fu: v.energy.0[l] as u32 };
                     let run = &mut self.running[episode];
                     run.success |= d.distance_gu <= s.success_radius_gu;
                     let better = match &run.closest {

@@ -290,7 +290,7 @@ fn expm1_for_tanh<R: Real>(x: R) -> R {
     R::select(tiny & !reduce, x, by_k)
 }
 
-/// A test whose result is [`Mask`]-valued, for the [`TableEdges`] comparisons.
+/// `value` beyond `edge`: `>=` for an inclusive edge, else `>`.
 #[inline(always)]
 fn beyond<R: Real>(value: R, edge: R, inclusive: bool) -> R::Mask {
     if inclusive {

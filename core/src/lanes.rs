@@ -144,11 +144,6 @@ impl<const N: usize> LaneMask<N> {
     pub fn lane(self, i: usize) -> bool {
         self.0[i] != 0
     }
-    #[inline(always)]
-    pub fn from_fn(f: impl FnMut(usize) -> bool) -> Self {
-        let mut f = f;
-        LaneMask(core::array::from_fn(|i| if f(i) { u64::MAX } else { 0 }))
-    }
 }
 
 impl<const N: usize> Lanes<N> {

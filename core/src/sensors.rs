@@ -36,12 +36,16 @@ pub fn discretise_psi(psi_deg: f64, code: GrayCode) -> [u8; 4] {
         GrayCode::PaperTable => paper_table_gray(psi_deg),
         GrayCode::Gray16 => {
             let sector = (((psi_deg + 11.25) / 22.5).floor() as i64).rem_euclid(16) as u8;
-            bits4(sector ^ (sector >> 1))
+            gray16_code(sector)
         }
     }
 }
 
-/// Table II exactly as printed (see [`GrayCode::PaperTable`]).
+/// `gray16`'s code of sector 0..16: the reflected Gray code of the sector number.
+fn gray16_code(sector: u8) -> [u8; 4] {
+    bits4(sector ^ (sector >> 1))
+}
+
 /// Upper edges (closed) of Table II's rows after the first, with their codes, in table order.
 const PAPER_ROWS: [(f64, u8); 15] = [
     (33.75, 0b0011),
@@ -61,6 +65,7 @@ const PAPER_ROWS: [(f64, u8); 15] = [
     (348.75, 0b1000), // the row `326.25 < psi < 348.75`, open at 348.75
 ];
 
+/// Table II exactly as printed (see [`GrayCode::PaperTable`]).
 fn paper_table_gray(psi: f64) -> [u8; 4] {
     if psi <= 11.25 {
         return bits4(0b0000);
@@ -142,7 +147,7 @@ pub fn discretise_attitude(angle_deg: f64) -> f64 {
 
 /// Tables I-IV in the form the model's arithmetic ([`crate::kernel::sense`]) compares against: the
 /// same edges as the functions above, with the angle edges of Tables II and IV as sines and cosines
-/// so no angle is ever computed from a pose (docs/performance.md, "Discretisation without angles").
+/// so no angle is ever computed from a pose (docs/model.md, "Discretisation without angles").
 /// Built once per [`GrayCode`] from the table constants above.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TableEdges {
@@ -211,10 +216,7 @@ impl TableEdges {
                     16 => bits4(0b0001),
                     c => bits4(PAPER_ROWS[c - 1].1),
                 },
-                GrayCode::Gray16 => {
-                    let sector = (count % 16) as u8;
-                    bits4(sector ^ (sector >> 1))
-                }
+                GrayCode::Gray16 => gray16_code((count % 16) as u8),
             }
         };
         let inclusive = |j: usize| match code {
