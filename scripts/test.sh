@@ -12,6 +12,8 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   echo "== build (registries reachable here)"
   cargo fetch --locked 2>/dev/null || cargo fetch
   cargo test --workspace --no-run --quiet
+  echo "== clippy (warnings are errors)"
+  cargo clippy --workspace --all-targets --quiet -- -D warnings
   cargo build --workspace --release --quiet   # the interop tests drive the release binaries
   if [[ -x scripts/setup-python.sh ]]; then
     scripts/setup-python.sh

@@ -38,7 +38,9 @@ fn episodes(c: &mut Criterion) {
     let mav_steps: u64 = batch::run(&settings, &jobs).iter().map(|e| e.summary().mav_steps).sum();
     let mut group = c.benchmark_group("64 episodes (4 MAVs, default genome)");
     group.throughput(Throughput::Elements(mav_steps));
-    group.bench_function("scalar run_episode", |b| b.iter(|| jobs.iter().map(|j| run_episode(&settings, &network, black_box(j.seed), None).step).sum::<u32>()));
+    group.bench_function("scalar run_episode", |b| {
+        b.iter(|| jobs.iter().map(|j| run_episode(&settings, &network, black_box(j.seed), None).steps()).sum::<u32>())
+    });
     group.bench_function(format!("batched, {:?}", batch::Isa::detect()), |b| b.iter(|| batch::run(&settings, black_box(&jobs)).len()));
     group.finish();
 }

@@ -5,15 +5,10 @@
 //! vectors stay full of flying MAVs (dead team members cost nothing) until the queue drains.
 //!
 //! The arithmetic is the kernel's, the same functions [`crate::episode::World::step`] calls on one
-//! `f64`, and the step's rules (detonate, move, exit, collide, out of energy, end) are applied in the
-//! same order, the rare events (an end cause, a detonation, a close pair) per lane afterwards: an
-//! episode gives the same bits here as in the scalar path for any lane count, batch size or thread
-//! count (`tests/batch.rs` compares them).
-//!
-//! Collisions: a pair of team members is tested exactly (the kernel's closest approach) only when
-//! their start-of-step distance is under `collision_distance + 2 * speed + 1` GU; farther pairs cannot
-//! touch within the step, and the pair is not looked at again until the steps needed to close the
-//! gap have passed. The skipped tests are ones the scalar path computes and finds false.
+//! `f64`; the vector pass finds each lane's rare event (a detonation, an exit, a crash into a
+//! building, an empty battery) and the end-of-step rules are [`crate::rules`]'s, the scalar path's
+//! own, run per episode: an episode gives the same bits here as in the scalar path for any lane
+//! count, batch size or thread count (`tests/batch.rs` compares them).
 //!
 //! Lane width is picked at run time: 8 lanes compiled for AVX-512 or 4 for AVX2 where the CPU has
 //! them, else 4 lanes of the target's baseline SIMD (SSE2 on x86-64, NEON on aarch64). Same bits.
@@ -27,8 +22,10 @@ use crate::episode::{Cause, Detonation, Mav, World};
 use crate::fitness::TestSummary;
 use crate::kernel::{self, Axes, Quat, V3};
 use crate::lanes::{LaneMask, Lanes, Mask, Real};
+use crate::rules::{Event, Progress, Team};
 use crate::scenario::ScenarioSettings;
 use crate::sensors::{TableEdges, INPUT_COUNT};
+use crate::worldmap::WorldMap;
 
 /// One episode to run: a team of clones of `genes`, the test with this seed.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -53,7 +50,13 @@ pub struct EpisodeEnd {
 impl EpisodeEnd {
     /// The end state of a scalar episode, for comparison.
     pub fn of(world: &World) -> Self {
-        EpisodeEnd { seed: world.seed, success: world.success, steps: world.step, closest: world.closest_detonation().copied(), mavs: world.mavs.clone() }
+        EpisodeEnd {
+            seed: world.seed,
+            success: world.progress.success,
+            steps: world.progress.step,
+            closest: world.closest_detonation().copied(),
+            mavs: world.mavs.clone(),
+        }
     }
 
     /// What the GA needs of it.
@@ -208,31 +211,17 @@ struct Vector<const N: usize> {
     turn: [Quat<Lanes<N>>; 3],
 }
 
-/// What ended a lane's MAV during the vector pass (resolved per lane afterwards).
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Event {
-    Detonated,
-    Exited,
-    /// Moved, and cannot pay for another move: out of energy unless it collided this step.
-    Exhausted,
-}
-
 /// One running episode.
 struct Running {
     job: usize,
     seed: u64,
-    /// Steps completed.
-    step: u32,
-    success: bool,
-    closest: Option<Detonation>,
     /// Every MAV's state; flying ones are read from their lanes when they end.
     mavs: Vec<Mav>,
     /// The lane of each flying MAV (None once it ended).
     lanes: Vec<Option<usize>>,
-    /// Per pair (a < b, row-major): the first step at which it must be tested again.
-    pair_due: Vec<u32>,
-    /// The earliest `pair_due` of the pairs still flying: no pair is looked at before it.
-    next_pair_check: u32,
+    progress: Progress,
+    /// This step's events from the vector pass (MAV, event).
+    events: Vec<(usize, Event)>,
 }
 
 struct Pool<'s, const N: usize> {
@@ -244,7 +233,43 @@ struct Pool<'s, const N: usize> {
     /// Free lanes as a stack: loads take the most recently freed (the lowest ones at the start).
     free: Vec<usize>,
     running: Vec<Running>,
-    events: Vec<(usize, Event)>,
+    /// Rules states of ended episodes, reused by the next ones loaded (no allocation per episode).
+    spare: Vec<Progress>,
+}
+
+/// The lanes of one episode, as the rules see its team.
+struct LaneTeam<'a, const N: usize> {
+    vectors: &'a mut [Vector<N>],
+    owner: &'a mut [(usize, usize)],
+    free: &'a mut Vec<usize>,
+    mavs: &'a mut [Mav],
+    lanes: &'a mut [Option<usize>],
+}
+
+impl<const N: usize> Team for LaneTeam<'_, N> {
+    fn segment(&self, m: usize) -> (DVec3, DVec3) {
+        let lane = self.lanes[m].expect("a flying MAV has a lane");
+        let v = &self.vectors[lane / N];
+        (get_v3(&v.before, lane % N), get_v3(&v.position, lane % N))
+    }
+
+    /// The MAV's state goes to its episode, the lane is freed.
+    fn end(&mut self, m: usize, cause: Cause, step: u32) {
+        let lane = self.lanes[m].take().expect("a flying MAV has a lane");
+        let v = &mut self.vectors[lane / N];
+        let l = lane % N;
+        set_mask(&mut v.flying, l, false);
+        let a = &v.attitude;
+        self.mavs[m] = Mav {
+            position: get_v3(&v.position, l),
+            attitude: DQuat::from_xyzw(a.x.0[l], a.y.0[l], a.z.0[l], a.w.0[l]),
+            energy: v.energy.0[l] as u32,
+            cause: Some(cause),
+            steps: step,
+        };
+        self.owner[lane] = (usize::MAX, 0);
+        self.free.push(lane);
+    }
 }
 
 fn set<const N: usize>(lanes: &mut Lanes<N>, lane: usize, v: f64) {
@@ -263,10 +288,6 @@ fn get_v3<const N: usize>(v: &V3<Lanes<N>>, lane: usize) -> DVec3 {
 
 fn set_mask<const N: usize>(m: &mut LaneMask<N>, lane: usize, v: bool) {
     m.0[lane] = if v { u64::MAX } else { 0 };
-}
-
-fn pair_index(team: usize, a: usize, b: usize) -> usize {
-    a * team + b
 }
 
 impl<'s, const N: usize> Pool<'s, N> {
@@ -295,7 +316,7 @@ impl<'s, const N: usize> Pool<'s, N> {
             owner: vec![(usize::MAX, 0); lanes],
             free: (0..lanes).rev().collect(),
             running: Vec::new(),
-            events: Vec::new(),
+            spare: Vec::new(),
         }
     }
 
@@ -329,51 +350,30 @@ impl<'s, const N: usize> Pool<'s, N> {
             self.owner[lane] = (episode, m);
             lanes.push(Some(lane));
         }
+        let progress = match self.spare.pop() {
+            Some(mut p) => {
+                p.reset();
+                p
+            }
+            None => Progress::new(team),
+        };
         let mavs = scenario
             .starts
             .iter()
             .map(|s| Mav { position: s.position, attitude: s.attitude, energy: self.settings.energy_fu, cause: None, steps: 0 })
             .collect();
-        self.running.push(Running {
-            job: index,
-            seed: job.seed,
-            step: 0,
-            success: false,
-            closest: None,
-            mavs,
-            lanes,
-            pair_due: vec![0; team * team],
-            next_pair_check: 0,
-        });
+        self.running.push(Running { job: index, seed: job.seed, mavs, lanes, progress, events: Vec::new() });
     }
 
-    /// The MAV in `lane` ends with `cause` at `step`: its state goes to its episode, the lane is freed.
-    fn end_mav(&mut self, lane: usize, cause: Cause, step: u32) {
-        let (episode, m) = self.owner[lane];
-        let v = &mut self.vectors[lane / N];
-        let l = lane % N;
-        set_mask(&mut v.flying, l, false);
-        let a = &v.attitude;
-        self.running[episode].mavs[m] = Mav {
-            position: get_v3(&v.position, l),
-            attitude: DQuat::from_xyzw(a.x.0[l], a.y.0[l], a.z.0[l], a.w.0[l]),
-            energy: v.energy.0[l] as u32,
-            cause: Some(cause),
-            steps: step,
-        };
-        self.running[episode].lanes[m] = None;
-        self.owner[lane] = (usize::MAX, 0);
-        self.free.push(lane);
-    }
-
-    /// One step of every running episode ([`World::step`]'s rules); returns the episodes it ended.
+    /// One step of every running episode; returns the episodes it ended.
     #[inline(always)]
     fn step(&mut self) -> Vec<(usize, EpisodeEnd)> {
         let s = self.settings;
         let c = Lanes::<N>::splat;
         let min_energy = c(s.move_cost_fu.max(1) as f64);
-        self.events.clear();
-        // The vector pass: sense, act, detonate, turn, fly, exit, for every flying lane at once.
+        let map: &WorldMap = s.world.map();
+        // The vector pass: sense, act, detonate, turn, fly, exit, for every flying lane at once; then
+        // per lane, the rare events and (in a world with buildings) the crash test.
         for (index, v) in self.vectors.iter_mut().enumerate() {
             let flying = v.flying;
             if !flying.any() {
@@ -413,129 +413,53 @@ impl<'s, const N: usize> Pool<'s, N> {
             v.energy = Lanes::select(movers, Lanes::select(spent.lt(c(0.0)), c(0.0), spent), v.energy);
             let exited = movers & !kernel::inside_box(v.position, s.arena_extent());
             let exhausted = movers & !exited & v.energy.lt(min_energy);
-            if (detonates | exited | exhausted).any() {
+            let may_crash = !map.is_empty();
+            if (detonates | exited | exhausted).any() || may_crash {
                 for l in 0..N {
+                    let (episode, m) = self.owner[index * N + l];
                     let event = if detonates.lane(l) {
-                        Event::Detonated
+                        // It did not move: its position is restored from the start of the step.
+                        let unmoved = get_v3(&v.before, l);
+                        set_v3(&mut v.position, l, unmoved);
+                        let step = self.running[episode].progress.step + 1;
+                        Event::Detonated(Detonation { mav: m, step, position: unmoved, distance_gu: v.distance.0[l], energy_fu: v.energy.0[l] as u32 })
                     } else if exited.lane(l) {
                         Event::Exited
+                    } else if may_crash && movers.lane(l) && map.segment_hits(get_v3(&v.before, l).to_array(), get_v3(&v.position, l).to_array()) {
+                        Event::Crashed
                     } else if exhausted.lane(l) {
                         Event::Exhausted
                     } else {
                         continue;
                     };
-                    self.events.push((index * N + l, event));
+                    self.running[episode].events.push((m, event));
                 }
             }
         }
-        // Detonations (in lane order; ties between equally close ones go to the earlier MAV index,
-        // as the scalar path's MAV-order scan keeps the first) and exits.
-        let events = std::mem::take(&mut self.events);
-        let mut exhausted = Vec::new();
-        for &(lane, event) in &events {
-            let (episode, m) = self.owner[lane];
-            let step = self.running[episode].step + 1;
-            match event {
-                Event::Detonated => {
-                    let v = &mut self.vectors[lane / N];
-                    let l = lane % N;
-                    let unmoved = get_v3(&v.before, l);
-                    set_v3(&mut v.position, l, unmoved);
-                    let d = Detonation { mav: m, step, position: unmoved, distance_gu: v.distance.0[l], energy_fu: v.energy.0[l] as u32 };
-                    let run = &mut self.running[episode];
-                    run.success |= d.distance_gu <= s.success_radius_gu;
-                    let better = match &run.closest {
-                        None => true,
-                        Some(b) => d.distance_gu < b.distance_gu || (d.distance_gu == b.distance_gu && (d.step, d.mav) < (b.step, b.mav)),
-                    };
-                    if better {
-                        run.closest = Some(d);
-                    }
-                    self.end_mav(lane, Cause::Detonated, step);
-                }
-                Event::Exited => self.end_mav(lane, Cause::Exited, step),
-                Event::Exhausted => exhausted.push(lane),
-            }
+        // The rules, episode by episode, on its events.
+        let mut any_ended = false;
+        for run in &mut self.running {
+            let mut team = LaneTeam { vectors: &mut self.vectors, owner: &mut self.owner, free: &mut self.free, mavs: &mut run.mavs, lanes: &mut run.lanes };
+            any_ended |= run.progress.resolve(s, &run.events, &mut team);
+            run.events.clear();
         }
-        self.events = events;
-        // Collisions of the movers still inside, pair by pair within each episode.
-        let team = s.team_size;
-        let limit_sq = s.collision_distance_gu * s.collision_distance_gu;
-        let near = s.collision_distance_gu + 2.0 * s.speed_gu_per_step + 1.0;
-        let mut collided = Vec::new();
-        for episode in 0..self.running.len() {
-            let step = self.running[episode].step + 1;
-            if self.running[episode].next_pair_check > step {
-                continue;
-            }
-            let mut next_check = u32::MAX;
-            for a in 0..team {
-                let Some(lane_a) = self.running[episode].lanes[a] else { continue };
-                for b in a + 1..team {
-                    let Some(lane_b) = self.running[episode].lanes[b] else { continue };
-                    let p = pair_index(team, a, b);
-                    if self.running[episode].pair_due[p] > step {
-                        next_check = next_check.min(self.running[episode].pair_due[p]);
-                        continue;
-                    }
-                    let (va, la) = (&self.vectors[lane_a / N], lane_a % N);
-                    let (vb, lb) = (&self.vectors[lane_b / N], lane_b % N);
-                    let (a0, b0) = (get_v3(&va.before, la), get_v3(&vb.before, lb));
-                    let gap = a0.distance(b0);
-                    if gap < near {
-                        let close = kernel::closest_approach_sq::<f64>(a0.into(), get_v3(&va.position, la).into(), b0.into(), get_v3(&vb.position, lb).into());
-                        if close < limit_sq {
-                            collided.push((episode, a, lane_a));
-                            collided.push((episode, b, lane_b));
-                        }
-                        self.running[episode].pair_due[p] = step + 1;
-                    } else {
-                        // The gap closes by at most 2 * speed per step.
-                        let safe_steps = ((gap - near) / (2.0 * s.speed_gu_per_step)).floor() as u32;
-                        self.running[episode].pair_due[p] = step + 1 + safe_steps;
-                    }
-                    next_check = next_check.min(self.running[episode].pair_due[p]);
-                }
-            }
-            self.running[episode].next_pair_check = next_check;
-        }
-        for &(episode, m, lane) in &collided {
-            if self.running[episode].lanes[m].is_some() {
-                self.end_mav(lane, Cause::Collided, self.running[episode].step + 1);
-            }
-        }
-        // Out of energy, unless collided.
-        for lane in exhausted {
-            let (episode, m) = self.owner[lane];
-            if episode != usize::MAX && self.running[episode].lanes[m] == Some(lane) {
-                self.end_mav(lane, Cause::OutOfEnergy, self.running[episode].step + 1);
-            }
-        }
-        // The end of each episode.
         let mut ended = Vec::new();
         let mut episode = 0;
-        while episode < self.running.len() {
-            let run = &mut self.running[episode];
-            run.step += 1;
-            let any_flying = run.lanes.iter().any(Option::is_some);
-            if run.success || !any_flying || run.step >= s.max_steps {
-                let step = run.step;
-                let survivors: Vec<usize> = run.lanes.iter().flatten().copied().collect();
-                for lane in survivors {
-                    self.end_mav(lane, Cause::Survived, step);
-                }
-                let last = self.running.len() - 1;
-                let run = self.running.swap_remove(episode);
-                if episode != last {
-                    // The episode moved from `last` to `episode`: its lanes change owner index.
-                    for lane in self.running[episode].lanes.iter().flatten() {
-                        self.owner[*lane].0 = episode;
-                    }
-                }
-                ended.push((run.job, EpisodeEnd { seed: run.seed, success: run.success, steps: run.step, closest: run.closest, mavs: run.mavs }));
-            } else {
+        while any_ended && episode < self.running.len() {
+            if !self.running[episode].progress.ended {
                 episode += 1;
+                continue;
             }
+            // Swap-removal moves the last episode here: its lanes take the new index.
+            let run = self.running.swap_remove(episode);
+            if let Some(moved) = self.running.get(episode) {
+                for lane in moved.lanes.iter().flatten() {
+                    self.owner[*lane].0 = episode;
+                }
+            }
+            let p = &run.progress;
+            ended.push((run.job, EpisodeEnd { seed: run.seed, success: p.success, steps: p.step, closest: p.closest, mavs: run.mavs }));
+            self.spare.push(run.progress);
         }
         ended
     }

@@ -1,17 +1,10 @@
-//! One test ("epoch") of a team: the world state, the step function shared by the evolver and the
-//! sim node, and the episode outcome.
+//! One test ("epoch") of a team: the world state, the scalar step (the evolver's reference path
+//! and the sim node) and the episode outcome.
 //!
-//! Order of events inside one step (docs/model.md, "A step"):
-//! 1. every flying MAV whose command says detonate detonates where it is (no move, no energy spent);
-//! 2. every other flying MAV rotates (yaw, then pitch, then roll about its body axes) and flies
-//!    `speed` GU along its new nose, spending `move_cost` FU;
-//! 3. a MAV whose centre is now outside the arena box is `exited`;
-//! 4. two remaining movers whose centres came closer than `collision_distance` at any instant of the
-//!    step (closest approach of the two straight segments) are both `collided`;
-//! 5. a remaining MAV that cannot pay for another move is `out_of_energy`;
-//! 6. if a detonation of this step was within `success_radius` of the target, the test ends and every
-//!    MAV still flying `survived`; otherwise the test ends when none is flying, or at `max_steps`
-//!    (still-flying MAVs then `survived`).
+//! A step: every flying MAV whose command says detonate detonates where it is (no move, no energy
+//! spent); every other one rotates (yaw, then pitch, then roll about its body axes), flies `speed`
+//! GU along its new nose and spends `move_cost` FU; then the end-of-step rules of [`crate::rules`]
+//! (exit, crash, collision, energy, end of the test), which the batched path runs too.
 
 use std::fmt;
 
@@ -21,6 +14,7 @@ use serde::Serialize;
 use crate::controller::{Command, Network};
 use crate::flight::{body_axes, horizontal_angle_deg, pitch_deg, roll_deg};
 use crate::kernel::{self, V3};
+use crate::rules::{Event, Progress, Team};
 use crate::scenario::{Scenario, ScenarioSettings};
 use crate::sensors::{GrayCode, Inputs, RawInputs, TableEdges};
 
@@ -32,11 +26,15 @@ pub enum Cause {
     Exited,
     OutOfEnergy,
     Collided,
+    /// Flew into a building (beyond the paper's empty arena: section VI.A's no-fly zones).
+    Crashed,
     Survived,
 }
 
 impl Cause {
-    pub const ALL: [Cause; 5] = [Cause::Detonated, Cause::Exited, Cause::OutOfEnergy, Cause::Collided, Cause::Survived];
+    /// Number of causes (the length of per-cause tallies).
+    pub const COUNT: usize = 6;
+    pub const ALL: [Cause; Cause::COUNT] = [Cause::Detonated, Cause::Exited, Cause::OutOfEnergy, Cause::Collided, Cause::Crashed, Cause::Survived];
 
     pub fn as_str(self) -> &'static str {
         match self {
@@ -44,6 +42,7 @@ impl Cause {
             Cause::Exited => "exited",
             Cause::OutOfEnergy => "out_of_energy",
             Cause::Collided => "collided",
+            Cause::Crashed => "crashed",
             Cause::Survived => "survived",
         }
     }
@@ -116,23 +115,59 @@ pub struct World {
     pub seed: u64,
     pub target: DVec3,
     pub mavs: Vec<Mav>,
-    /// Steps completed.
-    pub step: u32,
+    /// Every detonation, in step and MAV order.
     pub detonations: Vec<Detonation>,
-    pub success: bool,
-    pub ended: bool,
+    /// Steps completed, hit, end, closest detonation ([`crate::rules`]).
+    pub progress: Progress,
+    /// Scratch of the step: each MAV's position at its start, the motion pass's events.
+    before: Vec<DVec3>,
+    events: Vec<(usize, Event)>,
+}
+
+/// The scalar path's team as the rules see it.
+struct Movers<'a> {
+    mavs: &'a mut [Mav],
+    before: &'a [DVec3],
+}
+
+impl Team for Movers<'_> {
+    fn segment(&self, m: usize) -> (DVec3, DVec3) {
+        (self.before[m], self.mavs[m].position)
+    }
+    fn end(&mut self, m: usize, cause: Cause, _step: u32) {
+        self.mavs[m].cause = Some(cause);
+    }
 }
 
 impl World {
     pub fn new(settings: &ScenarioSettings, scenario: &Scenario) -> Self {
-        let mavs =
+        let mavs: Vec<Mav> =
             scenario.starts.iter().map(|s| Mav { position: s.position, attitude: s.attitude, energy: settings.energy_fu, cause: None, steps: 0 }).collect();
-        World { settings: settings.clone(), seed: scenario.seed, target: scenario.target, mavs, step: 0, detonations: Vec::new(), success: false, ended: false }
+        World {
+            settings: settings.clone(),
+            seed: scenario.seed,
+            target: scenario.target,
+            progress: Progress::new(mavs.len()),
+            before: mavs.iter().map(|m| m.position).collect(),
+            mavs,
+            detonations: Vec::new(),
+            events: Vec::new(),
+        }
     }
 
     /// The world of the test with this seed.
     pub fn from_seed(settings: &ScenarioSettings, seed: u64) -> Self {
         World::new(settings, &settings.scenario(seed))
+    }
+
+    /// Has the test ended?
+    pub fn ended(&self) -> bool {
+        self.progress.ended
+    }
+
+    /// Steps completed.
+    pub fn steps(&self) -> u32 {
+        self.progress.step
     }
 
     /// Inputs of MAV `i` at the current state.
@@ -144,13 +179,15 @@ impl World {
     /// Advance one step. `commands[i]` is MAV i's command for this step (ignored for MAVs no longer
     /// flying). Does nothing once the test has ended.
     pub fn step(&mut self, commands: &[Command]) {
-        if self.ended {
+        if self.progress.ended {
             return;
         }
         let s = &self.settings;
-        let step_index = self.step + 1;
-        let mut moved: Vec<(usize, DVec3)> = Vec::with_capacity(self.mavs.len());
-        let mut hit = false;
+        let map = s.world.map();
+        let step_index = self.progress.step + 1;
+        let min_energy = s.move_cost_fu.max(1);
+        self.events.clear();
+        // The motion pass (the kernel's arithmetic, as the batched path's vector pass).
         for (i, mav) in self.mavs.iter_mut().enumerate() {
             if !mav.flying() {
                 continue;
@@ -159,9 +196,9 @@ impl World {
             let command = commands.get(i).copied().unwrap_or_default();
             if command.detonate {
                 let distance_gu = kernel::distance(mav.position.into(), self.target.into());
-                hit |= distance_gu <= s.success_radius_gu;
-                self.detonations.push(Detonation { mav: i, step: step_index, position: mav.position, distance_gu, energy_fu: mav.energy });
-                mav.cause = Some(Cause::Detonated);
+                let d = Detonation { mav: i, step: step_index, position: mav.position, distance_gu, energy_fu: mav.energy };
+                self.detonations.push(d);
+                self.events.push((i, Event::Detonated(d)));
                 continue;
             }
             let before = mav.position;
@@ -172,55 +209,34 @@ impl World {
             mav.attitude = attitude.into();
             mav.position = V3::from(before).add(forward.scale(s.speed_gu_per_step)).into();
             mav.energy = mav.energy.saturating_sub(s.move_cost_fu);
-            if !s.inside_arena(mav.position) {
-                mav.cause = Some(Cause::Exited);
+            self.before[i] = before;
+            let event = if !s.inside_arena(mav.position) {
+                Event::Exited
+            } else if map.segment_hits(before.to_array(), mav.position.to_array()) {
+                Event::Crashed
+            } else if mav.energy < min_energy {
+                Event::Exhausted
             } else {
-                moved.push((i, before));
-            }
+                continue;
+            };
+            self.events.push((i, event));
         }
-        let limit_sq = s.collision_distance_gu * s.collision_distance_gu;
-        for a in 0..moved.len() {
-            for b in a + 1..moved.len() {
-                let (ia, a0) = moved[a];
-                let (ib, b0) = moved[b];
-                if kernel::closest_approach_sq(a0.into(), self.mavs[ia].position.into(), b0.into(), self.mavs[ib].position.into()) < limit_sq {
-                    self.mavs[ia].cause = Some(Cause::Collided);
-                    self.mavs[ib].cause = Some(Cause::Collided);
-                }
-            }
-        }
-        for (i, _) in moved {
-            let mav = &mut self.mavs[i];
-            if mav.flying() && mav.energy < s.move_cost_fu.max(1) {
-                mav.cause = Some(Cause::OutOfEnergy);
-            }
-        }
-        self.step = step_index;
-        self.success |= hit;
-        let any_flying = self.mavs.iter().any(Mav::flying);
-        if hit || !any_flying || self.step >= s.max_steps {
-            for mav in self.mavs.iter_mut().filter(|m| m.flying()) {
-                mav.cause = Some(Cause::Survived);
-            }
-            self.ended = true;
-        }
+        let mut team = Movers { mavs: &mut self.mavs, before: &self.before };
+        self.progress.resolve(s, &self.events, &mut team);
     }
 
-    /// The closest detonation to the target, if any (first one on ties).
+    /// The closest detonation to the target, if any (the earlier one on ties).
     pub fn closest_detonation(&self) -> Option<&Detonation> {
-        self.detonations.iter().fold(None, |best: Option<&Detonation>, d| match best {
-            Some(b) if b.distance_gu <= d.distance_gu => Some(b),
-            _ => Some(d),
-        })
+        self.progress.closest.as_ref()
     }
 
-    /// The result so far (final once `ended`).
+    /// The result so far (final once ended).
     pub fn outcome(&self) -> EpisodeOutcome {
         let closest = self.closest_detonation();
         EpisodeOutcome {
             seed: self.seed,
-            success: self.success,
-            steps: self.step,
+            success: self.progress.success,
+            steps: self.progress.step,
             closest_detonation_gu: closest.map(|d| d.distance_gu),
             energy_retained: closest.map(|d| d.energy_fu),
             mavs: self
@@ -279,7 +295,7 @@ pub fn team_commands(world: &World, network: &Network, out: &mut Vec<Command>) {
 pub fn run_episode(settings: &ScenarioSettings, network: &Network, seed: u64, mut observer: Option<&mut dyn StepObserver>) -> World {
     let mut world = World::from_seed(settings, seed);
     let mut commands = Vec::with_capacity(world.mavs.len());
-    while !world.ended {
+    while !world.ended() {
         team_commands(&world, network, &mut commands);
         if let Some(o) = observer.as_deref_mut() {
             o.observe(&world, Some(&commands));
@@ -340,7 +356,7 @@ impl<W: std::io::Write> StepObserver for CsvTrace<W> {
                 }
                 _ => ",,,".to_string(),
             };
-            let row = writeln!(self.out, "{},{i},{status},{},{},{},{},{},{},{},{},{command}", world.step, p.x, p.y, p.z, q.w, q.x, q.y, q.z, m.energy);
+            let row = writeln!(self.out, "{},{i},{status},{},{},{},{},{},{},{},{},{command}", world.progress.step, p.x, p.y, p.z, q.w, q.x, q.y, q.z, m.energy);
             if let Err(e) = row {
                 self.error = Some(e);
                 return;

@@ -59,19 +59,19 @@ pub struct TestSummary {
     /// (distance GU, energy FU) of the closest detonation.
     pub closest: Option<(f64, u32)>,
     /// MAVs per end cause, indexed by [`Cause::index`].
-    pub causes: [u32; 5],
+    pub causes: [u32; Cause::COUNT],
     /// MAV-steps simulated.
     pub mav_steps: u64,
 }
 
 impl TestSummary {
     pub fn of(world: &World) -> Self {
-        TestSummary::from_parts(world.success, world.closest_detonation(), &world.mavs)
+        TestSummary::from_parts(world.progress.success, world.closest_detonation(), &world.mavs)
     }
 
     /// From an episode's end: success, closest detonation and the MAVs' end states.
     pub fn from_parts(success: bool, closest: Option<&Detonation>, mavs: &[Mav]) -> Self {
-        let mut causes = [0u32; 5];
+        let mut causes = [0u32; Cause::COUNT];
         let mut mav_steps = 0u64;
         for m in mavs {
             if let Some(c) = m.cause {
@@ -94,7 +94,7 @@ pub struct TeamEvaluation {
     pub tests: u32,
     pub successes: u32,
     /// MAVs per end cause summed over the tests, indexed by [`Cause::index`].
-    pub causes: [u32; 5],
+    pub causes: [u32; Cause::COUNT],
     pub mav_steps: u64,
 }
 
@@ -110,7 +110,7 @@ impl TeamEvaluation {
 
 /// Equation (1) over a set of test summaries.
 pub fn evaluate_tests(tests: &[TestSummary], settings: &FitnessSettings) -> TeamEvaluation {
-    let mut causes = [0u32; 5];
+    let mut causes = [0u32; Cause::COUNT];
     let mut mav_steps = 0;
     let mut successes = 0;
     let (mut sum_d, mut sum_e, mut detonating_tests) = (0.0, 0.0, 0u32);
@@ -156,7 +156,7 @@ mod tests {
     use super::*;
 
     fn test(closest: Option<(f64, u32)>) -> TestSummary {
-        TestSummary { success: matches!(closest, Some((d, _)) if d <= 15.0), closest, causes: [0; 5], mav_steps: 10 }
+        TestSummary { success: matches!(closest, Some((d, _)) if d <= 15.0), closest, causes: [0; Cause::COUNT], mav_steps: 10 }
     }
 
     #[test]

@@ -34,6 +34,9 @@ pub struct Quat<R> {
     pub w: R,
 }
 
+// By-value helpers named after the operations they are, kept as methods (not operator traits) so the
+// kernel's formulas read in glam's operation order.
+#[allow(clippy::should_implement_trait)]
 impl<R: Real> V3<R> {
     #[inline(always)]
     pub fn splat(x: f64, y: f64, z: f64) -> Self {
@@ -98,6 +101,7 @@ pub fn distance<R: Real>(a: V3<R>, b: V3<R>) -> R {
     d.dot(d).sqrt()
 }
 
+#[allow(clippy::should_implement_trait)]
 impl<R: Real> Quat<R> {
     /// glam's `DQuat::mul_quat` (self * rhs).
     #[inline(always)]
@@ -187,6 +191,8 @@ pub const SINCOS_LIMIT_RAD: f64 = 0.785_398_185_253_143_3;
 
 /// `libm::sincos(x)` for |x| <= [`SINCOS_LIMIT_RAD`], bit for bit: musl's `__sin(x, 0, 0)` and
 /// `__cos(x, 0)`, and (x, 1) below 2^-27 * sqrt(2) as musl returns.
+// musl's constants, digit for digit as its source writes them.
+#[allow(clippy::excessive_precision)]
 #[inline(always)]
 pub fn sincos_quarter_turn<R: Real>(x: R) -> (R, R) {
     const S1: f64 = -1.666_666_666_666_663_243_48e-1;
@@ -239,6 +245,8 @@ pub fn tanh<R: Real>(x: R) -> R {
 
 /// `libm::expm1(x)`, bit for bit, on the arguments tanh passes it: x in [-0.52, 40.1] (and any
 /// x >= -0.5 ln 2 up to 56 ln 2 + ...; the huge/negative-huge early returns are not reproduced).
+// musl's constants, digit for digit as its source writes them (INVLN2 is log2(e)).
+#[allow(clippy::excessive_precision, clippy::approx_constant)]
 #[inline(always)]
 fn expm1_for_tanh<R: Real>(x: R) -> R {
     const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-1;
@@ -410,8 +418,8 @@ pub fn act<R: Real>(genes: &[R; GENE_COUNT], x: &[R; INPUT_COUNT]) -> Outputs<R>
 }
 
 /// The one conversion from the paper's angle signs to FLU body rotations, radians: the paper's
-/// + yaw (nose right) is a negative rotation about z, + pitch (nose up) negative about y, + roll
-/// (right wing down) positive about x. Returns (about x, about y, about z).
+/// positive yaw (nose right) is a negative rotation about z, positive pitch (nose up) negative about
+/// y, positive roll (right wing down) positive about x. Returns (about x, about y, about z).
 #[inline(always)]
 pub fn paper_to_flu_rad<R: Real>(yaw_deg: R, pitch_deg: R, roll_deg: R) -> (R, R, R) {
     let to_rad = R::splat(core::f64::consts::PI / 180.0);

@@ -10,6 +10,9 @@
 //! [`Lanes`] is plain arrays with element-wise loops; the compiler vectorises them (SSE2 on any
 //! x86-64, NEON on aarch64, AVX2 where [`crate::batch`] detects it at run time).
 
+// Lane loops index several arrays by the same lane; written as index loops they vectorise.
+#![allow(clippy::needless_range_loop)]
+
 use core::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Not, Sub};
 
 /// A lane-wise boolean of a [`Real`].

@@ -4,7 +4,9 @@
 //! - [`flight`]: body rotations, REP 103 <-> paper angle conventions.
 //! - [`controller`]: the 29-gene network.
 //! - [`scenario`]: settings, target placement, start poses.
-//! - [`episode`]: world state and the step function shared by the evolver and the sim node.
+//! - [`worldmap`]: worlds as data: buildings from world files or generated, and their grid.
+//! - [`rules`]: the end-of-step rules, written once for every path.
+//! - [`episode`]: world state and the scalar step (the evolver's reference path and the sim node).
 //! - [`fitness`]: equation (1).
 //! - [`genome`]: genome files.
 //! - [`rng`]: seeded ChaCha8 and seed derivation.
@@ -20,8 +22,10 @@ pub mod genome;
 pub mod kernel;
 pub mod lanes;
 pub mod rng;
+pub mod rules;
 pub mod scenario;
 pub mod sensors;
+pub mod worldmap;
 
 use std::path::Path;
 
@@ -29,7 +33,7 @@ pub use controller::{Command, Network, ARCHITECTURE, GENE_COUNT};
 pub use episode::{run_episode, Cause, EpisodeOutcome, World};
 pub use fitness::{evaluate_team, FitnessSettings, NoDetonation, TeamEvaluation};
 pub use genome::{GenomeError, GenomeFile, Provenance};
-pub use scenario::ScenarioSettings;
+pub use scenario::{load_settings, ScenarioSettings};
 
 /// Errors of settings and files, naming the file or field and what was expected.
 #[derive(Debug, thiserror::Error)]
@@ -51,8 +55,12 @@ impl ModelError {
 /// Read a YAML (or JSON, a subset) settings file into `T`, rejecting unknown fields; errors name the
 /// file and the field path.
 pub fn load_yaml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, ModelError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
-    parse_yaml(&text, path)
+    parse_yaml(&read_text(path)?, path)
+}
+
+/// A text file's content; the error names the file.
+pub fn read_text(path: &Path) -> Result<String, ModelError> {
+    std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })
 }
 
 /// Parse YAML text into `T`; `path` is only used in messages.

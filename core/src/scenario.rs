@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::flight::level_attitude;
 use crate::rng::ModelRng;
 use crate::sensors::GrayCode;
+use crate::worldmap::{Layout, WorldSetting};
 use crate::ModelError;
 
 /// Settings of the simulated world. YAML/JSON, unknown fields rejected.
@@ -58,7 +59,28 @@ pub struct ScenarioSettings {
     pub start_layer_spacing_gu: f64,
     /// Reading of Table II. Default `paper_table`.
     pub gray_code: GrayCode,
+    /// Beyond the paper (section VI.A): the buildings. `empty` (default, the paper's arena), a world
+    /// file's path (relative to the settings file naming it), `random:SEED` or
+    /// `random:SEED:DENSITY` (a generated world), or a world file's fields inline. Recorded inline.
+    #[serde(skip_serializing_if = "WorldSetting::is_empty_arena")]
+    pub world: WorldSetting,
+    /// The target is placed where no building footprint is closer than this to its centre, GU
+    /// (target draws are repeated until one is). Default 30 (the target's radius plus the success
+    /// radius). No effect in the empty arena.
+    #[serde(skip_serializing_if = "is_default_clearance")]
+    pub target_clearance_gu: f64,
 }
+
+/// Default of [`ScenarioSettings::target_clearance_gu`].
+pub const DEFAULT_TARGET_CLEARANCE_GU: f64 = 30.0;
+
+fn is_default_clearance(v: &f64) -> bool {
+    *v == DEFAULT_TARGET_CLEARANCE_GU
+}
+
+/// Most target draws per test before the last one is taken as it is (validation makes sure at least
+/// 1% of the target area is open ground, so 10 000 draws all failing has a chance below 1e-43).
+pub const MAX_TARGET_DRAWS: u32 = 10_000;
 
 impl Default for ScenarioSettings {
     fn default() -> Self {
@@ -83,6 +105,8 @@ impl Default for ScenarioSettings {
             start_noise_z_gu: 10.0,
             start_layer_spacing_gu: 30.0,
             gray_code: GrayCode::PaperTable,
+            world: WorldSetting::default(),
+            target_clearance_gu: DEFAULT_TARGET_CLEARANCE_GU,
         }
     }
 }
@@ -109,7 +133,7 @@ pub struct Scenario {
 impl ScenarioSettings {
     /// Check ranges; the error names the field and what was expected.
     pub fn validate(&self) -> Result<(), ModelError> {
-        if !(self.max_turn_deg <= MAX_TURN_LIMIT_DEG) {
+        if self.max_turn_deg.is_nan() || self.max_turn_deg > MAX_TURN_LIMIT_DEG {
             return Err(ModelError::setting("max_turn_deg", format!("expected at most {MAX_TURN_LIMIT_DEG} degrees per step, got {}", self.max_turn_deg)));
         }
         let positive = [
@@ -134,6 +158,7 @@ impl ScenarioSettings {
             ("start_noise_xy_gu", self.start_noise_xy_gu),
             ("start_noise_z_gu", self.start_noise_z_gu),
             ("start_layer_spacing_gu", self.start_layer_spacing_gu),
+            ("target_clearance_gu", self.target_clearance_gu),
         ];
         for (field, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -163,7 +188,97 @@ impl ScenarioSettings {
         if margin <= 0.0 || 2.0 * self.start_inset_gu >= self.arena_x_gu.min(self.arena_y_gu) {
             return Err(ModelError::setting("start_inset_gu", "expected start_noise_xy_gu < start_inset_gu < half the arena's smaller side".into()));
         }
+        self.validate_world()
+    }
+
+    /// The world fits the arena, no building stands in a start area, and the target area has open
+    /// ground; errors name the world's origin and the building.
+    fn validate_world(&self) -> Result<(), ModelError> {
+        let map = match &self.world {
+            WorldSetting::Unresolved(name) => {
+                return Err(ModelError::setting("world", format!("{name:?} was not read (settings loaded from a file resolve it)")));
+            }
+            WorldSetting::Resolved(map) => map,
+        };
+        if map.is_empty() {
+            return Ok(());
+        }
+        let fail = |m: String| Err(ModelError::setting("world", format!("{}: {m}", map.origin())));
+        if let Err(m) = map.check(self.arena_extent()) {
+            return fail(m);
+        }
+        for (i, (lo, hi)) in self.start_areas().into_iter().enumerate() {
+            if let Some(j) = map.buildings().iter().position(|b| b.overlaps(lo, hi)) {
+                return fail(format!(
+                    "buildings[{j}] stands in the start area of MAV {i} (x {}..{}, y {}..{}, z {}..{})",
+                    lo[0], hi[0], lo[1], hi[1], lo[2], hi[2]
+                ));
+            }
+        }
+        let ((x0, x1), (y0, y1)) = self.target_area();
+        let samples = 50;
+        let mut open = 0;
+        for i in 0..samples {
+            for j in 0..samples {
+                let x = x0 + (x1 - x0) * (i as f64 + 0.5) / samples as f64;
+                let y = y0 + (y1 - y0) * (j as f64 + 0.5) / samples as f64;
+                open += self.open_ground(x, y) as u32;
+            }
+        }
+        if open * 100 < samples * samples {
+            return fail(format!(
+                "less than 1% of the target area (x {x0}..{x1}, y {y0}..{y1}) is open ground {} GU from every building ({open} of {} sample points)",
+                self.target_clearance_gu,
+                samples * samples
+            ));
+        }
         Ok(())
+    }
+
+    /// The box each start corner's MAVs can start in (all layers), (low corner, high corner).
+    fn start_areas(&self) -> Vec<([f64; 3], [f64; 3])> {
+        (0..self.team_size.min(4))
+            .map(|i| {
+                let (cx, cy) = self.corners()[i];
+                let layers = ((self.team_size - 1 - i) / 4) as f64 * self.start_layer_spacing_gu;
+                let (nxy, nz) = (self.start_noise_xy_gu, self.start_noise_z_gu);
+                ([cx - nxy, cy - nxy, self.start_height_gu - nz], [cx + nxy, cy + nxy, self.start_height_gu + layers + nz])
+            })
+            .collect()
+    }
+
+    /// Can the target's centre stand at (x, y): no building footprint within the clearance?
+    fn open_ground(&self, x: f64, y: f64) -> bool {
+        self.world.map().nearest_footprint(x, y, self.target_clearance_gu).is_none()
+    }
+
+    /// The central placement area of the target, ((x0, x1), (y0, y1)).
+    fn target_area(&self) -> ((f64, f64), (f64, f64)) {
+        let half_x = self.arena_x_gu * self.target_area_fraction / 2.0;
+        let half_y = self.arena_y_gu * self.target_area_fraction / 2.0;
+        let centre = self.arena_centre();
+        ((centre.x - half_x, centre.x + half_x), (centre.y - half_y, centre.y + half_y))
+    }
+
+    /// Start corners (x, y) of MAVs 0..3 (and every fourth after them).
+    fn corners(&self) -> [(f64, f64); 4] {
+        [
+            (self.start_inset_gu, self.start_inset_gu),
+            (self.arena_x_gu - self.start_inset_gu, self.start_inset_gu),
+            (self.arena_x_gu - self.start_inset_gu, self.arena_y_gu - self.start_inset_gu),
+            (self.start_inset_gu, self.arena_y_gu - self.start_inset_gu),
+        ]
+    }
+
+    /// What a generated world keeps clear: the start corners within inset + noise + 60 GU.
+    pub fn world_layout(&self) -> Layout {
+        Layout { arena: self.arena_extent(), start_clear_gu: self.start_inset_gu + self.start_noise_xy_gu + 60.0 }
+    }
+
+    /// Read a named world (a path relative to `base`, or a generated one).
+    pub fn resolve_world(&mut self, base: &std::path::Path) -> Result<(), ModelError> {
+        let layout = self.world_layout();
+        self.world.resolve(base, layout)
     }
 
     /// Centre of the arena volume.
@@ -182,19 +297,21 @@ impl ScenarioSettings {
     }
 
     /// The scenario of one test, a pure function of the settings and the seed. Draw order: target x,
-    /// target y, then per MAV x, y, z noise.
+    /// target y (again while they fall within `target_clearance_gu` of a building), then per MAV x,
+    /// y, z noise.
     pub fn scenario(&self, seed: u64) -> Scenario {
         let mut rng = ModelRng::from_seed(seed);
-        let half_x = self.arena_x_gu * self.target_area_fraction / 2.0;
-        let half_y = self.arena_y_gu * self.target_area_fraction / 2.0;
+        let ((x0, x1), (y0, y1)) = self.target_area();
         let centre = self.arena_centre();
-        let target = DVec3::new(rng.uniform(centre.x - half_x, centre.x + half_x), rng.uniform(centre.y - half_y, centre.y + half_y), self.target_height_gu);
-        let corners = [
-            (self.start_inset_gu, self.start_inset_gu),
-            (self.arena_x_gu - self.start_inset_gu, self.start_inset_gu),
-            (self.arena_x_gu - self.start_inset_gu, self.arena_y_gu - self.start_inset_gu),
-            (self.start_inset_gu, self.arena_y_gu - self.start_inset_gu),
-        ];
+        // In open ground: redrawn while a building is within the clearance (never in the empty arena).
+        let mut target = DVec3::ZERO;
+        for _ in 0..MAX_TARGET_DRAWS {
+            target = DVec3::new(rng.uniform(x0, x1), rng.uniform(y0, y1), self.target_height_gu);
+            if self.open_ground(target.x, target.y) {
+                break;
+            }
+        }
+        let corners = self.corners();
         let starts = (0..self.team_size)
             .map(|i| {
                 let (cx, cy) = corners[i % 4];
@@ -211,6 +328,42 @@ impl ScenarioSettings {
             .collect();
         Scenario { seed, target, starts }
     }
+}
+
+/// Top-level keys of an evolution config (mav-evolve's file; its `scenario` section is the settings).
+pub const EVOLUTION_CONFIG_KEYS: [&str; 3] = ["scenario", "fitness", "ga"];
+
+/// Is this YAML text an evolution config (any top-level key of one), rather than scenario settings?
+pub fn is_evolution_config(text: &str, path: &std::path::Path) -> Result<bool, ModelError> {
+    let value: serde_yaml::Value = crate::parse_yaml(text, path)?;
+    Ok(value.as_mapping().is_some_and(|m| m.keys().any(|k| k.as_str().is_some_and(|k| EVOLUTION_CONFIG_KEYS.contains(&k)))))
+}
+
+/// The scenario settings of a file that is either a scenario settings file or a whole evolution
+/// config (its `scenario` section), for every binary: parsed (unknown fields refused, at the top
+/// level too), its world read relative to the file's folder, validated. Errors name the file and the
+/// field. The evolver validates a config's other sections itself.
+pub fn load_settings(path: &std::path::Path) -> Result<ScenarioSettings, ModelError> {
+    let text = crate::read_text(path)?;
+    let mut settings: ScenarioSettings = if is_evolution_config(&text, path)? {
+        #[derive(Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct Sections {
+            #[serde(default)]
+            scenario: ScenarioSettings,
+            #[serde(default, rename = "fitness")]
+            _fitness: serde_yaml::Value,
+            #[serde(default, rename = "ga")]
+            _ga: serde_yaml::Value,
+        }
+        crate::parse_yaml::<Sections>(&text, path)?.scenario
+    } else {
+        crate::parse_yaml(&text, path)?
+    };
+    let in_file = |e: ModelError| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() };
+    settings.resolve_world(path.parent().unwrap_or(std::path::Path::new("."))).map_err(in_file)?;
+    settings.validate().map_err(in_file)?;
+    Ok(settings)
 }
 
 #[cfg(test)]

@@ -11,6 +11,7 @@ use mavteam_core::batch::{self, EpisodeEnd, Isa, Job};
 use mavteam_core::episode::run_episode;
 use mavteam_core::rng::ModelRng;
 use mavteam_core::sensors::GrayCode;
+use mavteam_core::worldmap::{Building, WorldFile, WorldMap, WorldSetting};
 use mavteam_core::{GenomeFile, Network, ScenarioSettings, GENE_COUNT};
 
 fn shipped_genomes() -> Vec<[f64; GENE_COUNT]> {
@@ -86,6 +87,31 @@ fn crowded() -> ScenarioSettings {
     }
 }
 
+/// The paper's arena with a generated district (dense: many crashes).
+fn built_up(seed: u64) -> ScenarioSettings {
+    let mut s = ScenarioSettings { world: WorldSetting::Unresolved(format!("random:{seed}:0.35")), ..Default::default() };
+    s.resolve_world(Path::new(".")).unwrap();
+    s.validate().unwrap();
+    s
+}
+
+/// [`crowded`] with four towers around the target area: crashes beside every other cause.
+fn crowded_city() -> ScenarioSettings {
+    let tower = |x: f64, y: f64| Building { centre: [x, y], size: [24.0, 24.0, 250.0] };
+    let file = WorldFile { name: "crowded city".into(), buildings: vec![tower(150.0, 95.0), tower(150.0, 205.0), tower(95.0, 150.0), tower(205.0, 150.0)] };
+    let s = ScenarioSettings { world: WorldSetting::Resolved(WorldMap::build(file, "test".into()).into()), ..crowded() };
+    s.validate().unwrap();
+    s
+}
+
+#[test]
+fn worlds_with_buildings_every_lane_width_and_batch_size() {
+    let genomes = genomes();
+    check(&built_up(1), &jobs(&genomes, 8));
+    check(&built_up(2), &jobs(&genomes, 4));
+    check(&crowded_city(), &jobs(&genomes, 6));
+}
+
 #[test]
 fn paper_settings_every_lane_width_and_batch_size() {
     let genomes = genomes();
@@ -104,13 +130,13 @@ fn one_mav_sixteen_mavs_and_the_other_table_reading() {
 #[test]
 fn every_end_cause_is_covered_by_the_comparison() {
     let genomes = genomes();
-    let mut seen = [0u32; 5];
-    for settings in [ScenarioSettings::default(), crowded()] {
+    let mut seen = [0u32; mavteam_core::Cause::COUNT];
+    for settings in [ScenarioSettings::default(), crowded(), built_up(1), crowded_city()] {
         for end in batch::run(&settings, &jobs(&genomes, 12)) {
             for (total, n) in seen.iter_mut().zip(end.summary().causes) {
                 *total += n;
             }
         }
     }
-    assert!(seen.iter().all(|&n| n > 0), "causes seen (detonated, exited, out_of_energy, collided, survived): {seen:?}");
+    assert!(seen.iter().all(|&n| n > 0), "causes seen (detonated, exited, out_of_energy, collided, crashed, survived): {seen:?}");
 }

@@ -77,8 +77,8 @@ fn straight_flight_covers_three_gu_per_step_and_one_fu() {
 fn cause_detonated_and_the_penalty_free_far_detonation() {
     // Detonation bias > 0: everyone detonates at once, far from the target: no success.
     let world = run_episode(&ScenarioSettings::default(), &constant(28), 5, None);
-    assert!(!world.success);
-    assert_eq!(world.step, 1);
+    assert!(!world.progress.success);
+    assert_eq!(world.steps(), 1);
     assert!(world.mavs.iter().all(|m| m.cause == Some(Cause::Detonated) && m.energy == 1000));
     let o = world.outcome();
     assert!(o.closest_detonation_gu.unwrap() > 300.0);
@@ -101,7 +101,7 @@ fn cause_out_of_energy() {
     let settings = ScenarioSettings { team_size: 1, energy_fu: 50, ..Default::default() };
     let world = run_episode(&settings, &net_with(&[]), 2, None);
     assert_eq!(world.mavs[0].cause, Some(Cause::OutOfEnergy));
-    assert_eq!((world.mavs[0].steps, world.mavs[0].energy, world.step), (50, 0, 50));
+    assert_eq!((world.mavs[0].steps, world.mavs[0].energy, world.steps()), (50, 0, 50));
 }
 
 fn two_mav_world(starts: [(DVec3, f64); 2], target: DVec3) -> World {
@@ -119,7 +119,7 @@ fn cause_collided_head_on_between_samples() {
     w.step(&[Command::default(), Command::default()]);
     assert_eq!(w.mavs[0].cause, Some(Cause::Collided));
     assert_eq!(w.mavs[1].cause, Some(Cause::Collided));
-    assert!(w.ended && !w.success);
+    assert!(w.ended() && !w.progress.success);
 }
 
 #[test]
@@ -137,7 +137,7 @@ fn cause_survived_after_a_teammate_hits() {
     let mut w = two_mav_world([(DVec3::new(505.0, 375.0, 20.0), 0.0), (DVec3::new(100.0, 100.0, 100.0), 0.0)], target);
     let detonate = Command { detonate: true, ..Default::default() };
     w.step(&[detonate, Command::default()]);
-    assert!(w.success && w.ended);
+    assert!(w.progress.success && w.ended());
     assert_eq!(w.mavs[0].cause, Some(Cause::Detonated));
     assert_eq!(w.mavs[1].cause, Some(Cause::Survived));
     let o = w.outcome();
@@ -152,7 +152,7 @@ fn success_edge_is_inclusive_at_15_gu() {
     for (dx, hit) in [(15.0, true), (15.000001, false)] {
         let mut w = two_mav_world([(target + DVec3::new(dx, 0.0, 0.0), 0.0), (DVec3::new(100.0, 100.0, 100.0), 0.0)], target);
         w.step(&[detonate, Command::default()]);
-        assert_eq!(w.success, hit, "detonation {dx} GU away");
+        assert_eq!(w.progress.success, hit, "detonation {dx} GU away");
     }
 }
 
@@ -161,7 +161,7 @@ fn a_miss_does_not_end_the_test() {
     let target = DVec3::new(500.0, 375.0, 15.0);
     let mut w = two_mav_world([(DVec3::new(600.0, 375.0, 20.0), 0.0), (DVec3::new(100.0, 100.0, 100.0), 0.0)], target);
     w.step(&[Command { detonate: true, ..Default::default() }, Command::default()]);
-    assert!(!w.ended);
+    assert!(!w.ended());
     assert!(w.mavs[1].flying());
 }
 

@@ -91,9 +91,12 @@ pub struct EvolutionConfig {
 }
 
 impl EvolutionConfig {
+    /// Read and validate a config file; its world is read relative to the file's folder.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        let config: EvolutionConfig = mavteam_core::load_yaml(path)?;
-        config.validate().map_err(|e| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() })?;
+        let mut config: EvolutionConfig = mavteam_core::load_yaml(path)?;
+        let in_file = |e: ModelError| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() };
+        config.scenario.resolve_world(path.parent().unwrap_or(Path::new("."))).map_err(in_file)?;
+        config.validate().map_err(in_file)?;
         Ok(config)
     }
 
@@ -158,13 +161,13 @@ impl EvolutionConfig {
 }
 
 /// Scenario settings from a file that is either a scenario settings file or a whole evolution config
-/// (then its `scenario` section is used).
+/// (then its `scenario` section is used, and its other sections must be valid too, so that no binary
+/// accepts a config that `mav-evolve evolve` refuses).
 pub fn load_scenario(path: &Path) -> Result<ScenarioSettings, ModelError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })?;
-    let value: serde_yaml::Value = mavteam_core::parse_yaml(&text, path)?;
-    let is_evolution_config = ["scenario", "fitness", "ga"].iter().any(|k| value.get(k).is_some());
-    let scenario =
-        if is_evolution_config { mavteam_core::parse_yaml::<EvolutionConfig>(&text, path)?.scenario } else { mavteam_core::parse_yaml(&text, path)? };
-    scenario.validate().map_err(|e| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() })?;
-    Ok(scenario)
+    let text = mavteam_core::read_text(path)?;
+    if mavteam_core::scenario::is_evolution_config(&text, path)? {
+        Ok(EvolutionConfig::load(path)?.scenario)
+    } else {
+        mavteam_core::load_settings(path)
+    }
 }

@@ -49,7 +49,7 @@ pub fn evaluate(settings: &ScenarioSettings, network: &Network, first_seed: u64,
         .into_par_iter()
         .map(|i| {
             let world = run_episode(settings, network, first_seed.wrapping_add(i), None);
-            (TestSummary::of(&world), world.step)
+            (TestSummary::of(&world), world.steps())
         })
         .collect();
     let successes = results.iter().filter(|(t, _)| t.success).count() as u64;

@@ -143,6 +143,7 @@ pub struct GenerationStats {
     pub exited: f64,
     pub out_of_energy: f64,
     pub collided: f64,
+    pub crashed: f64,
     pub survived: f64,
     /// MAV-steps simulated in this generation.
     pub mav_steps: u64,
@@ -151,7 +152,7 @@ pub struct GenerationStats {
 }
 
 /// Column order of stats.csv and summary.csv.
-pub const STATS_COLUMNS: [&str; 17] = [
+pub const STATS_COLUMNS: [&str; 18] = [
     "replication",
     "generation",
     "fitness_max",
@@ -166,6 +167,7 @@ pub const STATS_COLUMNS: [&str; 17] = [
     "exited",
     "out_of_energy",
     "collided",
+    "crashed",
     "survived",
     "mav_steps",
     "wall_s",
@@ -193,6 +195,7 @@ impl GenerationStats {
             exited: per_test(Cause::Exited),
             out_of_energy: per_test(Cause::OutOfEnergy),
             collided: per_test(Cause::Collided),
+            crashed: per_test(Cause::Crashed),
             survived: per_test(Cause::Survived),
             mav_steps: evaluations.iter().map(|e| e.mav_steps).sum(),
             wall_s,
@@ -200,7 +203,7 @@ impl GenerationStats {
     }
 
     /// The numeric columns in [`STATS_COLUMNS`] order.
-    pub fn values(&self) -> [f64; 17] {
+    pub fn values(&self) -> [f64; STATS_COLUMNS.len()] {
         [
             self.replication as f64,
             self.generation as f64,
@@ -216,6 +219,7 @@ impl GenerationStats {
             self.exited,
             self.out_of_energy,
             self.collided,
+            self.crashed,
             self.survived,
             self.mav_steps as f64,
             self.wall_s,
@@ -225,7 +229,7 @@ impl GenerationStats {
     pub fn csv_row(&self) -> String {
         let v = self.values();
         let mut fields: Vec<String> = vec![self.replication.to_string(), self.generation.to_string()];
-        fields.extend(v[2..15].iter().map(|x| x.to_string()));
+        fields.extend(v[2..STATS_COLUMNS.len() - 2].iter().map(|x| x.to_string()));
         fields.push(self.mav_steps.to_string());
         fields.push(format!("{:.3}", self.wall_s));
         fields.join(",")

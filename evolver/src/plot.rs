@@ -151,6 +151,13 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
             ],
         },
     ];
+    // Crashes exist only in worlds with buildings: drawn where any happened (older summaries lack
+    // the column).
+    if summary.column("crashed").is_ok_and(|c| c.iter().any(|p| p.1 != 0.0)) {
+        if let Some(fig8) = figures.iter_mut().find(|f| f.file == "fig8_causes") {
+            fig8.series.insert(4, ("crashed", "crashed", RGBColor(140, 86, 75)));
+        }
+    }
     if team_size == Some(1) {
         figures.push(Figure {
             file: "fig10_single_mav_success",

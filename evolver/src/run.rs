@@ -111,9 +111,10 @@ fn parse_stats_row(line: &str, path: &Path) -> Result<GenerationStats> {
         exited: num(11)?,
         out_of_energy: num(12)?,
         collided: num(13)?,
-        survived: num(14)?,
-        mav_steps: num(15)? as u64,
-        wall_s: num(16)?,
+        crashed: num(14)?,
+        survived: num(15)?,
+        mav_steps: num(16)? as u64,
+        wall_s: num(17)?,
     })
 }
 
@@ -146,7 +147,7 @@ fn write_summary(path: &Path, all: &[ReplicationResult]) -> Result<()> {
     text.push_str(",replications\n");
     let generations = all.iter().map(|r| r.stats.len()).min().unwrap_or(0);
     for g in 0..generations {
-        let mut sums = [0.0; 17];
+        let mut sums = [0.0; STATS_COLUMNS.len()];
         for r in all {
             for (s, v) in sums.iter_mut().zip(r.stats[g].values()) {
                 *s += v;

@@ -145,18 +145,21 @@ fn stats_have_the_documented_columns_and_rows() {
     let header = stats.lines().next().unwrap();
     assert_eq!(
         header,
-        "replication,generation,fitness_max,fitness_mean,fitness_min,distance_mean,distance_min,energy_mean,success_pct_mean,success_pct_best,detonated,exited,out_of_energy,collided,survived,mav_steps,wall_s"
+        "replication,generation,fitness_max,fitness_mean,fitness_min,distance_mean,distance_min,energy_mean,success_pct_mean,success_pct_best,detonated,exited,out_of_energy,collided,crashed,survived,mav_steps,wall_s"
     );
-    let rows: Vec<Vec<f64>> = stats.lines().skip(1).map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    let names: Vec<&str> = header.split(',').collect();
+    let rows: Vec<std::collections::HashMap<&str, f64>> =
+        stats.lines().skip(1).map(|l| names.iter().copied().zip(l.split(',').map(|v| v.parse().unwrap())).collect()).collect();
     assert_eq!(rows.len(), 24);
     for r in &rows {
-        assert!(r[2] >= r[3] && r[3] >= r[4], "max >= mean >= min fitness: {r:?}");
+        assert!(r["fitness_max"] >= r["fitness_mean"] && r["fitness_mean"] >= r["fitness_min"], "max >= mean >= min fitness: {r:?}");
         // Each test of the average team accounts for all 4 MAVs.
-        let causes: f64 = r[10..15].iter().sum();
+        let causes: f64 = ["detonated", "exited", "out_of_energy", "collided", "crashed", "survived"].iter().map(|c| r[c]).sum();
         assert!((causes - 4.0).abs() < 1e-9, "causes sum to the team size: {r:?}");
-        assert!(r[15] > 0.0);
+        assert_eq!(r["crashed"], 0.0, "no buildings, no crashes");
+        assert!(r["mav_steps"] > 0.0);
     }
-    assert!(rows.iter().any(|r| r[16] > 0.0), "wall clock recorded without --no-timing");
+    assert!(rows.iter().any(|r| r["wall_s"] > 0.0), "wall clock recorded without --no-timing");
     let summary = fs::read_to_string(out.join("summary.csv")).unwrap();
     assert!(summary.starts_with("generation,fitness_max,"));
     assert_eq!(summary.lines().count(), 13);

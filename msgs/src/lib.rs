@@ -399,13 +399,14 @@ pub mod mav_team_msgs {
         pub const STATE_OUT_OF_ENERGY: u8 = 3;
         pub const STATE_COLLIDED: u8 = 4;
         pub const STATE_SURVIVED: u8 = 5;
+        pub const STATE_CRASHED: u8 = 6;
     }
 
     /// mav_team_msgs/msg/MavResult: one MAV's line of an episode result.
     #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
     pub struct MavResult {
         pub id: u32,
-        /// detonated | exited | out_of_energy | collided | survived
+        /// detonated | exited | out_of_energy | collided | crashed | survived
         pub cause: String,
         pub steps: u32,
         pub energy_fu: u32,

@@ -46,6 +46,7 @@ pub fn cause_state(cause: Option<Cause>) -> u8 {
         Some(Cause::Exited) => MavStatus::STATE_EXITED,
         Some(Cause::OutOfEnergy) => MavStatus::STATE_OUT_OF_ENERGY,
         Some(Cause::Collided) => MavStatus::STATE_COLLIDED,
+        Some(Cause::Crashed) => MavStatus::STATE_CRASHED,
         Some(Cause::Survived) => MavStatus::STATE_SURVIVED,
     }
 }
@@ -97,7 +98,7 @@ pub fn status(world: &World, i: usize, episode: u32, stamp: Time) -> MavStatus {
         mav_id: i as u32,
         episode,
         seed: world.seed,
-        step: world.step,
+        step: world.steps(),
         state: cause_state(m.cause),
         energy_fu: m.energy,
     }

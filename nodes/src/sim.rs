@@ -4,11 +4,10 @@
 //! fixed rate with the latest command of each MAV.
 
 use std::io::Write;
-use std::path::PathBuf;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context as _, Result};
+use anyhow::{bail, Result};
 use futures::FutureExt;
 use mavteam_core::{Command, ScenarioSettings, World};
 use mavteam_msgs::builtin_interfaces::Time;
@@ -79,20 +78,13 @@ pub fn spec() -> NodeSpec {
     }
 }
 
-/// Scenario settings from a file path parameter ("" = the paper's defaults).
+/// Scenario settings from a file path parameter ("" = the paper's defaults): a scenario settings file
+/// or an evolution config, read by the core's one loader.
 pub fn load_settings(path: &str) -> Result<ScenarioSettings> {
     if path.is_empty() {
         return Ok(ScenarioSettings::default());
     }
-    let p = PathBuf::from(path);
-    let text = std::fs::read_to_string(&p).with_context(|| format!("settings_file {path}: cannot read"))?;
-    let value: serde_yaml::Value = serde_yaml::from_str(&text).with_context(|| format!("settings_file {path}: not YAML"))?;
-    let settings: ScenarioSettings = match value.get("scenario") {
-        Some(s) => mavteam_core::parse_yaml(&serde_yaml::to_string(s)?, &p)?,
-        None => mavteam_core::parse_yaml(&text, &p)?,
-    };
-    settings.validate().map_err(|e| anyhow::anyhow!("settings_file {path}: {e}"))?;
-    Ok(settings)
+    mavteam_core::load_settings(std::path::Path::new(path)).map_err(|e| anyhow::anyhow!("settings_file: {e}"))
 }
 
 impl SimParams {
@@ -281,7 +273,7 @@ impl Sim {
             self.publish_mav(world, i, episode, stamp);
         }
         let every = self.params.markers_every.max(1);
-        if world.step.is_multiple_of(every) || world.ended || self.params.mode == Mode::Realtime {
+        if world.steps().is_multiple_of(every) || world.ended() || self.params.mode == Mode::Realtime {
             warn_publish(&self.node, "/sim/markers", self.io.markers.publish(convert::markers(world, stamp)));
         }
     }
@@ -297,7 +289,7 @@ impl Sim {
         let period = Duration::from_nanos(self.params.step_period_ns());
         let mut next_tick = Instant::now() + period;
         self.node.logger.info(&format!("episode {episode} (seed {seed}) starts"));
-        while !world.ended {
+        while !world.ended() {
             self.publish_state(&world, episode);
             let commands = match self.params.mode {
                 Mode::Lockstep => self.collect_lockstep(&world, episode, &mut missed, &mut uncontrolled).await,
@@ -321,8 +313,8 @@ impl Sim {
         warn_publish(&self.node, "/sim/episode", self.io.episode.publish(result.clone()));
         self.node.logger.info(&format!(
             "episode {episode} (seed {seed}) ended after {} steps: {}",
-            world.step,
-            if world.success { "target hit" } else { "no hit" }
+            world.steps(),
+            if world.progress.success { "target hit" } else { "no hit" }
         ));
         self.global_step += 1;
         Ok(result)
@@ -414,7 +406,8 @@ impl Sim {
                     if !uncontrolled[i] {
                         self.node.logger.warn(&format!(
                             "mav_{i}: no command for step {} within {} ms; it flies straight without detonating",
-                            world.step, self.params.lockstep_timeout_ms
+                            world.steps(),
+                            self.params.lockstep_timeout_ms
                         ));
                     }
                     if missed[i] >= self.params.dropout_steps && !uncontrolled[i] {

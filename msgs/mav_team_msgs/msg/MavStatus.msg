@@ -5,6 +5,8 @@ uint8 STATE_EXITED=2
 uint8 STATE_OUT_OF_ENERGY=3
 uint8 STATE_COLLIDED=4
 uint8 STATE_SURVIVED=5
+# Flew into a building.
+uint8 STATE_CRASHED=6
 std_msgs/Header header
 uint32 mav_id
 uint32 episode

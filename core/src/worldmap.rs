@@ -1,0 +1,463 @@
+//! Worlds as data (paper section VI.A: "add 3D obstacles such as buildings"; the 2D study's urban
+//! district, whose buildings were no-fly zones): ground-standing boxes read from a world file
+//! (params/worlds/*.yaml) or generated from a seed (`random:SEED[:DENSITY]`), and a uniform grid
+//! over the ground that answers "does this step's segment enter a building?" while looking at only
+//! the few buildings near it.
+//!
+//! A world is part of the scenario settings (`world`), resolved when the settings are loaded; it is
+//! serialised inline (its buildings), so genome provenance records the world itself and its hash
+//! covers it. File format and every field: docs/model.md, "Worlds".
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use serde::{Deserialize, Serialize};
+
+use crate::rng::{derive_seed, ModelRng};
+use crate::ModelError;
+
+/// One building: a box standing on the ground.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Building {
+    /// Centre of the footprint, world ENU X and Y, GU.
+    pub centre: [f64; 2],
+    /// Extent along X, along Y, and height, GU (the box spans z = 0 to `size[2]`).
+    pub size: [f64; 3],
+}
+
+impl Building {
+    /// Lower corner (x, y, 0).
+    pub fn min(&self) -> [f64; 3] {
+        [self.centre[0] - self.size[0] / 2.0, self.centre[1] - self.size[1] / 2.0, 0.0]
+    }
+
+    /// Upper corner (x, y, height).
+    pub fn max(&self) -> [f64; 3] {
+        [self.centre[0] + self.size[0] / 2.0, self.centre[1] + self.size[1] / 2.0, self.size[2]]
+    }
+
+    /// Does the closed box intersect the closed box [lo, hi]?
+    pub fn overlaps(&self, lo: [f64; 3], hi: [f64; 3]) -> bool {
+        let (a, b) = (self.min(), self.max());
+        (0..3).all(|k| a[k] <= hi[k] && lo[k] <= b[k])
+    }
+
+    /// Horizontal distance from the footprint to the point (x, y), GU (0 inside).
+    pub fn ground_distance(&self, x: f64, y: f64) -> f64 {
+        let dx = (x - self.centre[0]).abs() - self.size[0] / 2.0;
+        let dy = (y - self.centre[1]).abs() - self.size[1] / 2.0;
+        let (dx, dy) = (dx.max(0.0), dy.max(0.0));
+        (dx * dx + dy * dy).sqrt()
+    }
+
+    /// Does the segment p0 -> p1 touch the closed box? Slab clipping (Liang-Barsky) on the segment's
+    /// parameter t in [0, 1]: deterministic f64 arithmetic, the same on every path.
+    pub fn hit_by_segment(&self, p0: [f64; 3], p1: [f64; 3]) -> bool {
+        let (lo, hi) = (self.min(), self.max());
+        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        for k in 0..3 {
+            let d = p1[k] - p0[k];
+            if d == 0.0 {
+                if p0[k] < lo[k] || p0[k] > hi[k] {
+                    return false;
+                }
+                continue;
+            }
+            let (mut a, mut b) = ((lo[k] - p0[k]) / d, (hi[k] - p0[k]) / d);
+            if a > b {
+                std::mem::swap(&mut a, &mut b);
+            }
+            t0 = t0.max(a);
+            t1 = t1.min(b);
+            if t0 > t1 {
+                return false;
+            }
+        }
+        true
+    }
+}
+
+/// A world file (YAML or JSON, unknown fields refused).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct WorldFile {
+    /// Free text naming the world. Default "".
+    #[serde(default)]
+    pub name: String,
+    /// The buildings. Default none: the paper's empty arena.
+    #[serde(default)]
+    pub buildings: Vec<Building>,
+}
+
+/// Side of a grid cell, GU. The grid only selects which buildings a segment is tested against, so it
+/// changes no result; 20 GU keeps a few buildings per cell from 20 to 2000 buildings in the paper's
+/// arena.
+const CELL_GU: f64 = 20.0;
+
+/// A resolved world: its buildings and the grid over them.
+#[derive(Debug, Clone)]
+pub struct WorldMap {
+    file: WorldFile,
+    /// Where it came from ("params/worlds/urban.yaml", "random:3", "inline"), for messages.
+    origin: String,
+    cells_x: usize,
+    cells_y: usize,
+    /// Per cell (row-major, x fastest), the range of `indices` holding the buildings overlapping it.
+    cell_ranges: Vec<(u32, u32)>,
+    indices: Vec<u32>,
+}
+
+impl PartialEq for WorldMap {
+    fn eq(&self, other: &Self) -> bool {
+        self.file == other.file
+    }
+}
+
+impl WorldMap {
+    /// The paper's empty arena.
+    pub fn empty() -> Arc<WorldMap> {
+        empty_map().clone()
+    }
+
+    /// Index `file`'s buildings (geometry checked by [`WorldMap::check`]).
+    pub fn build(file: WorldFile, origin: String) -> WorldMap {
+        let (mut max_x, mut max_y) = (0.0f64, 0.0f64);
+        for b in &file.buildings {
+            let hi = b.max();
+            max_x = max_x.max(hi[0]);
+            max_y = max_y.max(hi[1]);
+        }
+        let cells = |extent: f64| if file.buildings.is_empty() { 0 } else { (extent / CELL_GU).floor() as usize + 1 };
+        let (cells_x, cells_y) = (cells(max_x), cells(max_y));
+        let mut per_cell: Vec<Vec<u32>> = vec![Vec::new(); cells_x * cells_y];
+        for (i, b) in file.buildings.iter().enumerate() {
+            let (lo, hi) = (b.min(), b.max());
+            let (x0, x1) = (cell_of(lo[0], cells_x), cell_of(hi[0], cells_x));
+            let (y0, y1) = (cell_of(lo[1], cells_y), cell_of(hi[1], cells_y));
+            for cy in y0..=y1 {
+                for cx in x0..=x1 {
+                    per_cell[cy * cells_x + cx].push(i as u32);
+                }
+            }
+        }
+        let mut cell_ranges = Vec::with_capacity(per_cell.len());
+        let mut indices = Vec::new();
+        for list in per_cell {
+            let start = indices.len() as u32;
+            indices.extend(list);
+            cell_ranges.push((start, indices.len() as u32));
+        }
+        WorldMap { file, origin, cells_x, cells_y, cell_ranges, indices }
+    }
+
+    pub fn file(&self) -> &WorldFile {
+        &self.file
+    }
+
+    pub fn buildings(&self) -> &[Building] {
+        &self.file.buildings
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.file.buildings.is_empty()
+    }
+
+    /// Where the world came from, for messages.
+    pub fn origin(&self) -> &str {
+        &self.origin
+    }
+
+    /// `sha256:` of the world's canonical JSON (recorded in genome provenance).
+    pub fn hash(&self) -> String {
+        crate::genome::settings_hash(&serde_json::to_value(&self.file).expect("world serialises"))
+    }
+
+    /// The buildings whose cells the XY bounding box [x0, x1] x [y0, y1] touches (a building may be
+    /// listed more than once; callers test each).
+    fn near(&self, x0: f64, x1: f64, y0: f64, y1: f64) -> impl Iterator<Item = &Building> + '_ {
+        let (cx0, cx1) = (cell_of(x0, self.cells_x), cell_of(x1, self.cells_x));
+        let (cy0, cy1) = (cell_of(y0, self.cells_y), cell_of(y1, self.cells_y));
+        let empty = self.is_empty();
+        (cy0..=cy1).filter(move |_| !empty).flat_map(move |cy| {
+            (cx0..=cx1).flat_map(move |cx| {
+                let (a, b) = self.cell_ranges[cy * self.cells_x + cx];
+                self.indices[a as usize..b as usize].iter().map(|&i| &self.file.buildings[i as usize])
+            })
+        })
+    }
+
+    /// Does the step segment p0 -> p1 enter a building (paper VI.A's no-fly zones)? The segment's
+    /// XY bounding box selects the grid cells; each building there is clipped against the segment.
+    pub fn segment_hits(&self, p0: [f64; 3], p1: [f64; 3]) -> bool {
+        if self.is_empty() {
+            return false;
+        }
+        self.near(p0[0].min(p1[0]), p0[0].max(p1[0]), p0[1].min(p1[1]), p0[1].max(p1[1])).any(|b| b.hit_by_segment(p0, p1))
+    }
+
+    /// Horizontal distance from (x, y) to the nearest building footprint within `radius` GU, or
+    /// `None` if none is that close.
+    pub fn nearest_footprint(&self, x: f64, y: f64, radius: f64) -> Option<f64> {
+        self.near(x - radius, x + radius, y - radius, y + radius).map(|b| b.ground_distance(x, y)).filter(|d| *d <= radius).reduce(f64::min)
+    }
+
+    /// Geometry checks against the arena: every size > 0 and finite, every building inside the arena
+    /// box. Errors name the building (`buildings[i].size`).
+    pub fn check(&self, arena: [f64; 3]) -> Result<(), String> {
+        for (i, b) in self.file.buildings.iter().enumerate() {
+            if !b.centre.iter().all(|v| v.is_finite()) {
+                return Err(format!("buildings[{i}].centre: expected finite numbers, got {:?}", b.centre));
+            }
+            if !b.size.iter().all(|v| v.is_finite() && *v > 0.0) {
+                return Err(format!("buildings[{i}].size: expected three finite numbers > 0, got {:?}", b.size));
+            }
+            let (lo, hi) = (b.min(), b.max());
+            if lo[0] < 0.0 || lo[1] < 0.0 || hi[0] > arena[0] || hi[1] > arena[1] || hi[2] > arena[2] {
+                return Err(format!(
+                    "buildings[{i}]: spans x {}..{}, y {}..{}, height {}: outside the arena 0..{} x 0..{} x 0..{} GU",
+                    lo[0], hi[0], lo[1], hi[1], hi[2], arena[0], arena[1], arena[2]
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn empty_map() -> &'static Arc<WorldMap> {
+    static EMPTY: std::sync::OnceLock<Arc<WorldMap>> = std::sync::OnceLock::new();
+    EMPTY.get_or_init(|| Arc::new(WorldMap::build(WorldFile::default(), "empty".into())))
+}
+
+/// The grid cell holding coordinate `v` (clamped to the grid).
+fn cell_of(v: f64, cells: usize) -> usize {
+    if cells == 0 || v.is_nan() || v <= 0.0 {
+        return 0;
+    }
+    ((v / CELL_GU) as usize).min(cells - 1)
+}
+
+/// Default share of the ground that `random:SEED` covers with buildings.
+pub const RANDOM_DEFAULT_DENSITY: f64 = 0.15;
+/// Largest density `random:SEED:DENSITY` accepts (streets and the target's open ground need room).
+pub const RANDOM_MAX_DENSITY: f64 = 0.4;
+
+/// What keeps generated buildings away from the start corners and gives them street room: the arena
+/// size, the start inset and noise (corners stay clear within inset + noise + 60 GU).
+#[derive(Debug, Clone, Copy)]
+pub struct Layout {
+    pub arena: [f64; 3],
+    pub start_clear_gu: f64,
+}
+
+/// A generated world (`random:SEED[:DENSITY]`): buildings of 30..120 GU footprints and heights up to
+/// two thirds of the arena, placed uniformly (seeded) without overlapping each other within 30 GU of
+/// street, and never within `start_clear_gu` of a start corner, until `density` of the ground is
+/// covered (or 20 000 draws).
+pub fn random_world(seed: u64, density: f64, layout: Layout) -> WorldFile {
+    let mut rng = ModelRng::from_seed(derive_seed(seed, "random-world", &[]));
+    let [ax, ay, az] = layout.arena;
+    let goal = density * ax * ay;
+    let street = 30.0;
+    let mut covered = 0.0;
+    let mut buildings: Vec<Building> = Vec::new();
+    let corners = [(0.0, 0.0), (ax, 0.0), (ax, ay), (0.0, ay)];
+    for _ in 0..20_000 {
+        if covered >= goal {
+            break;
+        }
+        let size = [rng.uniform(30.0, 120.0), rng.uniform(30.0, 120.0), rng.uniform(0.1, 2.0 / 3.0) * az];
+        let centre = [rng.uniform(size[0] / 2.0, ax - size[0] / 2.0), rng.uniform(size[1] / 2.0, ay - size[1] / 2.0)];
+        let b = Building { centre, size };
+        let clear = layout.start_clear_gu;
+        if corners.iter().any(|&(cx, cy)| b.ground_distance(cx, cy) < clear) {
+            continue;
+        }
+        let (lo, hi) = (b.min(), b.max());
+        let padded_lo = [lo[0] - street, lo[1] - street, 0.0];
+        let padded_hi = [hi[0] + street, hi[1] + street, az];
+        if buildings.iter().any(|o| o.overlaps(padded_lo, padded_hi)) {
+            continue;
+        }
+        covered += size[0] * size[1];
+        buildings.push(b);
+    }
+    WorldFile { name: format!("random:{seed}:{density}"), buildings }
+}
+
+/// The `world` setting: the empty arena, a world file, a generated world, or an inline world.
+/// Deserialised from a string (`empty`, `random:SEED`, `random:SEED:DENSITY`, or a file path,
+/// relative to the settings file that names it) or from a world file's fields; serialised as the
+/// resolved world's fields, so a recorded config carries its buildings.
+#[derive(Debug, Clone, PartialEq)]
+pub enum WorldSetting {
+    /// Named but not yet read (a path, or `random:` before the arena is known).
+    Unresolved(String),
+    Resolved(Arc<WorldMap>),
+}
+
+impl Default for WorldSetting {
+    fn default() -> Self {
+        WorldSetting::Resolved(WorldMap::empty())
+    }
+}
+
+impl WorldSetting {
+    /// Is this the empty arena (and so left out of serialised settings)?
+    pub fn is_empty_arena(&self) -> bool {
+        matches!(self, WorldSetting::Resolved(m) if m.is_empty())
+    }
+
+    /// The resolved map; the empty arena while unresolved (validation refuses that state).
+    pub fn map(&self) -> &WorldMap {
+        match self {
+            WorldSetting::Resolved(m) => m,
+            WorldSetting::Unresolved(_) => empty_map(),
+        }
+    }
+
+    /// Read the named world: a path relative to `base` (the folder of the settings file naming it,
+    /// or the current directory), or a generated world for the layout.
+    pub fn resolve(&mut self, base: &Path, layout: Layout) -> Result<(), ModelError> {
+        let WorldSetting::Unresolved(name) = self else { return Ok(()) };
+        let map = if let Some(spec) = name.strip_prefix("random:") {
+            let (seed, density) = parse_random(spec).map_err(|m| ModelError::setting("world", format!("{name:?}: {m}")))?;
+            WorldMap::build(random_world(seed, density, layout), name.clone())
+        } else {
+            let path: PathBuf = if Path::new(name).is_absolute() { PathBuf::from(&*name) } else { base.join(&*name) };
+            let file: WorldFile = crate::load_yaml(&path)?;
+            WorldMap::build(file, path.display().to_string())
+        };
+        *self = WorldSetting::Resolved(Arc::new(map));
+        Ok(())
+    }
+}
+
+/// `SEED` or `SEED:DENSITY` of `random:...`.
+fn parse_random(spec: &str) -> Result<(u64, f64), String> {
+    let mut parts = spec.splitn(2, ':');
+    let seed = parts.next().unwrap_or("").parse::<u64>().map_err(|_| "expected random:SEED or random:SEED:DENSITY with SEED an integer >= 0".to_string())?;
+    let density = match parts.next() {
+        None => RANDOM_DEFAULT_DENSITY,
+        Some(d) => d.parse::<f64>().map_err(|_| format!("expected DENSITY a number in 0..={RANDOM_MAX_DENSITY}, got {d:?}"))?,
+    };
+    if !(0.0..=RANDOM_MAX_DENSITY).contains(&density) {
+        return Err(format!("expected DENSITY in 0..={RANDOM_MAX_DENSITY}, got {density}"));
+    }
+    Ok((seed, density))
+}
+
+impl Serialize for WorldSetting {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            WorldSetting::Unresolved(name) => s.serialize_str(name),
+            WorldSetting::Resolved(map) => map.file.serialize(s),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for WorldSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        // A string names a world; anything else must be a world file's fields, read with errors
+        // that keep their path inside the world (an untagged enum would hide them).
+        let value = serde_json::Value::deserialize(d)?;
+        if let serde_json::Value::String(name) = &value {
+            return Ok(if name == "empty" { WorldSetting::default() } else { WorldSetting::Unresolved(name.clone()) });
+        }
+        match serde_path_to_error::deserialize::<_, WorldFile>(value) {
+            Ok(file) => Ok(WorldSetting::Resolved(Arc::new(WorldMap::build(file, "inline".into())))),
+            Err(e) => {
+                let path = e.path().to_string();
+                Err(serde::de::Error::custom(format!("{path}: {}", e.into_inner())))
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn b(x: f64, y: f64, sx: f64, sy: f64, h: f64) -> Building {
+        Building { centre: [x, y], size: [sx, sy, h] }
+    }
+
+    #[test]
+    fn segments_against_a_box() {
+        let box_ = b(100.0, 100.0, 20.0, 20.0, 50.0);
+        assert!(box_.hit_by_segment([85.0, 100.0, 10.0], [91.0, 100.0, 10.0]), "enters the west face");
+        assert!(!box_.hit_by_segment([85.0, 100.0, 10.0], [89.9, 100.0, 10.0]), "stops short");
+        assert!(box_.hit_by_segment([100.0, 100.0, 52.0], [100.0, 100.0, 50.0]), "touches the roof (closed box)");
+        assert!(!box_.hit_by_segment([100.0, 100.0, 52.0], [100.0, 100.0, 50.5]), "above the roof");
+        assert!(box_.hit_by_segment([80.0, 80.0, 10.0], [120.0, 120.0, 10.0]), "through the middle diagonally");
+        assert!(!box_.hit_by_segment([80.0, 111.0, 10.0], [120.0, 111.0, 10.0]), "passes north of it");
+        assert!(box_.hit_by_segment([95.0, 95.0, 5.0], [96.0, 96.0, 5.0]), "inside");
+    }
+
+    #[test]
+    fn the_grid_finds_what_a_scan_finds() {
+        let layout = Layout { arena: [1000.0, 750.0, 600.0], start_clear_gu: 135.0 };
+        let world = random_world(7, 0.3, layout);
+        assert!(world.buildings.len() > 20, "{}", world.buildings.len());
+        let map = WorldMap::build(world.clone(), "test".into());
+        let mut rng = ModelRng::from_seed(9);
+        let mut hits = 0;
+        for _ in 0..200_000 {
+            let p0 = [rng.uniform(0.0, 1000.0), rng.uniform(0.0, 750.0), rng.uniform(0.0, 450.0)];
+            let d = [rng.symmetric(3.0), rng.symmetric(3.0), rng.symmetric(3.0)];
+            let p1 = [p0[0] + d[0], p0[1] + d[1], p0[2] + d[2]];
+            let scan = world.buildings.iter().any(|b| b.hit_by_segment(p0, p1));
+            assert_eq!(map.segment_hits(p0, p1), scan, "{p0:?} -> {p1:?}");
+            hits += scan as u32;
+        }
+        assert!(hits > 1000, "the test exercises hits: {hits}");
+    }
+
+    #[test]
+    fn generated_worlds_keep_corners_clear_and_streets_open() {
+        let layout = Layout { arena: [1000.0, 750.0, 600.0], start_clear_gu: 135.0 };
+        for seed in 0..20 {
+            let w = random_world(seed, RANDOM_DEFAULT_DENSITY, layout);
+            assert_eq!(w, random_world(seed, RANDOM_DEFAULT_DENSITY, layout), "deterministic");
+            WorldMap::build(w.clone(), "t".into()).check(layout.arena).unwrap();
+            for (i, a) in w.buildings.iter().enumerate() {
+                for (cx, cy) in [(0.0, 0.0), (1000.0, 0.0), (1000.0, 750.0), (0.0, 750.0)] {
+                    assert!(a.ground_distance(cx, cy) >= 135.0);
+                }
+                assert!(a.size[2] <= 400.0 + 1e-9);
+                for o in &w.buildings[i + 1..] {
+                    let (lo, hi) = (o.min(), o.max());
+                    assert!(!a.overlaps([lo[0] - 29.9, lo[1] - 29.9, 0.0], [hi[0] + 29.9, hi[1] + 29.9, 600.0]), "streets >= 30 GU");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn checks_and_names_name_the_field() {
+        let arena = [1000.0, 750.0, 600.0];
+        let bad = |bs: Vec<Building>| WorldMap::build(WorldFile { name: String::new(), buildings: bs }, "t".into()).check(arena).unwrap_err();
+        assert!(bad(vec![b(10.0, 10.0, 0.0, 5.0, 5.0)]).starts_with("buildings[0].size"));
+        assert!(bad(vec![b(100.0, 100.0, 5.0, 5.0, 5.0), b(995.0, 100.0, 20.0, 5.0, 5.0)]).starts_with("buildings[1]: spans"));
+        assert!(bad(vec![b(100.0, 100.0, 5.0, 5.0, 700.0)]).contains("outside the arena"));
+        assert!(bad(vec![b(f64::NAN, 100.0, 5.0, 5.0, 7.0)]).starts_with("buildings[0].centre"));
+        let layout = Layout { arena, start_clear_gu: 100.0 };
+        for (spec, expected) in [("random:x", "SEED an integer"), ("random:3:0.9", "DENSITY in"), ("random:3:abc", "DENSITY a number")] {
+            let mut w = WorldSetting::Unresolved(spec.into());
+            let e = w.resolve(Path::new("."), layout).unwrap_err().to_string();
+            assert!(e.contains("world") && e.contains(expected), "{e}");
+        }
+        let mut w = WorldSetting::Unresolved("no/such/world.yaml".into());
+        assert!(w.resolve(Path::new("/tmp"), layout).unwrap_err().to_string().contains("/tmp/no/such/world.yaml"));
+    }
+
+    #[test]
+    fn inline_worlds_round_trip_and_refuse_unknown_fields() {
+        let json = r#"{"name":"two","buildings":[{"centre":[100.0,200.0],"size":[10.0,20.0,30.0]}]}"#;
+        let w: WorldSetting = serde_json::from_str(json).unwrap();
+        assert_eq!(serde_json::to_string(&w).unwrap(), json);
+        let e = serde_json::from_str::<WorldSetting>(r#"{"buildings":[{"centre":[1,2],"size":[1,2,3],"colour":1}]}"#).unwrap_err().to_string();
+        assert!(e.contains("buildings[0]") && e.contains("colour"), "{e}");
+        assert!(serde_json::from_str::<WorldSetting>(r#""empty""#).unwrap().is_empty_arena());
+    }
+}
