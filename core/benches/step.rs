@@ -33,8 +33,7 @@ fn step(c: &mut Criterion) {
 fn episodes(c: &mut Criterion) {
     let settings = ScenarioSettings::default();
     let network = genome();
-    let genes = *network.genes();
-    let jobs: Vec<Job> = (0..64).map(|seed| Job { genes: &genes, seed }).collect();
+    let jobs: Vec<Job> = (0..64).map(|seed| Job { network: &network, seed }).collect();
     let mav_steps: u64 = batch::run(&settings, &jobs).iter().map(|e| e.summary().mav_steps).sum();
     let mut group = c.benchmark_group("64 episodes (4 MAVs, default genome)");
     group.throughput(Throughput::Elements(mav_steps));

@@ -17,20 +17,23 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::{DQuat, DVec3};
 
-use crate::controller::GENE_COUNT;
+use crate::architecture::{Architecture, PAPER_INPUTS};
+use crate::controller::{Network, GENE_COUNT, SONAR_GENE_COUNT, SONAR_INPUTS};
 use crate::episode::{Cause, Detonation, Mav, World};
 use crate::fitness::TestSummary;
 use crate::kernel::{self, Axes, Quat, V3};
 use crate::lanes::{LaneMask, Lanes, Mask, Real};
 use crate::rules::{Event, Progress, Team};
 use crate::scenario::ScenarioSettings;
-use crate::sensors::{TableEdges, INPUT_COUNT};
+use crate::sensors::TableEdges;
+use crate::sonar::{self, Surroundings, SONAR_COUNT};
 use crate::worldmap::WorldMap;
 
-/// One episode to run: a team of clones of `genes`, the test with this seed.
+/// One episode to run: a team of clones of `network`, the test with this seed. The jobs of one run
+/// share an architecture.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Job<'a> {
-    pub genes: &'a [f64; GENE_COUNT],
+    pub network: &'a Network,
     pub seed: u64,
 }
 
@@ -161,7 +164,19 @@ pub fn run_lanes<const N: usize>(settings: &ScenarioSettings, jobs: &[Job]) -> V
 
 #[inline(always)]
 fn run_lanes_claiming<const N: usize>(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
-    let mut pool = Pool::<N>::new(settings);
+    let Some(first) = jobs.first() else { return Vec::new() };
+    let architecture = first.network.architecture();
+    assert!(jobs.iter().all(|j| j.network.architecture() == architecture), "the jobs of one batch share an architecture");
+    match architecture {
+        Architecture::Paper => run_pool::<N, GENE_COUNT, PAPER_INPUTS>(settings, jobs, next),
+        Architecture::Sonar9 => run_pool::<N, SONAR_GENE_COUNT, SONAR_INPUTS>(settings, jobs, next),
+    }
+}
+
+/// The pool loop of one architecture: G genes, I inputs.
+#[inline(always)]
+fn run_pool<const N: usize, const G: usize, const I: usize>(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
+    let mut pool = Pool::<N, G, I>::new(settings);
     let mut ends = Vec::new();
     let mut drained = false;
     loop {
@@ -186,9 +201,9 @@ fn lane_count<const N: usize>(team_size: usize) -> usize {
     (128usize.max(2 * team_size)).div_ceil(N) * N
 }
 
-/// N MAV lanes.
+/// N MAV lanes flying networks of G genes on I inputs.
 #[derive(Clone, Copy)]
-struct Vector<const N: usize> {
+struct Vector<const N: usize, const G: usize, const I: usize> {
     /// A flying MAV occupies the lane.
     flying: LaneMask<N>,
     position: V3<Lanes<N>>,
@@ -199,13 +214,13 @@ struct Vector<const N: usize> {
     energy: Lanes<N>,
     /// Centre distance to the target at the start of the step, GU.
     distance: Lanes<N>,
-    genes: [Lanes<N>; GENE_COUNT],
+    genes: [Lanes<N>; G],
     target: V3<Lanes<N>>,
     /// The network's inputs when it was last evaluated, and what it gave then: outputs are a
     /// function of the inputs (and the lane's genes), and the discretised inputs often stay the same
     /// for several steps, so the network and the turn's sines are recomputed only for a vector
     /// where some lane's inputs changed. `remembered` is false until a lane's first step.
-    last_inputs: [Lanes<N>; INPUT_COUNT],
+    last_inputs: [Lanes<N>; I],
     remembered: LaneMask<N>,
     detonate: LaneMask<N>,
     turn: [Quat<Lanes<N>>; 3],
@@ -224,10 +239,10 @@ struct Running {
     events: Vec<(usize, Event)>,
 }
 
-struct Pool<'s, const N: usize> {
+struct Pool<'s, const N: usize, const G: usize, const I: usize> {
     settings: &'s ScenarioSettings,
     tables: &'static TableEdges,
-    vectors: Vec<Vector<N>>,
+    vectors: Vec<Vector<N, G, I>>,
     /// (running episode index, MAV) of each occupied lane.
     owner: Vec<(usize, usize)>,
     /// Free lanes as a stack: loads take the most recently freed (the lowest ones at the start).
@@ -235,18 +250,21 @@ struct Pool<'s, const N: usize> {
     running: Vec<Running>,
     /// Rules states of ended episodes, reused by the next ones loaded (no allocation per episode).
     spare: Vec<Progress>,
+    /// Sonar levels of every lane at the start of the step, `lane * SONAR_COUNT + k` (sonar
+    /// architectures only).
+    sonar: Vec<f64>,
 }
 
 /// The lanes of one episode, as the rules see its team.
-struct LaneTeam<'a, const N: usize> {
-    vectors: &'a mut [Vector<N>],
+struct LaneTeam<'a, const N: usize, const G: usize, const I: usize> {
+    vectors: &'a mut [Vector<N, G, I>],
     owner: &'a mut [(usize, usize)],
     free: &'a mut Vec<usize>,
     mavs: &'a mut [Mav],
     lanes: &'a mut [Option<usize>],
 }
 
-impl<const N: usize> Team for LaneTeam<'_, N> {
+impl<const N: usize, const G: usize, const I: usize> Team for LaneTeam<'_, N, G, I> {
     fn segment(&self, m: usize) -> (DVec3, DVec3) {
         let lane = self.lanes[m].expect("a flying MAV has a lane");
         let v = &self.vectors[lane / N];
@@ -290,7 +308,7 @@ fn set_mask<const N: usize>(m: &mut LaneMask<N>, lane: usize, v: bool) {
     m.0[lane] = if v { u64::MAX } else { 0 };
 }
 
-impl<'s, const N: usize> Pool<'s, N> {
+impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
     fn new(settings: &'s ScenarioSettings) -> Self {
         let lanes = lane_count::<N>(settings.team_size);
         // Free lanes hold a harmless pose (finite numbers) and never count.
@@ -302,9 +320,9 @@ impl<'s, const N: usize> Pool<'s, N> {
             axes: Axes { forward: V3::splat(1.0, 0.0, 0.0), left_z: Lanes::splat(0.0), up_z: Lanes::splat(1.0) },
             energy: Lanes::splat(0.0),
             distance: Lanes::splat(0.0),
-            genes: [Lanes::splat(0.0); GENE_COUNT],
+            genes: [Lanes::splat(0.0); G],
             target: V3::splat(0.0, 0.0, 0.0),
-            last_inputs: [Lanes::splat(0.0); INPUT_COUNT],
+            last_inputs: [Lanes::splat(0.0); I],
             remembered: LaneMask::splat(false),
             detonate: LaneMask::splat(false),
             turn: [Quat { x: Lanes::splat(0.0), y: Lanes::splat(0.0), z: Lanes::splat(0.0), w: Lanes::splat(1.0) }; 3],
@@ -317,6 +335,7 @@ impl<'s, const N: usize> Pool<'s, N> {
             free: (0..lanes).rev().collect(),
             running: Vec::new(),
             spare: Vec::new(),
+            sonar: if I > PAPER_INPUTS { vec![0.0; lanes * SONAR_COUNT] } else { Vec::new() },
         }
     }
 
@@ -342,7 +361,7 @@ impl<'s, const N: usize> Pool<'s, N> {
             set(&mut v.axes.left_z, l, axes.left_z);
             set(&mut v.axes.up_z, l, axes.up_z);
             set(&mut v.energy, l, self.settings.energy_fu as f64);
-            for (g, value) in v.genes.iter_mut().zip(job.genes) {
+            for (g, value) in v.genes.iter_mut().zip(job.network.genes()) {
                 set(g, l, *value);
             }
             set_v3(&mut v.target, l, scenario.target);
@@ -365,6 +384,30 @@ impl<'s, const N: usize> Pool<'s, N> {
         self.running.push(Running { job: index, seed: job.seed, mavs, lanes, progress, events: Vec::new() });
     }
 
+    /// Every flying lane's sonar levels, from the start-of-step positions of it and its teammates
+    /// ([`crate::episode::World::sonar_readings`], lane by lane).
+    fn sense_sonar(&mut self) {
+        let s = self.settings;
+        let mut teammates = Vec::with_capacity(s.team_size);
+        for run in &self.running {
+            for (m, lane) in run.lanes.iter().enumerate() {
+                let Some(lane) = *lane else { continue };
+                teammates.clear();
+                let others = run.lanes.iter().enumerate().filter(|(j, _)| *j != m).filter_map(|(_, o)| *o);
+                teammates.extend(others.map(|o| get_v3(&self.vectors[o / N].position, o % N)));
+                let (v, l) = (&self.vectors[lane / N], lane % N);
+                let a = &v.attitude;
+                let attitude = DQuat::from_xyzw(a.x.0[l], a.y.0[l], a.z.0[l], a.w.0[l]);
+                let around =
+                    Surroundings { map: s.world.map(), arena: s.arena_extent(), teammates: &teammates, teammate_radius_gu: s.collision_distance_gu / 2.0 };
+                let readings = sonar::readings(get_v3(&v.position, l), attitude, &around, &s.sonar);
+                for (k, r) in readings.iter().enumerate() {
+                    self.sonar[lane * SONAR_COUNT + k] = s.sonar.level(*r);
+                }
+            }
+        }
+    }
+
     /// One step of every running episode; returns the episodes it ended.
     #[inline(always)]
     fn step(&mut self) -> Vec<(usize, EpisodeEnd)> {
@@ -372,6 +415,9 @@ impl<'s, const N: usize> Pool<'s, N> {
         let c = Lanes::<N>::splat;
         let min_energy = c(s.move_cost_fu.max(1) as f64);
         let map: &WorldMap = s.world.map();
+        if I > PAPER_INPUTS {
+            self.sense_sonar();
+        }
         // The vector pass: sense, act, detonate, turn, fly, exit, for every flying lane at once; then
         // per lane, the rare events and (in a world with buildings) the crash test.
         for (index, v) in self.vectors.iter_mut().enumerate() {
@@ -379,7 +425,16 @@ impl<'s, const N: usize> Pool<'s, N> {
             if !flying.any() {
                 continue;
             }
-            let (x, distance_gu) = kernel::sense(v.position, &v.axes, v.target, self.tables);
+            let (paper, distance_gu) = kernel::sense(v.position, &v.axes, v.target, self.tables);
+            let mut x = [Lanes::splat(0.0); I];
+            x[..PAPER_INPUTS].copy_from_slice(&paper);
+            if I > PAPER_INPUTS {
+                for (k, input) in x[PAPER_INPUTS..].iter_mut().enumerate() {
+                    for l in 0..N {
+                        input.0[l] = self.sonar[(index * N + l) * SONAR_COUNT + k];
+                    }
+                }
+            }
             let mut unchanged = v.remembered;
             for (now, before) in x.iter().zip(&v.last_inputs) {
                 unchanged = unchanged & now.same_bits(*before);

@@ -11,22 +11,24 @@
 //! | 16..=23 | roll weights, same input order                           |
 //! | 24      | detonation weight from the distance input                |
 //! | 25..=28 | biases of yaw, pitch, roll, detonation                   |
+//!
+//! `perceptron-sonar-9` has the same units on 17 inputs (the 8 above, then the nine sonar levels of
+//! [`crate::sonar`]): 56 genes, yaw weights 0..=16, pitch 17..=33, roll 34..=50, detonation weight 51
+//! (from the distance input), biases 52..=55 ([`crate::architecture`]).
 
+use crate::architecture::{Architecture, GeneLayout, PAPER_INPUTS};
 use crate::flight::PaperRotation;
 use crate::kernel;
 use crate::sensors::Inputs;
+use crate::sonar::SONAR_COUNT;
 
-/// Architecture name recorded in genome files.
+/// Architecture name recorded in genome files for the paper's network.
 pub const ARCHITECTURE: &str = "paper3d-8in-4out";
 /// Number of genes of [`ARCHITECTURE`].
-pub const GENE_COUNT: usize = 29;
-
-/// First gene of each block of the layout above ([`kernel::act`] reads them).
-pub const YAW_WEIGHTS: usize = 0;
-pub const PITCH_WEIGHTS: usize = 8;
-pub const ROLL_WEIGHTS: usize = 16;
-pub const DETONATION_WEIGHT: usize = 24;
-pub const BIASES: usize = 25;
+pub const GENE_COUNT: usize = GeneLayout::of(PAPER_INPUTS).count;
+/// Genes and inputs of `perceptron-sonar-9`.
+pub const SONAR_GENE_COUNT: usize = GeneLayout::of(SONAR_INPUTS).count;
+pub const SONAR_INPUTS: usize = PAPER_INPUTS + SONAR_COUNT;
 
 /// One step's motor output: rotations in [-1, 1] (paper signs, degrees at the default scale) and the
 /// detonation decision.
@@ -48,26 +50,62 @@ impl Command {
     }
 }
 
-/// The network with its 29 parameters.
+/// A network: its architecture and genes (layout in [`crate::architecture`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Network {
-    genes: [f64; GENE_COUNT],
+    architecture: Architecture,
+    genes: Vec<f64>,
 }
 
 impl Network {
+    /// The paper's network with these 29 genes.
     pub fn new(genes: [f64; GENE_COUNT]) -> Self {
-        Network { genes }
+        Network { architecture: Architecture::Paper, genes: genes.to_vec() }
     }
 
-    pub fn genes(&self) -> &[f64; GENE_COUNT] {
+    /// A network of `architecture`; the gene count must be the architecture's.
+    pub fn with_architecture(architecture: Architecture, genes: Vec<f64>) -> Result<Self, String> {
+        if genes.len() != architecture.genes() {
+            return Err(format!("expected {} genes for {architecture}, found {}", architecture.genes(), genes.len()));
+        }
+        Ok(Network { architecture, genes })
+    }
+
+    pub fn architecture(&self) -> Architecture {
+        self.architecture
+    }
+
+    pub fn genes(&self) -> &[f64] {
         &self.genes
     }
 
-    /// Forward pass: inputs of this step to this step's command ([`kernel::act`]).
+    /// Forward pass of the paper's network (or of any architecture whose extra inputs are all 0).
     pub fn act(&self, inputs: &Inputs) -> Command {
-        let out = kernel::act(&self.genes, &inputs.as_array());
+        let x = inputs.as_array();
+        match self.architecture {
+            Architecture::Paper => self.act_on(&x),
+            Architecture::Sonar9 => {
+                let mut all = [0.0; SONAR_INPUTS];
+                all[..PAPER_INPUTS].copy_from_slice(&x);
+                self.act_on(&all)
+            }
+        }
+    }
+
+    /// Forward pass on the architecture's whole input vector (the paper's 8, then its extra inputs);
+    /// [`kernel::act`] on the architecture's array sizes.
+    pub fn act_on(&self, x: &[f64]) -> Command {
+        let out = match self.architecture {
+            Architecture::Paper => kernel::act::<f64, GENE_COUNT, PAPER_INPUTS>(fixed(&self.genes), fixed(x)),
+            Architecture::Sonar9 => kernel::act::<f64, SONAR_GENE_COUNT, SONAR_INPUTS>(fixed(&self.genes), fixed(x)),
+        };
         Command { yaw: out.yaw, pitch: out.pitch, roll: out.roll, detonate: out.detonate }
     }
+}
+
+/// A slice as the array it is (lengths are checked where networks are built).
+fn fixed<const N: usize>(v: &[f64]) -> &[f64; N] {
+    v.try_into().expect("length checked when the network was built")
 }
 
 #[cfg(test)]

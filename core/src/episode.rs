@@ -11,12 +11,14 @@ use std::fmt;
 use glam::{DQuat, DVec3};
 use serde::Serialize;
 
-use crate::controller::{Command, Network};
+use crate::architecture::PAPER_INPUTS;
+use crate::controller::{Command, Network, SONAR_INPUTS};
 use crate::flight::{body_axes, horizontal_angle_deg, pitch_deg, roll_deg};
 use crate::kernel::{self, V3};
 use crate::rules::{Event, Progress, Team};
 use crate::scenario::{Scenario, ScenarioSettings};
 use crate::sensors::{GrayCode, Inputs, RawInputs, TableEdges};
+use crate::sonar::{self, SonarSettings, Surroundings, SONAR_COUNT};
 
 /// How a MAV's test ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
@@ -108,6 +110,17 @@ pub fn inputs(position: DVec3, attitude: DQuat, target: DVec3, code: GrayCode) -
     Inputs::from_vector(&x)
 }
 
+/// The input vector of `perceptron-sonar-9`: the paper's 8 inputs, then the sonar levels. The DDS
+/// controller builds it with this function from its topics.
+pub fn sonar_inputs(inputs: &Inputs, readings: &[f32; SONAR_COUNT], settings: &SonarSettings) -> [f64; SONAR_INPUTS] {
+    let mut x = [0.0; SONAR_INPUTS];
+    x[..PAPER_INPUTS].copy_from_slice(&inputs.as_array());
+    for (k, r) in readings.iter().enumerate() {
+        x[PAPER_INPUTS + k] = settings.level(*r);
+    }
+    x
+}
+
 /// The world of one test.
 #[derive(Debug, Clone)]
 pub struct World {
@@ -174,6 +187,26 @@ impl World {
     pub fn inputs(&self, i: usize) -> Inputs {
         let m = &self.mavs[i];
         inputs(m.position, m.attitude, self.target, self.settings.gray_code)
+    }
+
+    /// The nine sonar readings of MAV `i` at the current state ([`crate::sonar`]): buildings, ground,
+    /// walls and the other flying MAVs.
+    pub fn sonar_readings(&self, i: usize) -> [f32; SONAR_COUNT] {
+        let s = &self.settings;
+        let teammates: Vec<DVec3> = self.mavs.iter().enumerate().filter(|(j, m)| *j != i && m.flying()).map(|(_, m)| m.position).collect();
+        let around = Surroundings { map: s.world.map(), arena: s.arena_extent(), teammates: &teammates, teammate_radius_gu: s.collision_distance_gu / 2.0 };
+        let m = &self.mavs[i];
+        sonar::readings(m.position, m.attitude, &around, &s.sonar)
+    }
+
+    /// Command of MAV `i` from `network` at the current state (the sonars read only when the
+    /// architecture takes them).
+    pub fn command(&self, i: usize, network: &Network) -> Command {
+        let inputs = self.inputs(i);
+        if !network.architecture().uses_sonar() {
+            return network.act(&inputs);
+        }
+        network.act_on(&sonar_inputs(&inputs, &self.sonar_readings(i), &self.settings.sonar))
     }
 
     /// Advance one step. `commands[i]` is MAV i's command for this step (ignored for MAVs no longer
@@ -288,7 +321,7 @@ impl<F: FnMut(&World, Option<&[Command]>)> StepObserver for F {
 /// Commands of every MAV for the current state (ended MAVs get the zero command).
 pub fn team_commands(world: &World, network: &Network, out: &mut Vec<Command>) {
     out.clear();
-    out.extend(world.mavs.iter().enumerate().map(|(i, m)| if m.flying() { network.act(&world.inputs(i)) } else { Command::default() }));
+    out.extend(world.mavs.iter().enumerate().map(|(i, m)| if m.flying() { world.command(i, network) } else { Command::default() }));
 }
 
 /// Run one test to its end: a pure function of (settings, network, seed).

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::architecture::Architecture;
 use crate::controller::{Network, ARCHITECTURE, GENE_COUNT};
 
 /// Value of the `format` field.
@@ -68,8 +69,20 @@ pub enum GenomeError {
 }
 
 impl GenomeFile {
+    /// A file of the paper's architecture.
     pub fn new(genes: [f64; GENE_COUNT], provenance: Provenance) -> Self {
         GenomeFile { format: FORMAT.into(), format_version: FORMAT_VERSION, architecture: ARCHITECTURE.into(), genes: genes.to_vec(), provenance }
+    }
+
+    /// A file of any network.
+    pub fn of_network(network: &Network, provenance: Provenance) -> Self {
+        GenomeFile {
+            format: FORMAT.into(),
+            format_version: FORMAT_VERSION,
+            architecture: network.architecture().name().into(),
+            genes: network.genes().to_vec(),
+            provenance,
+        }
     }
 
     /// Parse and validate; `path` is only used in error messages.
@@ -88,11 +101,12 @@ impl GenomeFile {
         if file.format_version != FORMAT_VERSION {
             return Err(invalid("format_version", format!("expected {FORMAT_VERSION}, found {}", file.format_version)));
         }
-        if file.architecture != ARCHITECTURE {
-            return Err(invalid("architecture", format!("unknown architecture \"{}\", expected \"{ARCHITECTURE}\"", file.architecture)));
-        }
-        if file.genes.len() != GENE_COUNT {
-            return Err(invalid("genes", format!("expected {GENE_COUNT} values for {ARCHITECTURE}, found {}", file.genes.len())));
+        let Some(architecture) = Architecture::from_name(&file.architecture) else {
+            let known: Vec<&str> = Architecture::ALL.iter().map(|a| a.name()).collect();
+            return Err(invalid("architecture", format!("unknown architecture \"{}\", expected one of {}", file.architecture, known.join(", "))));
+        };
+        if file.genes.len() != architecture.genes() {
+            return Err(invalid("genes", format!("expected {} values for {architecture}, found {}", architecture.genes(), file.genes.len())));
         }
         if let Some(i) = file.genes.iter().position(|g| !g.is_finite()) {
             return Err(invalid(&format!("genes[{i}]"), format!("expected a finite number, found {}", file.genes[i])));
@@ -116,14 +130,13 @@ impl GenomeFile {
         std::fs::write(path, self.to_json()).map_err(|source| GenomeError::Io { path: path.to_owned(), source })
     }
 
-    pub fn genes_array(&self) -> [f64; GENE_COUNT] {
-        let mut genes = [0.0; GENE_COUNT];
-        genes.copy_from_slice(&self.genes);
-        genes
+    pub fn architecture(&self) -> Architecture {
+        Architecture::from_name(&self.architecture).expect("checked when the file was read")
     }
 
+    /// The network (architecture and gene count were checked when the file was read).
     pub fn network(&self) -> Network {
-        Network::new(self.genes_array())
+        Network::with_architecture(self.architecture(), self.genes.clone()).expect("checked when the file was read")
     }
 }
 
@@ -168,6 +181,7 @@ mod tests {
             (good.replacen("-4.666666666666667,", "", 1), "genes: expected 29 values"),
             (good.replacen("-4.666666666666667", "1e999", 1), "genes"),
             (good.replacen("paper3d-8in-4out", "mlp-2-hidden", 1), "architecture: unknown architecture"),
+            (good.replacen("paper3d-8in-4out", "perceptron-sonar-9", 1), "genes: expected 56 values for perceptron-sonar-9, found 29"),
             (good.replacen("\"format_version\": 1", "\"format_version\": 2", 1), "format_version: expected 1"),
             (good.replacen("\"genes\"", "\"colour\": 1, \"genes\"", 1), "unknown field `colour`"),
             (good.replacen("\"tool\"", "\"toool\"", 1), "provenance"),

@@ -13,7 +13,7 @@
 
 use glam::{DQuat, DVec3};
 
-use crate::controller::{BIASES, DETONATION_WEIGHT, GENE_COUNT, PITCH_WEIGHTS, ROLL_WEIGHTS, YAW_WEIGHTS};
+use crate::architecture::{GeneLayout, DISTANCE_INPUT};
 use crate::lanes::Real;
 use crate::sensors::{TableEdges, INPUT_COUNT};
 
@@ -398,22 +398,25 @@ pub struct Outputs<R: Real> {
     pub detonate: R::Mask,
 }
 
-/// The paper's network (Fig. 3) on the 29 genes (layout in [`crate::controller`]): yaw, pitch, roll =
-/// tanh(0 + w0 x0 + ... + w7 x7 + bias), summed in that order; detonate when w24 x7 + b28 > 0.
+/// The paper's network (Fig. 3) on G genes and I inputs (layout in [`crate::architecture`]; G = 29,
+/// I = 8 is the paper's): yaw, pitch, roll = tanh(0 + w0 x0 + ... + w(I-1) x(I-1) + bias), summed in
+/// that order; detonate when w x7 + bias > 0 (the distance input).
 #[inline(always)]
-pub fn act<R: Real>(genes: &[R; GENE_COUNT], x: &[R; INPUT_COUNT]) -> Outputs<R> {
+pub fn act<R: Real, const G: usize, const I: usize>(genes: &[R; G], x: &[R; I]) -> Outputs<R> {
+    let layout = const { GeneLayout::of(I) };
+    const { assert!(G == GeneLayout::of(I).count, "gene count of the layout") };
     let weighted = |first: usize, bias: usize| {
         let mut sum = R::splat(0.0);
-        for i in 0..INPUT_COUNT {
+        for i in 0..I {
             sum = sum + genes[first + i] * x[i];
         }
-        sum + genes[BIASES + bias]
+        sum + genes[layout.biases + bias]
     };
     Outputs {
-        yaw: tanh(weighted(YAW_WEIGHTS, 0)),
-        pitch: tanh(weighted(PITCH_WEIGHTS, 1)),
-        roll: tanh(weighted(ROLL_WEIGHTS, 2)),
-        detonate: (genes[DETONATION_WEIGHT] * x[INPUT_COUNT - 1] + genes[BIASES + 3]).gt(R::splat(0.0)),
+        yaw: tanh(weighted(layout.yaw, 0)),
+        pitch: tanh(weighted(layout.pitch, 1)),
+        roll: tanh(weighted(layout.roll, 2)),
+        detonate: (genes[layout.detonation] * x[DISTANCE_INPUT] + genes[layout.biases + 3]).gt(R::splat(0.0)),
     }
 }
 

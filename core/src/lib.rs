@@ -6,6 +6,7 @@
 //! - [`scenario`]: settings, target placement, start poses.
 //! - [`worldmap`]: worlds as data: buildings from world files or generated, and their grid.
 //! - [`rules`]: the end-of-step rules, written once for every path.
+//! - [`sonar`]: the nine range sensors (paper VI.A, Fig. 9), ray-cast.
 //! - [`episode`]: world state and the scalar step (the evolver's reference path and the sim node).
 //! - [`fitness`]: equation (1).
 //! - [`genome`]: genome files.
@@ -13,6 +14,7 @@
 //! - [`kernel`]: the model's arithmetic, written once over [`lanes::Real`] (one `f64` or N lanes).
 //! - [`batch`]: many episodes at once, vectorised, the same bits as [`episode`].
 
+pub mod architecture;
 pub mod batch;
 pub mod controller;
 pub mod episode;
@@ -25,11 +27,13 @@ pub mod rng;
 pub mod rules;
 pub mod scenario;
 pub mod sensors;
+pub mod sonar;
 pub mod worldmap;
 
 use std::path::Path;
 
-pub use controller::{Command, Network, ARCHITECTURE, GENE_COUNT};
+pub use architecture::Architecture;
+pub use controller::{Command, Network, ARCHITECTURE, GENE_COUNT, SONAR_GENE_COUNT};
 pub use episode::{run_episode, Cause, EpisodeOutcome, World};
 pub use fitness::{evaluate_team, FitnessSettings, NoDetonation, TeamEvaluation};
 pub use genome::{GenomeError, GenomeFile, Provenance};

@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::flight::level_attitude;
 use crate::rng::ModelRng;
 use crate::sensors::GrayCode;
+use crate::sonar::SonarSettings;
 use crate::worldmap::{Layout, WorldSetting};
 use crate::ModelError;
 
@@ -69,6 +70,14 @@ pub struct ScenarioSettings {
     /// radius). No effect in the empty arena.
     #[serde(skip_serializing_if = "is_default_clearance")]
     pub target_clearance_gu: f64,
+    /// Beyond the paper (section VI.A, Fig. 9): the nine range sensors ([`crate::sonar`]); read by
+    /// the `perceptron-sonar-9` architecture and published by the sim node. Defaults there.
+    #[serde(skip_serializing_if = "is_default_sonar")]
+    pub sonar: SonarSettings,
+}
+
+fn is_default_sonar(s: &SonarSettings) -> bool {
+    *s == SonarSettings::default()
 }
 
 /// Default of [`ScenarioSettings::target_clearance_gu`].
@@ -107,6 +116,7 @@ impl Default for ScenarioSettings {
             gray_code: GrayCode::PaperTable,
             world: WorldSetting::default(),
             target_clearance_gu: DEFAULT_TARGET_CLEARANCE_GU,
+            sonar: SonarSettings::default(),
         }
     }
 }
@@ -188,6 +198,7 @@ impl ScenarioSettings {
         if margin <= 0.0 || 2.0 * self.start_inset_gu >= self.arena_x_gu.min(self.arena_y_gu) {
             return Err(ModelError::setting("start_inset_gu", "expected start_noise_xy_gu < start_inset_gu < half the arena's smaller side".into()));
         }
+        self.sonar.validate()?;
         self.validate_world()
     }
 

@@ -196,6 +196,59 @@ impl WorldMap {
         self.near(p0[0].min(p1[0]), p0[0].max(p1[0]), p0[1].min(p1[1]), p0[1].max(p1[1])).any(|b| b.hit_by_segment(p0, p1))
     }
 
+    /// Distance along the unit ray `d` from `p` to the first building it meets, if below `limit`
+    /// (else +infinity): a walk through the grid cells under the ray (Amanatides-Woo), testing each
+    /// cell's buildings, stopping once a hit is nearer than the next cell. Its cost follows the cells
+    /// crossed and their buildings, not the building count.
+    pub fn ray_distance(&self, p: [f64; 3], d: [f64; 3], limit: f64) -> f64 {
+        let mut best = f64::INFINITY;
+        if self.is_empty() {
+            return best;
+        }
+        let axis = |k: usize| {
+            let cell = (p[k] / CELL_GU).floor();
+            if d[k] > 0.0 {
+                (cell as i64, 1i64, ((cell + 1.0) * CELL_GU - p[k]) / d[k], CELL_GU / d[k])
+            } else if d[k] < 0.0 {
+                (cell as i64, -1, (cell * CELL_GU - p[k]) / d[k], -CELL_GU / d[k])
+            } else {
+                (cell as i64, 0, f64::INFINITY, f64::INFINITY)
+            }
+        };
+        let (mut cx, step_x, mut next_x, delta_x) = axis(0);
+        let (mut cy, step_y, mut next_y, delta_y) = axis(1);
+        let (nx, ny) = (self.cells_x as i64, self.cells_y as i64);
+        let mut entry = 0.0f64;
+        while entry <= limit.min(best) {
+            if (0..nx).contains(&cx) && (0..ny).contains(&cy) {
+                let (a, b) = self.cell_ranges[(cy * nx + cx) as usize];
+                for &i in &self.indices[a as usize..b as usize] {
+                    if let Some(t) = crate::sonar::ray_box(&self.file.buildings[i as usize], p, d, limit.min(best)) {
+                        best = best.min(t);
+                    }
+                }
+            }
+            if next_x < next_y {
+                cx += step_x;
+                entry = next_x;
+                next_x += delta_x;
+            } else {
+                cy += step_y;
+                entry = next_y;
+                next_y += delta_y;
+            }
+            let gone = |c: i64, step: i64, n: i64| (step > 0 && c >= n) || (step < 0 && c < 0);
+            if gone(cx, step_x, nx) || gone(cy, step_y, ny) {
+                break;
+            }
+        }
+        if best <= limit {
+            best
+        } else {
+            f64::INFINITY
+        }
+    }
+
     /// Horizontal distance from (x, y) to the nearest building footprint within `radius` GU, or
     /// `None` if none is that close.
     pub fn nearest_footprint(&self, x: f64, y: f64, radius: f64) -> Option<f64> {

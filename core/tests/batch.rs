@@ -12,24 +12,49 @@ use mavteam_core::episode::run_episode;
 use mavteam_core::rng::ModelRng;
 use mavteam_core::sensors::GrayCode;
 use mavteam_core::worldmap::{Building, WorldFile, WorldMap, WorldSetting};
-use mavteam_core::{GenomeFile, Network, ScenarioSettings, GENE_COUNT};
+use mavteam_core::{Architecture, GenomeFile, Network, ScenarioSettings};
 
-fn shipped_genomes() -> Vec<[f64; GENE_COUNT]> {
+fn shipped_genomes() -> Vec<Network> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes");
     ["default", "paper", "single-mav"]
         .iter()
-        .map(|name| *GenomeFile::load(&dir.join(format!("{name}.genome.json"))).expect("shipped genome loads").network().genes())
+        .map(|name| GenomeFile::load(&dir.join(format!("{name}.genome.json"))).expect("shipped genome loads").network())
         .collect()
 }
 
-/// Shipped genomes (long flights, hits, far detonations) and random ones as in generation 0 and
-/// after mutation (early exits, collisions, spins).
-fn genomes() -> Vec<[f64; GENE_COUNT]> {
-    let mut rng = ModelRng::from_seed(99);
+/// Random networks as in generation 0 and after mutation (early exits, collisions, spins).
+fn random_networks(architecture: Architecture, seed: u64) -> Vec<Network> {
+    let mut rng = ModelRng::from_seed(seed);
+    [5.0, 5.0, 5.0, 1.0, 0.2, 20.0]
+        .iter()
+        .map(|range| Network::with_architecture(architecture, (0..architecture.genes()).map(|_| rng.symmetric(*range)).collect()).unwrap())
+        .collect()
+}
+
+/// Shipped genomes (long flights, hits, far detonations) and random ones.
+fn genomes() -> Vec<Network> {
     let mut all = shipped_genomes();
-    for range in [5.0, 5.0, 5.0, 1.0, 0.2, 20.0] {
-        all.push(core::array::from_fn(|_| rng.symmetric(range)));
-    }
+    all.extend(random_networks(Architecture::Paper, 99));
+    all
+}
+
+/// Sonar networks: the shipped paper genomes with zero sonar weights (they fly as before) and random
+/// ones.
+fn sonar_genomes() -> Vec<Network> {
+    let mut all: Vec<Network> = shipped_genomes()
+        .iter()
+        .map(|n| {
+            let g = n.genes();
+            let mut genes = Vec::new();
+            for block in 0..3 {
+                genes.extend_from_slice(&g[block * 8..block * 8 + 8]);
+                genes.extend([0.0; 9]);
+            }
+            genes.extend_from_slice(&g[24..]);
+            Network::with_architecture(Architecture::Sonar9, genes).unwrap()
+        })
+        .collect();
+    all.extend(random_networks(Architecture::Sonar9, 98));
     all
 }
 
@@ -38,7 +63,7 @@ fn bytes(ends: &[EpisodeEnd]) -> Vec<String> {
 }
 
 fn scalar(settings: &ScenarioSettings, jobs: &[Job]) -> Vec<String> {
-    let ends: Vec<EpisodeEnd> = jobs.iter().map(|j| EpisodeEnd::of(&run_episode(settings, &Network::new(*j.genes), j.seed, None))).collect();
+    let ends: Vec<EpisodeEnd> = jobs.iter().map(|j| EpisodeEnd::of(&run_episode(settings, j.network, j.seed, None))).collect();
     bytes(&ends)
 }
 
@@ -68,8 +93,8 @@ fn check(settings: &ScenarioSettings, jobs: &[Job]) {
     compare("batches of 7", chunked);
 }
 
-fn jobs(genomes: &[[f64; GENE_COUNT]], seeds_per_genome: u64) -> Vec<Job<'_>> {
-    genomes.iter().enumerate().flat_map(|(g, genes)| (0..seeds_per_genome).map(move |s| Job { genes, seed: 1000 * g as u64 + s })).collect()
+fn jobs(genomes: &[Network], seeds_per_genome: u64) -> Vec<Job<'_>> {
+    genomes.iter().enumerate().flat_map(|(g, network)| (0..seeds_per_genome).map(move |s| Job { network, seed: 1000 * g as u64 + s })).collect()
 }
 
 /// A small arena with close starts, little energy and a wide collision distance: every end cause.
@@ -110,6 +135,27 @@ fn worlds_with_buildings_every_lane_width_and_batch_size() {
     check(&built_up(1), &jobs(&genomes, 8));
     check(&built_up(2), &jobs(&genomes, 4));
     check(&crowded_city(), &jobs(&genomes, 6));
+}
+
+#[test]
+fn sonar_networks_every_lane_width_and_batch_size() {
+    let genomes = sonar_genomes();
+    check(&built_up(1), &jobs(&genomes, 8));
+    check(&crowded_city(), &jobs(&genomes, 6));
+    check(&ScenarioSettings { team_size: 16, ..built_up(3) }, &jobs(&genomes, 2));
+}
+
+/// A sonar network whose sonar weights are zero flies as the paper network with the same genes.
+#[test]
+fn zero_sonar_weights_fly_the_paper_network() {
+    let settings = built_up(1);
+    for (paper, sonar) in shipped_genomes().iter().zip(sonar_genomes()) {
+        for seed in 0..5 {
+            let a = EpisodeEnd::of(&run_episode(&settings, paper, seed, None));
+            let b = EpisodeEnd::of(&run_episode(&settings, &sonar, seed, None));
+            assert_eq!(format!("{a:?}"), format!("{b:?}"));
+        }
+    }
 }
 
 #[test]

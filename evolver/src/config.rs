@@ -3,7 +3,7 @@
 
 use std::path::Path;
 
-use mavteam_core::{FitnessSettings, ModelError, ScenarioSettings};
+use mavteam_core::{Architecture, FitnessSettings, ModelError, ScenarioSettings};
 use serde::{Deserialize, Serialize};
 
 /// GA settings (paper section IV).
@@ -45,6 +45,10 @@ pub struct GaSettings {
     /// none (absent from the serialised config).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub curriculum: Option<Curriculum>,
+    /// Beyond the paper: the controller architecture evolved (`paper3d-8in-4out`, the default, or
+    /// `perceptron-sonar-9`). Absent from the serialised config when default.
+    #[serde(skip_serializing_if = "Architecture::is_paper")]
+    pub architecture: Architecture,
 }
 
 /// A curriculum on the start positions: in generation g < `generations`, the corners' inset from the
@@ -77,6 +81,7 @@ impl Default for GaSettings {
             checkpoint_every: 25,
             validation_episodes: 200,
             curriculum: None,
+            architecture: Architecture::Paper,
         }
     }
 }

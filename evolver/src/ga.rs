@@ -6,7 +6,7 @@
 use mavteam_core::batch::{self, Isa, Job};
 use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::rng::{derive_seed, ModelRng};
-use mavteam_core::{evaluate_team, Cause, Network, TeamEvaluation, GENE_COUNT};
+use mavteam_core::{evaluate_team, Cause, Network, TeamEvaluation};
 use std::sync::atomic::AtomicUsize;
 
 use rayon::prelude::*;
@@ -14,7 +14,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::config::EvolutionConfig;
 
-pub type Genes = [f64; GENE_COUNT];
+/// One genome's genes, in the layout of the config's `ga.architecture`.
+pub type Genes = Vec<f64>;
 
 /// Seed of test `test` of team `team` in generation `generation` of replication `replication`.
 pub fn test_seed(run_seed: u64, replication: u32, generation: u32, team: usize, test: usize) -> u64 {
@@ -25,15 +26,7 @@ pub fn test_seed(run_seed: u64, replication: u32, generation: u32, team: usize, 
 pub fn initial_population(config: &EvolutionConfig, replication: u32) -> Vec<Genes> {
     let ga = &config.ga;
     let mut rng = ModelRng::from_seed(derive_seed(ga.seed, "init", &[replication as u64]));
-    (0..ga.population)
-        .map(|_| {
-            let mut genes = [0.0; GENE_COUNT];
-            for g in genes.iter_mut() {
-                *g = rng.symmetric(ga.init_range);
-            }
-            genes
-        })
-        .collect()
+    (0..ga.population).map(|_| (0..ga.architecture.genes()).map(|_| rng.symmetric(ga.init_range)).collect()).collect()
 }
 
 /// Which implementation flies a generation's episodes. Both give the same bits (tested); `batched`
@@ -63,18 +56,20 @@ pub fn evaluate_generation_with(
     let scenario = config.scenario_for(generation);
     let tests = config.ga.tests_per_team;
     let seed = |team: usize, test: usize| test_seed(config.ga.seed, replication, generation, team, test);
+    let networks: Vec<Network> =
+        population.iter().map(|genes| Network::with_architecture(config.ga.architecture, genes.clone()).expect("the GA keeps the gene count")).collect();
     match path {
-        EvalPath::Scalar => population
+        EvalPath::Scalar => networks
             .par_iter()
             .enumerate()
-            .map(|(team, genes)| {
+            .map(|(team, network)| {
                 let seeds: Vec<u64> = (0..tests).map(|test| seed(team, test)).collect();
-                evaluate_team(&scenario, &Network::new(*genes), &seeds, &config.fitness)
+                evaluate_team(&scenario, network, &seeds, &config.fitness)
             })
             .collect(),
         EvalPath::Batched => {
             let jobs: Vec<Job> =
-                population.iter().enumerate().flat_map(|(team, genes)| (0..tests).map(move |test| Job { genes, seed: seed(team, test) })).collect();
+                networks.iter().enumerate().flat_map(|(team, network)| (0..tests).map(move |test| Job { network, seed: seed(team, test) })).collect();
             // One lane pool per thread, each claiming the next episode whenever it has room: the
             // threads stay busy to the end of the generation.
             let next = AtomicUsize::new(0);
@@ -103,7 +98,7 @@ pub fn next_population(config: &EvolutionConfig, replication: u32, generation: u
     let mut next = Vec::with_capacity(ga.population);
     for (rank, parent) in parents.iter().enumerate() {
         for child in 0..ga.offspring_per_parent {
-            let mut genes = **parent;
+            let mut genes = (*parent).clone();
             if !(ga.elitism && rank == 0 && child == 0) {
                 for g in genes.iter_mut() {
                     if rng.chance(ga.mutation_probability) {
@@ -115,7 +110,7 @@ pub fn next_population(config: &EvolutionConfig, replication: u32, generation: u
         }
     }
     if ga.keep_parents {
-        next.extend(parents.iter().map(|p| **p));
+        next.extend(parents.iter().map(|p| (*p).clone()));
     }
     next
 }

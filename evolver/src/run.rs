@@ -198,10 +198,13 @@ fn run_replication(
                 .population
                 .iter()
                 .map(|g| {
-                    <Genes>::try_from(g.as_slice())
-                        .with_context(|| format!("{}: a genome without {} genes", checkpoint_path.display(), mavteam_core::GENE_COUNT))
+                    let expected = config.ga.architecture.genes();
+                    if g.len() != expected {
+                        bail!("{}: a genome with {} genes, expected {expected} for {}", checkpoint_path.display(), g.len(), config.ga.architecture);
+                    }
+                    Ok(g.clone())
                 })
-                .collect::<Result<Vec<_>>>()?;
+                .collect::<Result<Vec<Genes>>>()?;
             (population, stats, cp.next_generation)
         }
         _ => (initial_population(config, replication), Vec::new(), 0),
@@ -252,8 +255,8 @@ fn run_replication(
 }
 
 fn genome_file(config: &EvolutionConfig, replication: u32, generation: u32, genes: &Genes, eval: &TeamEvaluation, hash: &str) -> GenomeFile {
-    GenomeFile::new(
-        *genes,
+    GenomeFile::of_network(
+        &Network::with_architecture(config.ga.architecture, genes.clone()).expect("the GA keeps the gene count"),
         Provenance {
             tool: tool_name(),
             seed: Some(config.ga.seed),

@@ -1,0 +1,244 @@
+//! Nine ultrasonic range sensors (paper section VI.A: "nine sensors configured as shown in Figure 9";
+//! the figure is not in the text, so the layout below is ours, docs/model.md "Sonars").
+//!
+//! Each sensor is one ray from the MAV's centre along a fixed body (FLU) direction: a horizontal fan
+//! at 0, +-30, +-60 and +-90 degrees of azimuth, and two rays 30 degrees above and below the nose. A
+//! ray is cast against the buildings (a walk through the world's ground grid), the ground and the
+//! arena's side walls (not its open top), and the teammates' bounding spheres (diameter
+//! `collision_distance_gu`). The reading is the distance to the nearest of them, rounded to `f32`
+//! (what `sensor_msgs/msg/Range` carries, so that the sim node's messages and the offline path bin
+//! the same number), or +infinity when nothing is within `range_gu` (REP 117). The network gets it
+//! discretised into `levels` steps, like the 2D study's omega input: nearer is larger.
+
+use glam::{DQuat, DVec3};
+use serde::{Deserialize, Serialize};
+
+use crate::kernel::{Quat, V3};
+use crate::worldmap::{Building, WorldMap};
+use crate::ModelError;
+
+/// Number of sensors.
+pub const SONAR_COUNT: usize = 9;
+
+/// (azimuth, elevation) of each sensor's ray in the body frame, degrees: azimuth counter-clockwise
+/// from the nose seen from above (positive to the left, REP 103), elevation positive up.
+pub const SONAR_DIRECTIONS_DEG: [(f64, f64); SONAR_COUNT] =
+    [(0.0, 0.0), (30.0, 0.0), (-30.0, 0.0), (60.0, 0.0), (-60.0, 0.0), (90.0, 0.0), (-90.0, 0.0), (0.0, 30.0), (0.0, -30.0)];
+
+/// Sonar settings (part of the scenario settings, `sonar`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SonarSettings {
+    /// Farthest distance a sensor reports, GU. Default 150 (a little less than the turn radius at
+    /// 1 degree per step, 172 GU: far enough to turn away from a wall met at an angle).
+    pub range_gu: f64,
+    /// Nearest distance a sensor reports (`min_range` of the Range message), GU. Default 0.
+    pub min_range_gu: f64,
+    /// Levels of the network input: a reading r within range gives `(levels - floor(r * levels /
+    /// range)) / levels` (1 = touching, 1/levels near the far end), nothing within range 0. Default 3.
+    pub levels: u32,
+    /// Full cone angle published as `field_of_view`, degrees (the reading itself is the axis ray's).
+    /// Default 15.
+    pub field_of_view_deg: f64,
+}
+
+impl Default for SonarSettings {
+    fn default() -> Self {
+        SonarSettings { range_gu: 150.0, min_range_gu: 0.0, levels: 3, field_of_view_deg: 15.0 }
+    }
+}
+
+impl SonarSettings {
+    pub fn validate(&self) -> Result<(), ModelError> {
+        if !(self.range_gu.is_finite() && self.range_gu > 0.0) {
+            return Err(ModelError::setting("sonar.range_gu", format!("expected a finite number > 0, got {}", self.range_gu)));
+        }
+        if !(self.min_range_gu.is_finite() && (0.0..self.range_gu).contains(&self.min_range_gu)) {
+            return Err(ModelError::setting("sonar.min_range_gu", format!("expected 0 <= min_range_gu < range_gu, got {}", self.min_range_gu)));
+        }
+        if !(1..=100).contains(&self.levels) {
+            return Err(ModelError::setting("sonar.levels", format!("expected 1..=100, got {}", self.levels)));
+        }
+        if !(self.field_of_view_deg.is_finite() && self.field_of_view_deg > 0.0 && self.field_of_view_deg < 180.0) {
+            return Err(ModelError::setting("sonar.field_of_view_deg", format!("expected 0 < degrees < 180, got {}", self.field_of_view_deg)));
+        }
+        Ok(())
+    }
+
+    /// The network input of a reading (see `levels`).
+    pub fn level(&self, reading: f32) -> f64 {
+        let r = reading as f64;
+        if !(r <= self.range_gu) {
+            return 0.0;
+        }
+        let levels = self.levels as f64;
+        let bin = (r * levels / self.range_gu).floor().min(levels - 1.0);
+        (levels - bin) / levels
+    }
+}
+
+/// Unit direction vectors of the sensors in the body frame (FLU).
+pub fn body_directions() -> [DVec3; SONAR_COUNT] {
+    SONAR_DIRECTIONS_DEG.map(|(az, el)| {
+        let (az, el) = (az.to_radians(), el.to_radians());
+        DVec3::new(libm::cos(el) * libm::cos(az), libm::cos(el) * libm::sin(az), libm::sin(el))
+    })
+}
+
+/// What a ray can meet besides buildings: the arena and the teammates.
+pub struct Surroundings<'a> {
+    pub map: &'a WorldMap,
+    /// Arena extent X, Y, Z, GU.
+    pub arena: [f64; 3],
+    /// Centres of the other flying MAVs.
+    pub teammates: &'a [DVec3],
+    /// Radius of a teammate's bounding sphere, GU.
+    pub teammate_radius_gu: f64,
+}
+
+/// The nine readings of a MAV at `position` with `attitude`, GU (`f32`; +inf: nothing in range).
+pub fn readings(position: DVec3, attitude: DQuat, around: &Surroundings, settings: &SonarSettings) -> [f32; SONAR_COUNT] {
+    let q = Quat::<f64>::from(attitude);
+    let p = position.to_array();
+    body_directions().map(|d| {
+        let w: DVec3 = q.rotate(V3::from(d)).into();
+        let t = cast(p, w.to_array(), around, settings.range_gu);
+        if t <= settings.range_gu {
+            t.max(settings.min_range_gu) as f32
+        } else {
+            f32::INFINITY
+        }
+    })
+}
+
+/// Distance along the unit ray `d` from `p` to the nearest surface, up to `range` (beyond: > range).
+fn cast(p: [f64; 3], d: [f64; 3], around: &Surroundings, range: f64) -> f64 {
+    let mut best = range + 1.0;
+    // Ground and side walls: where the ray leaves the arena's sides or goes below z = 0.
+    for k in 0..3 {
+        let t = if d[k] < 0.0 {
+            -p[k] / d[k]
+        } else if d[k] > 0.0 && k < 2 {
+            (around.arena[k] - p[k]) / d[k]
+        } else {
+            continue;
+        };
+        best = best.min(t.max(0.0));
+    }
+    // Teammates: the nearer intersection with each bounding sphere.
+    let r2 = around.teammate_radius_gu * around.teammate_radius_gu;
+    for c in around.teammates {
+        let o = [p[0] - c.x, p[1] - c.y, p[2] - c.z];
+        let b = o[0] * d[0] + o[1] * d[1] + o[2] * d[2];
+        let cc = o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - r2;
+        let disc = b * b - cc;
+        if disc >= 0.0 {
+            let t = -b - disc.sqrt();
+            let t = if t < 0.0 { -b + disc.sqrt() } else { t };
+            if t >= 0.0 {
+                best = best.min(t);
+            }
+        }
+    }
+    best.min(around.map.ray_distance(p, d, best))
+}
+
+/// Distance along the ray to the box's entry (0 if `p` is inside), if within `limit`.
+pub(crate) fn ray_box(b: &Building, p: [f64; 3], d: [f64; 3], limit: f64) -> Option<f64> {
+    let (lo, hi) = (b.min(), b.max());
+    let (mut t0, mut t1) = (0.0f64, limit);
+    for k in 0..3 {
+        if d[k] == 0.0 {
+            if p[k] < lo[k] || p[k] > hi[k] {
+                return None;
+            }
+            continue;
+        }
+        let (mut a, mut c) = ((lo[k] - p[k]) / d[k], (hi[k] - p[k]) / d[k]);
+        if a > c {
+            std::mem::swap(&mut a, &mut c);
+        }
+        t0 = t0.max(a);
+        t1 = t1.min(c);
+        if t0 > t1 {
+            return None;
+        }
+    }
+    Some(t0)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flight::level_attitude;
+    use crate::rng::ModelRng;
+    use crate::worldmap::{random_world, Layout, WorldFile};
+
+    fn open(map: &WorldMap) -> Surroundings<'_> {
+        Surroundings { map, arena: [1000.0, 750.0, 600.0], teammates: &[], teammate_radius_gu: 2.5 }
+    }
+
+    #[test]
+    fn directions_are_unit_and_fan_out_as_documented() {
+        let d = body_directions();
+        for v in d {
+            assert!((v.length() - 1.0).abs() < 1e-15);
+        }
+        assert_eq!(d[0], DVec3::X);
+        assert!(d[1].y > 0.0 && d[2].y < 0.0, "+30 is to the left (FLU)");
+        assert!((d[5] - DVec3::Y).length() < 1e-15 && (d[6] + DVec3::Y).length() < 1e-15);
+        assert!(d[7].z > 0.4 && d[8].z < -0.4);
+    }
+
+    #[test]
+    fn readings_of_walls_ground_buildings_and_teammates() {
+        let s = SonarSettings::default();
+        let empty = WorldMap::build(WorldFile::default(), "t".into());
+        // Level, nose east (+X), 100 GU from the east wall, 60 GU above ground.
+        let (p, q) = (DVec3::new(900.0, 375.0, 60.0), level_attitude(0.0));
+        let r = readings(p, q, &open(&empty), &s);
+        assert_eq!(r[0], 100.0f32, "east wall ahead");
+        assert_eq!(r[8], (100.0 / 30f64.to_radians().cos()) as f32, "30 degrees down: the east wall before the ground");
+        let r_mid = readings(DVec3::new(500.0, 375.0, 60.0), q, &open(&empty), &s);
+        assert_eq!(r_mid[8], 120.0f32, "ground 60 GU below, 30 degrees down: 120 GU");
+        assert_eq!(r[5], f32::INFINITY, "north wall 375 GU away: out of range");
+        assert_eq!(r_mid[7], f32::INFINITY, "the open top is not a wall");
+        let tower = Building { centre: [450.0, 375.0], size: [20.0, 20.0, 200.0] };
+        let map = WorldMap::build(WorldFile { name: String::new(), buildings: vec![tower] }, "t".into());
+        let r = readings(DVec3::new(400.0, 375.0, 60.0), q, &open(&map), &s);
+        assert_eq!(r[0], 40.0f32, "west face of the tower, 40 GU ahead");
+        let mates = [DVec3::new(400.0, 425.0, 60.0)];
+        let around = Surroundings { teammates: &mates, ..open(&map) };
+        let r = readings(DVec3::new(400.0, 375.0, 60.0), q, &around, &s);
+        assert_eq!(r[5], 47.5f32, "teammate 50 GU to the left, sphere radius 2.5");
+        let levels = [r[0], r[5], 50.0, 99.9, 140.0, 150.0, 150.1, f32::INFINITY].map(|x| s.level(x));
+        assert_eq!(levels, [1.0, 1.0, 2.0 / 3.0, 2.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0]);
+    }
+
+    /// The grid walk finds what testing every building finds.
+    #[test]
+    fn grid_walk_agrees_with_a_scan() {
+        let layout = Layout { arena: [1000.0, 750.0, 600.0], start_clear_gu: 135.0 };
+        let file = random_world(3, 0.3, layout);
+        let map = WorldMap::build(file.clone(), "t".into());
+        let mut rng = ModelRng::from_seed(5);
+        let mut hits = 0;
+        for _ in 0..100_000 {
+            let p = [rng.uniform(0.0, 1000.0), rng.uniform(0.0, 750.0), rng.uniform(0.0, 450.0)];
+            if file.buildings.iter().any(|b| ray_box(b, p, [1.0, 0.0, 0.0], 0.0).is_some()) {
+                continue; // inside a building
+            }
+            let v = DVec3::new(rng.symmetric(1.0), rng.symmetric(1.0), rng.symmetric(0.5)).normalize();
+            let d = v.to_array();
+            let scan = file.buildings.iter().filter_map(|b| ray_box(b, p, d, 150.0)).fold(f64::INFINITY, f64::min);
+            let walk = map.ray_distance(p, d, 150.0);
+            if scan <= 150.0 {
+                hits += 1;
+                assert_eq!(walk.to_bits(), scan.to_bits(), "{p:?} {d:?}");
+            } else {
+                assert!(walk >= 150.0, "{p:?} {d:?}: {walk}");
+            }
+        }
+        assert!(hits > 5_000, "{hits}");
+    }
+}
