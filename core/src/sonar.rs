@@ -68,7 +68,7 @@ impl SonarSettings {
     /// The network input of a reading (see `levels`).
     pub fn level(&self, reading: f32) -> f64 {
         let r = reading as f64;
-        if !(r <= self.range_gu) {
+        if r.is_nan() || r > self.range_gu {
             return 0.0;
         }
         let levels = self.levels as f64;
