@@ -13,3 +13,5 @@
     settings_file: ""         # scenario settings or evolution config YAML; "" = the paper's scenario
     markers_every: 10         # lockstep: publish /sim/markers every this many steps (and at episode ends)
     startup_wait_s: 10.0      # wait up to this long for every /mav_N/cmd publisher before episode 0
+    world_file: ""            # world file (buildings) replacing the settings' world; "" = the settings' world
+    publish_sonar: true       # publish /mav_N/sonar_0..8 (sensor_msgs/Range) every step and their frames on /tf_static

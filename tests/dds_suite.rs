@@ -1,5 +1,5 @@
 //! The node suite over real DDS between real processes (issue: node suite). Each test has its own ROS
-//! domain id (110..=129) and kills its processes on drop.
+//! domain id (110..=139) and kills its processes on drop.
 
 mod common;
 
@@ -15,7 +15,11 @@ use mavteam_nodes::ros::qos_latched;
 use ros2_client::ParameterValue;
 
 fn offline_json(genome: &std::path::Path, team_size: usize, seed: u64) -> String {
-    let settings = ScenarioSettings { team_size, ..Default::default() };
+    offline_json_in(&ScenarioSettings::default(), genome, team_size, seed)
+}
+
+fn offline_json_in(settings: &ScenarioSettings, genome: &std::path::Path, team_size: usize, seed: u64) -> String {
+    let settings = ScenarioSettings { team_size, ..settings.clone() };
     let network = GenomeFile::load(genome).unwrap().network();
     serde_json::to_string(&run_episode(&settings, &network, seed, None).outcome()).unwrap()
 }
@@ -29,17 +33,62 @@ fn paper_genome() -> std::path::PathBuf {
 }
 
 fn lockstep_matches_offline(domain: u16, team_size: usize, genome: &std::path::Path, first_seed: u64, episodes: u32) {
+    lockstep_matches_offline_in(None, domain, team_size, genome, first_seed, episodes);
+}
+
+/// Lockstep episodes over DDS equal the offline ones, in the scenario of `settings` (a file the sim
+/// and every controller read, as offline).
+fn lockstep_matches_offline_in(settings: Option<&std::path::Path>, domain: u16, team_size: usize, genome: &std::path::Path, first_seed: u64, episodes: u32) {
+    let offline = settings.map(|p| mavteam_core::load_settings(p).unwrap()).unwrap_or_default();
     let mut peer = Peer::new(domain);
     let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
     let mut procs = Procs::new(domain);
     let (e, s) = (format!("episodes:={episodes}"), format!("seed:={first_seed}"));
-    procs.team(team_size, genome, &["-p", &e, "-p", &s]);
+    procs.team_in(settings, team_size, genome, &["-p", &e, "-p", &s]);
     for k in 0..episodes as u64 {
         let r = results.next(Duration::from_secs(60), &format!("the EpisodeResult of episode {k}"));
         assert_eq!(r.seed, first_seed + k);
         let over_dds = serde_json::to_string(&outcome_of(&r)).unwrap();
-        assert_eq!(over_dds, offline_json(genome, team_size, first_seed + k), "seed {} over DDS vs offline", first_seed + k);
+        assert_eq!(over_dds, offline_json_in(&offline, genome, team_size, first_seed + k), "seed {} over DDS vs offline", first_seed + k);
     }
+}
+
+/// The urban world and a sonar genome: the default genome's weights plus seeded sonar weights (some
+/// MAVs crash, some hit), and a settings file naming the world.
+fn urban_case(dir: &TempDir) -> (std::path::PathBuf, std::path::PathBuf) {
+    let mut rng = mavteam_core::rng::ModelRng::from_seed(7);
+    let paper = GenomeFile::load(&default_genome()).unwrap();
+    let mut genes = Vec::new();
+    for block in 0..3 {
+        genes.extend_from_slice(&paper.genes[block * 8..block * 8 + 8]);
+        genes.extend((0..9).map(|_| rng.symmetric(1.0)));
+    }
+    genes.extend_from_slice(&paper.genes[24..]);
+    let network = mavteam_core::Network::with_architecture(mavteam_core::Architecture::Sonar9, genes).unwrap();
+    let genome = dir.0.join("urban-sonar.genome.json");
+    GenomeFile::of_network(&network, mavteam_core::Provenance { tool: "test".into(), ..Default::default() }).save(&genome).unwrap();
+    let settings = dir.0.join("urban.yaml");
+    std::fs::write(&settings, format!("world: {}\n", repo().join("params/worlds/urban.yaml").display())).unwrap();
+    (genome, settings)
+}
+
+#[test]
+fn lockstep_urban_sonar_team_of_four_equals_offline() {
+    let dir = TempDir::new("urban4");
+    let (genome, settings) = urban_case(&dir);
+    let offline = mavteam_core::load_settings(&settings).unwrap();
+    let crashes: usize = (41..44).map(|seed| offline_json_in(&offline, &genome, 4, seed).matches("\"crashed\"").count()).sum();
+    assert!(crashes > 0, "the case has crashes");
+    let differ = (41..44).filter(|&seed| offline_json_in(&offline, &genome, 4, seed) != offline_json_in(&offline, &default_genome(), 4, seed)).count();
+    assert!(differ > 0, "the sonar weights change these episodes, so a controller ignoring its sonars fails the test");
+    lockstep_matches_offline_in(Some(&settings), 130, 4, &genome, 41, 3);
+}
+
+#[test]
+fn lockstep_urban_sonar_single_mav_equals_offline() {
+    let dir = TempDir::new("urban1");
+    let (genome, settings) = urban_case(&dir);
+    lockstep_matches_offline_in(Some(&settings), 131, 1, &genome, 51, 3);
 }
 
 #[test]

@@ -40,6 +40,10 @@ pub struct FitnessSettings {
     /// per MAV). Default 0.
     #[serde(skip_serializing_if = "is_zero")]
     pub exit_penalty: f64,
+    /// Beyond the paper: subtracted from f per MAV that crashed into a building, averaged over the
+    /// tests (fitness points per MAV). Default 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub crash_penalty: f64,
 }
 
 fn is_zero(v: &f64) -> bool {
@@ -48,7 +52,13 @@ fn is_zero(v: &f64) -> bool {
 
 impl Default for FitnessSettings {
     fn default() -> Self {
-        FitnessSettings { no_detonation: NoDetonation::PerTest, no_detonation_distance_gu: ARENA_DIAGONAL_GU, success_bonus: 0.0, exit_penalty: 0.0 }
+        FitnessSettings {
+            no_detonation: NoDetonation::PerTest,
+            no_detonation_distance_gu: ARENA_DIAGONAL_GU,
+            success_bonus: 0.0,
+            exit_penalty: 0.0,
+            crash_penalty: 0.0,
+        }
     }
 }
 
@@ -141,6 +151,9 @@ pub fn evaluate_tests(tests: &[TestSummary], settings: &FitnessSettings) -> Team
     }
     if settings.exit_penalty != 0.0 {
         fitness -= settings.exit_penalty * causes[Cause::Exited.index()] as f64 / n;
+    }
+    if settings.crash_penalty != 0.0 {
+        fitness -= settings.crash_penalty * causes[Cause::Crashed.index()] as f64 / n;
     }
     TeamEvaluation { fitness, alpha, beta, tests: tests.len() as u32, successes, causes, mav_steps }
 }

@@ -14,7 +14,7 @@ use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::kernel::{Quat, V3};
-use crate::worldmap::{Building, WorldMap};
+use crate::worldmap::WorldMap;
 use crate::ModelError;
 
 /// Number of sensors.
@@ -143,36 +143,12 @@ fn cast(p: [f64; 3], d: [f64; 3], around: &Surroundings, range: f64) -> f64 {
     best.min(around.map.ray_distance(p, d, best))
 }
 
-/// Distance along the ray to the box's entry (0 if `p` is inside), if within `limit`.
-pub(crate) fn ray_box(b: &Building, p: [f64; 3], d: [f64; 3], limit: f64) -> Option<f64> {
-    let (lo, hi) = (b.min(), b.max());
-    let (mut t0, mut t1) = (0.0f64, limit);
-    for k in 0..3 {
-        if d[k] == 0.0 {
-            if p[k] < lo[k] || p[k] > hi[k] {
-                return None;
-            }
-            continue;
-        }
-        let (mut a, mut c) = ((lo[k] - p[k]) / d[k], (hi[k] - p[k]) / d[k]);
-        if a > c {
-            std::mem::swap(&mut a, &mut c);
-        }
-        t0 = t0.max(a);
-        t1 = t1.min(c);
-        if t0 > t1 {
-            return None;
-        }
-    }
-    Some(t0)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::flight::level_attitude;
     use crate::rng::ModelRng;
-    use crate::worldmap::{random_world, Layout, WorldFile};
+    use crate::worldmap::{random_world, Building, Layout, WorldFile};
 
     fn open(map: &WorldMap) -> Surroundings<'_> {
         Surroundings { map, arena: [1000.0, 750.0, 600.0], teammates: &[], teammate_radius_gu: 2.5 }
@@ -225,12 +201,12 @@ mod tests {
         let mut hits = 0;
         for _ in 0..100_000 {
             let p = [rng.uniform(0.0, 1000.0), rng.uniform(0.0, 750.0), rng.uniform(0.0, 450.0)];
-            if file.buildings.iter().any(|b| ray_box(b, p, [1.0, 0.0, 0.0], 0.0).is_some()) {
+            if file.buildings.iter().any(|b| b.clip(p, [1.0, 0.0, 0.0], 0.0).is_some()) {
                 continue; // inside a building
             }
             let v = DVec3::new(rng.symmetric(1.0), rng.symmetric(1.0), rng.symmetric(0.5)).normalize();
             let d = v.to_array();
-            let scan = file.buildings.iter().filter_map(|b| ray_box(b, p, d, 150.0)).fold(f64::INFINITY, f64::min);
+            let scan = file.buildings.iter().filter_map(|b| b.clip(p, d, 150.0)).fold(f64::INFINITY, f64::min);
             let walk = map.ray_distance(p, d, 150.0);
             if scan <= 150.0 {
                 hits += 1;

@@ -51,30 +51,35 @@ impl Building {
         (dx * dx + dy * dy).sqrt()
     }
 
-    /// Does the segment p0 -> p1 touch the closed box? Slab clipping (Liang-Barsky) on the segment's
-    /// parameter t in [0, 1]: deterministic f64 arithmetic, the same on every path.
+    /// Does the segment p0 -> p1 touch the closed box?
     pub fn hit_by_segment(&self, p0: [f64; 3], p1: [f64; 3]) -> bool {
+        self.clip(p0, [p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]], 1.0).is_some()
+    }
+
+    /// Where the line p + t d first touches the closed box for t in [0, t_max] (0 if p is inside):
+    /// slab clipping (Liang-Barsky), deterministic f64 arithmetic, the same on every path. With a
+    /// unit `d`, t is a distance in GU.
+    pub fn clip(&self, p: [f64; 3], d: [f64; 3], t_max: f64) -> Option<f64> {
         let (lo, hi) = (self.min(), self.max());
-        let (mut t0, mut t1) = (0.0f64, 1.0f64);
+        let (mut t0, mut t1) = (0.0f64, t_max);
         for k in 0..3 {
-            let d = p1[k] - p0[k];
-            if d == 0.0 {
-                if p0[k] < lo[k] || p0[k] > hi[k] {
-                    return false;
+            if d[k] == 0.0 {
+                if p[k] < lo[k] || p[k] > hi[k] {
+                    return None;
                 }
                 continue;
             }
-            let (mut a, mut b) = ((lo[k] - p0[k]) / d, (hi[k] - p0[k]) / d);
+            let (mut a, mut b) = ((lo[k] - p[k]) / d[k], (hi[k] - p[k]) / d[k]);
             if a > b {
                 std::mem::swap(&mut a, &mut b);
             }
             t0 = t0.max(a);
             t1 = t1.min(b);
             if t0 > t1 {
-                return false;
+                return None;
             }
         }
-        true
+        Some(t0)
     }
 }
 
@@ -223,7 +228,7 @@ impl WorldMap {
             if (0..nx).contains(&cx) && (0..ny).contains(&cy) {
                 let (a, b) = self.cell_ranges[(cy * nx + cx) as usize];
                 for &i in &self.indices[a as usize..b as usize] {
-                    if let Some(t) = crate::sonar::ray_box(&self.file.buildings[i as usize], p, d, limit.min(best)) {
+                    if let Some(t) = self.file.buildings[i as usize].clip(p, d, limit.min(best)) {
                         best = best.min(t);
                     }
                 }

@@ -49,6 +49,55 @@ pub struct GaSettings {
     /// `perceptron-sonar-9`). Absent from the serialised config when default.
     #[serde(skip_serializing_if = "Architecture::is_paper")]
     pub architecture: Architecture,
+    /// Beyond the paper: start from this genome instead of random genes. A genome file's path
+    /// (relative to the config file) or its genes inline; recorded inline. Generation 0 is the seed
+    /// itself and mutants of it (each gene mutating as in `mutation_probability`/`mutation_range`). A
+    /// paper genome seeding a sonar architecture gets zero sonar weights. Default none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub seed_genome: Option<SeedGenome>,
+}
+
+/// `ga.seed_genome`: a path until the config is loaded, then the genome's genes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum SeedGenome {
+    File(String),
+    Genes { architecture: Architecture, genes: Vec<f64> },
+}
+
+impl SeedGenome {
+    /// Read a named file (relative to `base`).
+    pub fn resolve(&mut self, base: &Path) -> Result<(), ModelError> {
+        if let SeedGenome::File(name) = self {
+            let path = base.join(&*name);
+            let g = mavteam_core::GenomeFile::load(&path).map_err(|e| ModelError::setting("ga.seed_genome", e.to_string()))?;
+            *self = SeedGenome::Genes { architecture: g.architecture(), genes: g.genes };
+        }
+        Ok(())
+    }
+
+    /// The seed's genes in `architecture`'s layout (a paper seed of a sonar network: zero sonar
+    /// weights).
+    pub fn genes_for(&self, architecture: Architecture) -> Result<Vec<f64>, String> {
+        let SeedGenome::Genes { architecture: from, genes } = self else { return Err("not read".into()) };
+        if genes.len() != from.genes() {
+            return Err(format!("expected {} genes for {from}, found {}", from.genes(), genes.len()));
+        }
+        if *from == architecture {
+            return Ok(genes.clone());
+        }
+        if *from != Architecture::Paper {
+            return Err(format!("a {from} genome cannot seed {architecture}"));
+        }
+        let (old, new) = (from.inputs(), architecture.inputs());
+        let mut out = Vec::with_capacity(architecture.genes());
+        for block in 0..3 {
+            out.extend_from_slice(&genes[block * old..(block + 1) * old]);
+            out.extend(std::iter::repeat_n(0.0, new - old));
+        }
+        out.extend_from_slice(&genes[3 * old..]);
+        Ok(out)
+    }
 }
 
 /// A curriculum on the start positions: in generation g < `generations`, the corners' inset from the
@@ -82,6 +131,7 @@ impl Default for GaSettings {
             validation_episodes: 200,
             curriculum: None,
             architecture: Architecture::Paper,
+            seed_genome: None,
         }
     }
 }
@@ -100,7 +150,11 @@ impl EvolutionConfig {
     pub fn load(path: &Path) -> Result<Self, ModelError> {
         let mut config: EvolutionConfig = mavteam_core::load_yaml(path)?;
         let in_file = |e: ModelError| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() };
-        config.scenario.resolve_world(path.parent().unwrap_or(Path::new("."))).map_err(in_file)?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        config.scenario.resolve_world(base).map_err(in_file)?;
+        if let Some(seed) = &mut config.ga.seed_genome {
+            seed.resolve(base).map_err(in_file)?;
+        }
         config.validate().map_err(in_file)?;
         Ok(config)
     }
@@ -129,6 +183,12 @@ impl EvolutionConfig {
                 return Err(ModelError::setting(field, format!("expected a finite number >= 0, got {v}")));
             }
         }
+        if let Some(seed) = &g.seed_genome {
+            seed.genes_for(g.architecture).map_err(|e| ModelError::setting("ga.seed_genome", e))?;
+            if let Some(i) = seed.genes_for(g.architecture).unwrap_or_default().iter().position(|v| !v.is_finite()) {
+                return Err(ModelError::setting("ga.seed_genome", format!("genes[{i}]: expected a finite number")));
+            }
+        }
         if let Some(c) = &g.curriculum {
             let start = ScenarioSettings { start_inset_gu: c.start_inset_gu, ..self.scenario.clone() };
             start.validate().map_err(|e| ModelError::setting("ga.curriculum.start_inset_gu", e.to_string()))?;
@@ -136,7 +196,11 @@ impl EvolutionConfig {
                 return Err(ModelError::setting("ga.curriculum.generations", "expected > 0 (or no curriculum)".into()));
             }
         }
-        for (field, v) in [("fitness.success_bonus", self.fitness.success_bonus), ("fitness.exit_penalty", self.fitness.exit_penalty)] {
+        for (field, v) in [
+            ("fitness.success_bonus", self.fitness.success_bonus),
+            ("fitness.exit_penalty", self.fitness.exit_penalty),
+            ("fitness.crash_penalty", self.fitness.crash_penalty),
+        ] {
             if !v.is_finite() {
                 return Err(ModelError::setting(field, format!("expected a finite number, got {v}")));
             }

@@ -22,11 +22,33 @@ pub fn test_seed(run_seed: u64, replication: u32, generation: u32, team: usize, 
     derive_seed(run_seed, "test", &[replication as u64, generation as u64, team as u64, test as u64])
 }
 
-/// Generation-0 population of a replication: genes uniform in +- init_range.
+/// Generation-0 population of a replication: genes uniform in +- init_range, or (with a seed genome)
+/// the seed and its mutants.
 pub fn initial_population(config: &EvolutionConfig, replication: u32) -> Vec<Genes> {
     let ga = &config.ga;
     let mut rng = ModelRng::from_seed(derive_seed(ga.seed, "init", &[replication as u64]));
+    if let Some(seed) = &ga.seed_genome {
+        let seed = seed.genes_for(ga.architecture).expect("validated with the config");
+        return (0..ga.population)
+            .map(|k| {
+                let mut genes = seed.clone();
+                if k > 0 {
+                    mutate(&mut genes, ga.mutation_probability, ga.mutation_range, &mut rng);
+                }
+                genes
+            })
+            .collect();
+    }
     (0..ga.population).map(|_| (0..ga.architecture.genes()).map(|_| rng.symmetric(ga.init_range)).collect()).collect()
+}
+
+/// Each gene mutates with probability `p` by a uniform +- `range`.
+fn mutate(genes: &mut [f64], p: f64, range: f64, rng: &mut ModelRng) {
+    for g in genes.iter_mut() {
+        if rng.chance(p) {
+            *g += rng.symmetric(range);
+        }
+    }
 }
 
 /// Which implementation flies a generation's episodes. Both give the same bits (tested); `batched`
@@ -100,11 +122,7 @@ pub fn next_population(config: &EvolutionConfig, replication: u32, generation: u
         for child in 0..ga.offspring_per_parent {
             let mut genes = (*parent).clone();
             if !(ga.elitism && rank == 0 && child == 0) {
-                for g in genes.iter_mut() {
-                    if rng.chance(ga.mutation_probability) {
-                        *g += rng.symmetric(ga.mutation_range);
-                    }
-                }
+                mutate(&mut genes, ga.mutation_probability, ga.mutation_range, &mut rng);
             }
             next.push(genes);
         }

@@ -247,7 +247,27 @@ pub mod sensor_msgs {
         pub data: Vec<u8>,
     }
 
-    ros_message!("sensor_msgs", BatteryState, CompressedImage);
+    /// sensor_msgs/msg/Range, Kilted's layout (`variance` since Jazzy; REP 117: +inf when nothing is
+    /// within range, -inf when something is nearer than min_range).
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct Range {
+        pub header: Header,
+        pub radiation_type: u8,
+        /// Full cone angle, rad.
+        pub field_of_view: f32,
+        pub min_range: f32,
+        pub max_range: f32,
+        pub range: f32,
+        /// Variance of the range, m^2 (0: unknown).
+        pub variance: f32,
+    }
+
+    impl Range {
+        pub const ULTRASOUND: u8 = 0;
+        pub const INFRARED: u8 = 1;
+    }
+
+    ros_message!("sensor_msgs", BatteryState, CompressedImage, Range);
 }
 
 pub mod rosgraph_msgs {

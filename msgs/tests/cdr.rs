@@ -7,7 +7,7 @@ use mavteam_msgs::geometry_msgs::*;
 use mavteam_msgs::mav_team_msgs::*;
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::rosgraph_msgs::Clock;
-use mavteam_msgs::sensor_msgs::BatteryState;
+use mavteam_msgs::sensor_msgs::{BatteryState, Range};
 use mavteam_msgs::std_msgs::{ColorRGBA, Header};
 use mavteam_msgs::tf2_msgs::TFMessage;
 use mavteam_msgs::visualization_msgs::{Marker, MarkerArray};
@@ -153,6 +153,23 @@ fn battery_state_layout() {
     e = e.header(1, 500, "mav_2/base_link").f32(f32::NAN).f32(0.0).f32(0.0).f32(812.0).f32(1000.0).f32(1000.0).f32(0.812);
     e = e.u8(2).u8(1).u8(0).u8(1).u32(1).f32(1.0).u32(0).string("mav_2").string("");
     assert_eq!(encode(&m), e.0);
+}
+
+#[test]
+fn range_layout_is_kilteds_with_variance() {
+    let m = Range {
+        header: header(3, "mav_0/sonar_4"),
+        radiation_type: Range::ULTRASOUND,
+        field_of_view: 0.26,
+        min_range: 0.0,
+        max_range: 150.0,
+        range: f32::INFINITY,
+        variance: 0.0,
+    };
+    let mut e = Cdr::default();
+    e = e.header(3, 500, "mav_0/sonar_4").u8(0).f32(0.26).f32(0.0).f32(150.0).f32(f32::INFINITY).f32(0.0);
+    assert_eq!(encode(&m), e.0);
+    round_trip(&m);
 }
 
 #[test]

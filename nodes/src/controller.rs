@@ -1,6 +1,7 @@
-//! `mav_controller` (one process per MAV, node `/mav_N/mav_controller`): reads its odometry and the
-//! tracker's broadcast, computes the paper's inputs with the core's code, applies the genome and
-//! publishes the command. Genome swaps through the `genome_file` parameter are validated first (a bad
+//! `mav_controller` (one process per MAV, node `/mav_N/mav_controller`): reads its odometry, the
+//! tracker's broadcast and (for a genome that reads them) its nine sonar ranges, computes the inputs
+//! with the core's code, applies the genome and publishes the command. What it waits for before it
+//! answers a step is [`crate::inbox`]. Genome swaps through the `genome_file` parameter are validated first (a bad
 //! file is refused with the reason and the old genome keeps flying) and take effect between two steps.
 
 use std::path::Path;
@@ -9,17 +10,18 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _, Result};
 use futures::{FutureExt, StreamExt};
-use mavteam_core::episode::inputs;
-use mavteam_core::sensors::GrayCode;
-use mavteam_core::GenomeFile;
+use mavteam_core::episode::{inputs, sonar_inputs};
+use mavteam_core::{GenomeFile, ScenarioSettings};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
 use mavteam_msgs::mav_team_msgs::{GenomeInfo, MavCommand};
 use mavteam_msgs::nav_msgs::Odometry;
+use mavteam_msgs::sensor_msgs::Range;
 use ros2_client::ParameterValue;
 use sha2::{Digest, Sha256};
 
 use crate::convert::{self, header};
+use crate::inbox::{Inbox, Ready};
 use crate::ros::{qos_latched, qos_state, NodeSpec, RosNode};
 
 pub fn spec() -> NodeSpec {
@@ -65,12 +67,15 @@ fn genome_info(g: &LoadedGenome, stamp: Time) -> GenomeInfo {
     }
 }
 
-/// The pure part: the command for one odometry message with a target position.
-pub fn command_for(genome: &GenomeFile, code: GrayCode, odom: &Odometry, target: &PointStamped, frame: &str) -> MavCommand {
-    let (position, attitude) = convert::pose_of(odom);
-    let t = target.point;
-    let c = genome.network().act(&inputs(position, attitude, glam::DVec3::new(t.x, t.y, t.z), code));
-    MavCommand { header: header(odom.header.stamp, frame), yaw: c.yaw, pitch: c.pitch, roll: c.roll, detonate: c.detonate }
+/// The pure part: the command for one odometry message with its target position and sonar ranges
+/// (read only by a sonar architecture), as [`mavteam_core::World::command`] computes it offline.
+pub fn command_for(genome: &GenomeFile, settings: &ScenarioSettings, ready: &Ready, frame: &str) -> MavCommand {
+    let (position, attitude) = convert::pose_of(&ready.odom);
+    let t = ready.target.point;
+    let x = inputs(position, attitude, glam::DVec3::new(t.x, t.y, t.z), settings.gray_code);
+    let network = genome.network();
+    let c = if network.architecture().uses_sonar() { network.act_on(&sonar_inputs(&x, &ready.sonar, &settings.sonar)) } else { network.act(&x) };
+    MavCommand { header: header(ready.odom.header.stamp, frame), yaw: c.yaw, pitch: c.pitch, roll: c.roll, detonate: c.detonate }
 }
 
 /// MAV id from `mav_id` or, when it is -1, from a namespace `/mav_N`.
@@ -88,7 +93,7 @@ pub fn mav_id(param: i64, namespace: &str) -> Result<usize> {
 pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pending: Arc<Mutex<Option<LoadedGenome>>>) -> Result<()> {
     let id = mav_id(node.param_i64("mav_id"), &node.namespace)?;
     let frame = convert::body_frame(id);
-    let code = crate::sim::load_settings(&node.param_str("settings_file"))?.gray_code;
+    let settings = crate::sim::load_settings(&node.param_str("settings_file"))?;
     let mut genome = load_genome(&node.param_str("genome_file")).map_err(|e| anyhow::anyhow!("parameter genome_file: {e}"))?;
     let timeout_ms = node.param_i64("target_timeout_ms");
     if timeout_ms < 0 {
@@ -99,6 +104,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     let genome_pub = node.publisher::<GenomeInfo>("genome", qos_latched(1))?;
     let odom_sub = node.subscribe::<Odometry>("odom", qos_state())?;
     let target_sub = node.subscribe::<PointStamped>("/target/position", qos_state())?;
+    let sonar_subs = (0..mavteam_core::sonar::SONAR_COUNT).map(|k| node.subscribe::<Range>(&format!("sonar_{k}"), qos_state())).collect::<Result<Vec<_>>>()?;
     let publish_genome = |g: &LoadedGenome| {
         if let Err(e) = genome_pub.publish(genome_info(g, node.clock.now())) {
             node.logger.warn(&format!("publishing genome info failed: {e:?}"));
@@ -109,21 +115,37 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
 
     let mut odoms = Box::pin(odom_sub.async_stream());
     let mut targets = Box::pin(target_sub.async_stream());
-    let mut target: Option<PointStamped> = None;
-    let mut waiting: Option<(Odometry, Instant)> = None;
+    let mut sonars = futures::stream::select_all(sonar_subs.iter().enumerate().map(|(k, sub)| Box::pin(sub.async_stream().map(move |m| (k, m)))));
+    let mut inbox = Inbox::default();
     let mut last: Option<MavCommand> = None;
     let mut warned_no_target = false;
     loop {
-        let wake = waiting.as_ref().map(|(_, t)| *t).unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
-        let mut ready: Option<Odometry> = None;
+        // A pending genome is taken up between two steps: never while a step waits for its inputs.
+        if inbox.waiting_stamp().is_none() {
+            if let Some(g) = pending.lock().ok().and_then(|mut p| p.take()) {
+                node.logger.info(&format!("genome_file now {} ({})", g.path, &g.sha256[..12]));
+                genome = g;
+                publish_genome(&genome);
+            }
+        }
+        let wait_for_target = node.param_bool("wait_for_target");
+        let needs_sonar = genome.file.architecture().uses_sonar();
+        let timeout = Duration::from_millis(node.param_i64("target_timeout_ms").max(0) as u64);
+        let wake = inbox.deadline().unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
+        let mut ready: Option<Ready> = None;
         futures::select! {
             m = odoms.next().fuse() => match m {
                 Some(Ok((odom, _))) => {
-                    let fresh = target.as_ref().is_some_and(|t| t.header.stamp >= odom.header.stamp);
-                    if fresh || !node.param_bool("wait_for_target") {
-                        ready = Some(odom);
+                    let pose = odom.pose.pose;
+                    let q = pose.orientation;
+                    if ![pose.position.x, pose.position.y, pose.position.z, q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite()) {
+                        node.logger.warn(&format!("{}: non-finite pose dropped", node.topic_name("odom")));
                     } else {
-                        waiting = Some((odom, Instant::now() + Duration::from_millis(node.param_i64("target_timeout_ms").max(0) as u64)));
+                        if inbox.target().is_none() && !warned_no_target {
+                            node.logger.warn("odometry arrived before any target broadcast; not answering until one arrives");
+                            warned_no_target = true;
+                        }
+                        ready = inbox.on_odom(odom, Instant::now(), timeout, wait_for_target, needs_sonar);
                     }
                 }
                 Some(Err(e)) => node.logger.warn(&format!("{}: malformed message dropped: {e:?}", node.topic_name("odom"))),
@@ -133,10 +155,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                 Some(Ok((t, _))) => {
                     let p = t.point;
                     if [p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
-                        target = Some(t);
-                        if waiting.as_ref().is_some_and(|(o, _)| target.as_ref().is_some_and(|t| t.header.stamp >= o.header.stamp)) {
-                            ready = waiting.take().map(|(o, _)| o);
-                        }
+                        ready = inbox.on_target(t, wait_for_target, needs_sonar);
                     } else {
                         node.logger.warn("/target/position: non-finite position dropped");
                     }
@@ -144,38 +163,24 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                 Some(Err(e)) => node.logger.warn(&format!("/target/position: malformed message dropped: {e:?}")),
                 None => break,
             },
+            m = sonars.next().fuse() => match m {
+                Some((k, Ok((r, _)))) => ready = inbox.on_sonar(k, r, wait_for_target, needs_sonar),
+                Some((k, Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e:?}", node.topic_name(&format!("sonar_{k}")))),
+                None => break,
+            },
             _ = FutureExt::fuse(smol::Timer::at(wake)) => {
-                if let Some((o, _)) = waiting.take() {
-                    node.logger.warn(&format!("no target broadcast for {:?} within the timeout; using the latest", o.header.stamp));
-                    ready = Some(o);
+                let missing = inbox.waiting_stamp().and_then(|stamp| inbox.missing(stamp, wait_for_target, needs_sonar));
+                ready = inbox.on_deadline(Instant::now());
+                if let Some(r) = &ready {
+                    node.logger.warn(&format!("inputs for step {:?} incomplete within the timeout ({missing:?}); answering with the latest (stale)", r.odom.header.stamp));
                 }
             }
         }
-        let Some(odom) = ready else { continue };
-        let Some(t) = target.as_ref() else {
-            if !warned_no_target {
-                node.logger.warn("odometry arrived before any target broadcast; not answering until one arrives");
-                warned_no_target = true;
-            }
-            continue;
-        };
-        let pose = odom.pose.pose;
-        let q = pose.orientation;
-        if ![pose.position.x, pose.position.y, pose.position.z, q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite()) {
-            node.logger.warn(&format!("{}: non-finite pose dropped", node.topic_name("odom")));
-            continue;
-        }
-        // A re-sent odometry gets the same answer; a new step first takes up a pending genome.
+        let Some(ready) = ready else { continue };
+        // A re-sent odometry gets the same answer.
         let cmd = match &last {
-            Some(c) if c.header.stamp == odom.header.stamp => c.clone(),
-            _ => {
-                if let Some(g) = pending.lock().ok().and_then(|mut p| p.take()) {
-                    node.logger.info(&format!("genome_file now {} ({})", g.path, &g.sha256[..12]));
-                    genome = g;
-                    publish_genome(&genome);
-                }
-                command_for(&genome.file, code, &odom, t, &frame)
-            }
+            Some(c) if c.header.stamp == ready.odom.header.stamp => c.clone(),
+            _ => command_for(&genome.file, &settings, &ready, &frame),
         };
         if let Err(e) = cmd_pub.publish(cmd.clone()) {
             node.logger.warn(&format!("publishing the command failed: {e:?}"));

@@ -4,12 +4,14 @@
 
 use glam::{DQuat, DVec3};
 use mavteam_core::episode::{EpisodeOutcome, MavOutcome, World};
+use mavteam_core::sonar::{SONAR_COUNT, SONAR_DIRECTIONS_DEG};
+use mavteam_core::worldmap::WorldMap;
 use mavteam_core::{Cause, Command};
 use mavteam_msgs::builtin_interfaces::{Duration, Time};
 use mavteam_msgs::geometry_msgs::{Point, PointStamped, Pose, Quaternion, Transform, TransformStamped, Vector3};
 use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavResult, MavStatus};
 use mavteam_msgs::nav_msgs::Odometry;
-use mavteam_msgs::sensor_msgs::BatteryState;
+use mavteam_msgs::sensor_msgs::{BatteryState, Range};
 use mavteam_msgs::std_msgs::{ColorRGBA, Header};
 use mavteam_msgs::tf2_msgs::TFMessage;
 use mavteam_msgs::visualization_msgs::{Marker, MarkerArray};
@@ -18,6 +20,60 @@ pub const MAP_FRAME: &str = "map";
 
 pub fn body_frame(mav: usize) -> String {
     format!("mav_{mav}/base_link")
+}
+
+/// Frame of sonar `k` of MAV `mav` (its x axis along the ray, REP 117).
+pub fn sonar_frame(mav: usize, k: usize) -> String {
+    format!("mav_{mav}/sonar_{k}")
+}
+
+/// Topic of sonar `k` of MAV `mav`.
+pub fn sonar_topic(mav: usize, k: usize) -> String {
+    format!("/mav_{mav}/sonar_{k}")
+}
+
+/// The nine Range messages of MAV `i` at the current state ([`World::sonar_readings`], exact f32).
+pub fn ranges(world: &World, i: usize, stamp: Time) -> [Range; SONAR_COUNT] {
+    let s = &world.settings.sonar;
+    let readings = world.sonar_readings(i);
+    std::array::from_fn(|k| Range {
+        header: header(stamp, &sonar_frame(i, k)),
+        radiation_type: Range::ULTRASOUND,
+        field_of_view: s.field_of_view_deg.to_radians() as f32,
+        min_range: s.min_range_gu as f32,
+        max_range: s.range_gu as f32,
+        range: readings[k],
+        variance: 0.0,
+    })
+}
+
+/// `mav_N/base_link -> mav_N/sonar_k` for every MAV and sensor: no offset, rotated so that x points
+/// along the ray (yaw by the azimuth, then pitch up by the elevation). Published once on /tf_static.
+pub fn sonar_transforms(team_size: usize, stamp: Time) -> TFMessage {
+    let mut transforms = Vec::with_capacity(team_size * SONAR_COUNT);
+    for i in 0..team_size {
+        for (k, (az, el)) in SONAR_DIRECTIONS_DEG.iter().enumerate() {
+            // FLU: positive elevation (up) is a negative rotation about y.
+            let q = DQuat::from_rotation_z(az.to_radians()) * DQuat::from_rotation_y(-el.to_radians());
+            transforms.push(TransformStamped {
+                header: header(stamp, &body_frame(i)),
+                child_frame_id: sonar_frame(i, k),
+                transform: Transform { translation: Vector3::default(), rotation: quaternion(q) },
+            });
+        }
+    }
+    TFMessage { transforms }
+}
+
+/// The buildings as grey boxes in `map` (namespace `buildings`, id = index in the world file).
+pub fn obstacles(map: &WorldMap, stamp: Time) -> MarkerArray {
+    let grey = ColorRGBA { r: 0.55, g: 0.57, b: 0.6, a: 0.9 };
+    let boxes = map.buildings().iter().enumerate().map(|(i, b)| {
+        let pose = Pose { position: Point { x: b.centre[0], y: b.centre[1], z: b.size[2] / 2.0 }, orientation: Quaternion::default() };
+        marker(stamp, "buildings", i as i32, Marker::CUBE, pose, Vector3 { x: b.size[0], y: b.size[1], z: b.size[2] }, grey)
+    });
+    let clear = Marker { action: Marker::DELETEALL, header: header(stamp, MAP_FRAME), ns: "buildings".into(), ..Default::default() };
+    MarkerArray { markers: std::iter::once(clear).chain(boxes).collect() }
 }
 
 pub fn header(stamp: Time, frame: &str) -> Header {

@@ -15,7 +15,7 @@ use mavteam_msgs::geometry_msgs::PointStamped;
 use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::rosgraph_msgs::Clock;
-use mavteam_msgs::sensor_msgs::BatteryState;
+use mavteam_msgs::sensor_msgs::{BatteryState, Range};
 use mavteam_msgs::tf2_msgs::TFMessage;
 use mavteam_msgs::visualization_msgs::MarkerArray;
 use ros2_client::{ParameterValue, Publisher};
@@ -43,6 +43,7 @@ pub struct SimParams {
     pub settings: ScenarioSettings,
     pub markers_every: u32,
     pub startup_wait_s: f64,
+    pub publish_sonar: bool,
 }
 
 pub fn spec() -> NodeSpec {
@@ -61,6 +62,8 @@ pub fn spec() -> NodeSpec {
             ("settings_file", ParameterValue::String(String::new())),
             ("markers_every", ParameterValue::Integer(10)),
             ("startup_wait_s", ParameterValue::Double(10.0)),
+            ("world_file", ParameterValue::String(String::new())),
+            ("publish_sonar", ParameterValue::Boolean(true)),
         ],
         read_only: vec![
             "mode",
@@ -74,6 +77,8 @@ pub fn spec() -> NodeSpec {
             "markers_every",
             "startup_wait_s",
             "rate_hz",
+            "world_file",
+            "publish_sonar",
         ],
     }
 }
@@ -111,6 +116,12 @@ impl SimParams {
             bail!("parameter team_size: expected 1..=256, got {team_size}");
         }
         settings.team_size = team_size as usize;
+        // A world file given here replaces the settings' world (read relative to the working folder).
+        let world_file = node.param_str("world_file");
+        if !world_file.is_empty() {
+            settings.world = mavteam_core::worldmap::WorldSetting::Unresolved(world_file.clone());
+            settings.resolve_world(std::path::Path::new(".")).map_err(|e| anyhow::anyhow!("parameter world_file: {e}"))?;
+        }
         settings.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(SimParams {
             mode,
@@ -123,6 +134,7 @@ impl SimParams {
             settings,
             markers_every: non_negative("markers_every")? as u32,
             startup_wait_s: node.param_f64("startup_wait_s").max(0.0),
+            publish_sonar: node.param_bool("publish_sonar"),
         })
     }
 
@@ -148,6 +160,8 @@ struct MavIo {
     odom: Publisher<Odometry>,
     battery: Publisher<BatteryState>,
     status: Publisher<MavStatus>,
+    /// `/mav_N/sonar_k`, k = 0..8 (empty with `publish_sonar: false`).
+    sonar: Vec<Publisher<Range>>,
 }
 
 struct Io {
@@ -178,6 +192,11 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
             odom: node.publisher(&format!("/mav_{i}/odom"), qos_state())?,
             battery: node.publisher(&format!("/mav_{i}/battery"), qos_state())?,
             status: node.publisher(&format!("/mav_{i}/status"), qos_state())?,
+            sonar: if params.publish_sonar {
+                (0..mavteam_core::sonar::SONAR_COUNT).map(|k| node.publisher(&convert::sonar_topic(i, k), qos_state())).collect::<Result<_>>()?
+            } else {
+                Vec::new()
+            },
         });
         let sub = node.subscribe::<MavCommand>(&format!("/mav_{i}/cmd"), qos_state())?;
         let tx = tx.clone();
@@ -193,6 +212,13 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         mavs,
         commands: rx,
     };
+    // Latched, once: the sonar frames and the buildings (late joiners still get them).
+    let tf_static: Publisher<TFMessage> = node.publisher("/tf_static", qos_latched(1))?;
+    let obstacles: Publisher<MarkerArray> = node.publisher("/sim/obstacles", qos_latched(1))?;
+    if params.publish_sonar {
+        warn_publish(&node, "/tf_static", tf_static.publish(convert::sonar_transforms(n, Time::default())));
+    }
+    warn_publish(&node, "/sim/obstacles", obstacles.publish(convert::obstacles(params.settings.world.map(), Time::default())));
     node.logger.info(&format!(
         "{} MAVs, mode {:?}, {} episode(s) from seed {}, {} Hz sim time per step",
         n,
@@ -256,6 +282,11 @@ impl Sim {
 
     fn publish_mav(&self, world: &World, i: usize, episode: u32, stamp: Time) {
         let io = &self.io.mavs[i];
+        if !io.sonar.is_empty() && world.mavs[i].flying() {
+            for (publisher, range) in io.sonar.iter().zip(convert::ranges(world, i, stamp)) {
+                warn_publish(&self.node, "sonar range", publisher.publish(range));
+            }
+        }
         let odom = convert::odometry(world, i, stamp, self.params.step_period_ns() as f64 * 1e-9, self.last_commands[i].as_ref());
         warn_publish(&self.node, "odometry", io.odom.publish(odom));
         warn_publish(&self.node, "battery", io.battery.publish(convert::battery(world, i, stamp)));

@@ -113,15 +113,21 @@ impl Procs {
 
     /// The usual team: sim, tracker, one controller per MAV (all flying `genome`).
     pub fn team(&mut self, team_size: usize, genome: &Path, sim_args: &[&str]) {
+        self.team_in(None, team_size, genome, sim_args);
+    }
+
+    /// [`Procs::team`] with a settings file for the sim and every controller.
+    pub fn team_in(&mut self, settings: Option<&Path>, team_size: usize, genome: &Path, sim_args: &[&str]) {
         let team = format!("team_size:={team_size}");
-        let mut args = vec!["-p", team.as_str()];
+        let settings = format!("settings_file:={}", settings.map(|p| p.display().to_string()).unwrap_or_default());
+        let mut args = vec!["-p", team.as_str(), "-p", settings.as_str()];
         args.extend_from_slice(sim_args);
         self.start("mav_sim", "mav_sim", &args);
         self.start("target_tracker", "target_tracker", &[]);
         for i in 0..team_size {
             let ns = format!("__ns:=/mav_{i}");
             let g = format!("genome_file:={}", genome.display());
-            self.start(&format!("mav_{i}"), "mav_controller", &["-r", &ns, "-p", &g]);
+            self.start(&format!("mav_{i}"), "mav_controller", &["-r", &ns, "-p", &g, "-p", &settings]);
         }
     }
 

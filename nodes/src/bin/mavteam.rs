@@ -46,8 +46,13 @@ struct RunArgs {
     /// Genome every controller flies.
     #[arg(long, default_value = "params/genomes/default.genome.json")]
     genome: PathBuf,
-    #[arg(long, default_value_t = 4)]
-    team_size: usize,
+    /// MAVs (default: the settings' team size, 4 in the paper's scenario).
+    #[arg(long)]
+    team_size: Option<usize>,
+    /// Scenario settings or evolution config (world, sonars, ...), passed to the sim and every
+    /// controller as `settings_file`, exactly as `mav-evolve episode --settings` reads it.
+    #[arg(long)]
+    settings: Option<PathBuf>,
     #[arg(long, default_value_t = 1)]
     episodes: u32,
     /// First episode seed; episode i uses seed + i.
@@ -67,7 +72,8 @@ impl Default for RunArgs {
     fn default() -> Self {
         RunArgs {
             genome: "params/genomes/default.genome.json".into(),
-            team_size: 4,
+            team_size: None,
+            settings: None,
             episodes: 1,
             seed: 1,
             mode: Mode::Lockstep,
@@ -166,14 +172,23 @@ struct Suite {
 }
 
 fn launch(a: &RunArgs) -> Result<Suite> {
-    if a.team_size == 0 || a.team_size > 256 {
-        bail!("--team-size: expected 1..=256, got {}", a.team_size);
+    // Fail early, with the file and field, rather than in every node.
+    let settings = match &a.settings {
+        Some(p) => mavteam_core::load_settings(p).map_err(|e| anyhow::anyhow!("--settings: {e}"))?,
+        None => mavteam_core::ScenarioSettings::default(),
+    };
+    let team_size = a.team_size.unwrap_or(settings.team_size);
+    if team_size == 0 || team_size > 256 {
+        bail!("--team-size: expected 1..=256, got {team_size}");
     }
     if a.episodes == 0 {
         bail!("--episodes: expected at least 1");
     }
-    // Fail early, with the file and field, rather than in every controller.
-    mavteam_nodes::controller::load_genome(&a.genome.to_string_lossy()).map_err(|e| anyhow::anyhow!("--genome: {e}"))?;
+    let genome = mavteam_nodes::controller::load_genome(&a.genome.to_string_lossy()).map_err(|e| anyhow::anyhow!("--genome: {e}"))?;
+    // Sonar ranges cost 9 messages per MAV and step: published where a genome reads them or a
+    // world has buildings to see.
+    let publish_sonar = genome.file.architecture().uses_sonar() || !settings.world.map().is_empty();
+    let settings_file = a.settings.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
     if let Some(p) = &a.params_file {
         if !p.exists() {
             bail!("--params-file {}: no such file", p.display());
@@ -193,7 +208,11 @@ fn launch(a: &RunArgs) -> Result<Suite> {
         &with_args(vec![
             "--ros-args".into(),
             "-p".into(),
-            format!("team_size:={}", a.team_size),
+            format!("team_size:={team_size}"),
+            "-p".into(),
+            format!("settings_file:={settings_file}"),
+            "-p".into(),
+            format!("publish_sonar:={publish_sonar}"),
             "-p".into(),
             format!("episodes:={}", a.episodes),
             "-p".into(),
@@ -206,11 +225,13 @@ fn launch(a: &RunArgs) -> Result<Suite> {
     )?);
     procs.push(spawn("target_tracker", &sibling("target_tracker")?, &with_args(vec!["--ros-args".into()]), a.verbose, tx.clone())?);
     let controller = sibling("mav_controller")?;
-    for i in 0..a.team_size {
+    for i in 0..team_size {
         let args = with_args(vec![
             "--ros-args".into(),
             "-r".into(),
             format!("__ns:=/mav_{i}"),
+            "-p".into(),
+            format!("settings_file:={settings_file}"),
             "-p".into(),
             format!("genome_file:={}", a.genome.display()),
             "-p".into(),
@@ -304,7 +325,7 @@ fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
     }
     out(&format!("lockstep over DDS, genome {}, {episodes} episodes per team size (first untimed):", genome.display()))?;
     for team_size in [1usize, 4, 16] {
-        let a = RunArgs { genome: genome.clone(), team_size, episodes, ..RunArgs::default() };
+        let a = RunArgs { genome: genome.clone(), team_size: Some(team_size), episodes, ..RunArgs::default() };
         let suite = launch(&a)?;
         let lines = collect_episodes(&suite, episodes, &stop)?;
         drop(suite);
@@ -344,7 +365,7 @@ fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
     );
     let ex = executor.clone();
     std::thread::spawn(move || smol::block_on(ex.run(futures::future::pending::<()>())));
-    let a = RunArgs { genome, team_size: 4, episodes: 2, mode: Mode::Realtime, ..RunArgs::default() };
+    let a = RunArgs { genome, team_size: Some(4), episodes: 2, mode: Mode::Realtime, ..RunArgs::default() };
     let suite = launch(&a)?;
     collect_episodes(&suite, 2, &stop)?;
     drop(suite);

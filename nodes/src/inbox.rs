@@ -1,0 +1,217 @@
+//! The controller's inputs between messages, as a pure state machine: the latest target broadcast,
+//! the latest reading of each sonar, and the odometry waiting for them. An odometry message is ready
+//! to answer when the target broadcast is at least as new as it (unless `wait_for_target` is off)
+//! and, for a genome that reads sonars, every sonar reading carries its stamp. An odometry that is
+//! not ready waits until `timeout` after its first arrival (a re-sent copy of the same step keeps
+//! that deadline), then is answered with the latest of everything, flagged stale.
+
+use std::time::{Duration, Instant};
+
+use mavteam_core::sonar::SONAR_COUNT;
+use mavteam_msgs::builtin_interfaces::Time;
+use mavteam_msgs::geometry_msgs::PointStamped;
+use mavteam_msgs::nav_msgs::Odometry;
+use mavteam_msgs::sensor_msgs::Range;
+
+/// An odometry message with what the network needs to answer it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ready {
+    pub odom: Odometry,
+    pub target: PointStamped,
+    pub sonar: [f32; SONAR_COUNT],
+    /// Answered after the timeout with an older target or sonar reading (or none: +inf).
+    pub stale: bool,
+}
+
+/// What the inbox is waiting for, for log lines.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Missing {
+    Target,
+    Sonar(Vec<usize>),
+}
+
+#[derive(Debug, Default)]
+pub struct Inbox {
+    target: Option<PointStamped>,
+    sonar: [Option<Range>; SONAR_COUNT],
+    waiting: Option<(Odometry, Instant)>,
+}
+
+impl Inbox {
+    /// The latest target broadcast, if any.
+    pub fn target(&self) -> Option<&PointStamped> {
+        self.target.as_ref()
+    }
+
+    /// When the waiting odometry times out.
+    pub fn deadline(&self) -> Option<Instant> {
+        self.waiting.as_ref().map(|(_, t)| *t)
+    }
+
+    /// Stamp of the odometry waiting for its inputs.
+    pub fn waiting_stamp(&self) -> Option<Time> {
+        self.waiting.as_ref().map(|(o, _)| o.header.stamp)
+    }
+
+    /// What an odometry with `stamp` still lacks.
+    pub fn missing(&self, stamp: Time, wait_for_target: bool, needs_sonar: bool) -> Option<Missing> {
+        if wait_for_target && self.target.as_ref().is_none_or(|t| t.header.stamp < stamp) {
+            return Some(Missing::Target);
+        }
+        let late: Vec<usize> = (0..SONAR_COUNT).filter(|&k| self.sonar[k].as_ref().is_none_or(|r| r.header.stamp != stamp)).collect();
+        if needs_sonar && !late.is_empty() {
+            return Some(Missing::Sonar(late));
+        }
+        None
+    }
+
+    fn ready(&self, odom: Odometry, stale: bool) -> Option<Ready> {
+        let target = self.target.clone()?;
+        let sonar = std::array::from_fn(|k| self.sonar[k].as_ref().map_or(f32::INFINITY, |r| r.range));
+        Some(Ready { odom, target, sonar, stale })
+    }
+
+    /// An odometry message arrived at `now`.
+    pub fn on_odom(&mut self, odom: Odometry, now: Instant, timeout: Duration, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
+        if self.missing(odom.header.stamp, wait_for_target, needs_sonar).is_none() {
+            self.waiting = None;
+            return self.ready(odom, false);
+        }
+        let deadline = match &self.waiting {
+            Some((w, deadline)) if w.header.stamp == odom.header.stamp => *deadline,
+            _ => now + timeout,
+        };
+        self.waiting = Some((odom, deadline));
+        None
+    }
+
+    /// Re-check the waiting odometry after a target or sonar message.
+    fn recheck(&mut self, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
+        let stamp = self.waiting.as_ref()?.0.header.stamp;
+        if self.missing(stamp, wait_for_target, needs_sonar).is_some() {
+            return None;
+        }
+        let (odom, _) = self.waiting.take()?;
+        self.ready(odom, false)
+    }
+
+    /// A (finite) target broadcast arrived.
+    pub fn on_target(&mut self, target: PointStamped, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
+        self.target = Some(target);
+        self.recheck(wait_for_target, needs_sonar)
+    }
+
+    /// Sonar `k` (0..9) reported.
+    pub fn on_sonar(&mut self, k: usize, range: Range, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
+        if k >= SONAR_COUNT {
+            return None;
+        }
+        self.sonar[k] = Some(range);
+        self.recheck(wait_for_target, needs_sonar)
+    }
+
+    /// The clock passed `now`: a timed-out odometry is answered with the latest inputs (none
+    /// without any target broadcast yet: it is dropped).
+    pub fn on_deadline(&mut self, now: Instant) -> Option<Ready> {
+        match &self.waiting {
+            Some((_, deadline)) if *deadline <= now => {
+                let (odom, _) = self.waiting.take()?;
+                self.ready(odom, true)
+            }
+            _ => None,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavteam_msgs::std_msgs::Header;
+
+    fn t(sec: i32) -> Time {
+        Time { sec, nanosec: 0 }
+    }
+    fn odom(sec: i32) -> Odometry {
+        Odometry { header: Header { stamp: t(sec), frame_id: "map".into() }, ..Default::default() }
+    }
+    fn target(sec: i32) -> PointStamped {
+        PointStamped { header: Header { stamp: t(sec), frame_id: "map".into() }, ..Default::default() }
+    }
+    fn range(sec: i32, r: f32) -> Range {
+        Range { header: Header { stamp: t(sec), frame_id: String::new() }, range: r, ..Default::default() }
+    }
+    const TIMEOUT: Duration = Duration::from_millis(500);
+
+    #[test]
+    fn answers_at_once_when_the_target_is_fresh() {
+        let mut inbox = Inbox::default();
+        let now = Instant::now();
+        assert!(inbox.on_target(target(1), true, false).is_none());
+        let r = inbox.on_odom(odom(1), now, TIMEOUT, true, false).unwrap();
+        assert!(!r.stale && r.sonar == [f32::INFINITY; SONAR_COUNT]);
+    }
+
+    #[test]
+    fn waits_for_a_late_target_then_answers() {
+        let mut inbox = Inbox::default();
+        let now = Instant::now();
+        inbox.on_target(target(1), true, false);
+        assert!(inbox.on_odom(odom(2), now, TIMEOUT, true, false).is_none());
+        assert_eq!(inbox.deadline(), Some(now + TIMEOUT));
+        let r = inbox.on_target(target(2), true, false).unwrap();
+        assert_eq!((r.odom.header.stamp, r.target.header.stamp, r.stale), (t(2), t(2), false));
+        assert!(inbox.deadline().is_none());
+    }
+
+    /// A silent tracker: re-sent odometry of the same step does not restart the wait, and the step
+    /// is answered with the last fix, flagged stale.
+    #[test]
+    fn resent_odometry_keeps_the_deadline_and_the_last_fix_is_used() {
+        let mut inbox = Inbox::default();
+        let start = Instant::now();
+        inbox.on_target(target(1), true, false);
+        assert!(inbox.on_odom(odom(2), start, TIMEOUT, true, false).is_none());
+        for k in 1..20 {
+            let now = start + Duration::from_millis(50 * k);
+            assert!(inbox.on_odom(odom(2), now, TIMEOUT, true, false).is_none());
+            assert_eq!(inbox.deadline(), Some(start + TIMEOUT), "re-send {k}");
+            if now >= start + TIMEOUT {
+                let r = inbox.on_deadline(now).unwrap();
+                assert!(r.stale && r.target.header.stamp == t(1));
+                return;
+            }
+        }
+        panic!("the deadline never passed");
+    }
+
+    #[test]
+    fn without_wait_for_target_the_latest_is_used() {
+        let mut inbox = Inbox::default();
+        inbox.on_target(target(1), false, false);
+        assert!(inbox.on_odom(odom(5), Instant::now(), TIMEOUT, false, false).is_some());
+    }
+
+    #[test]
+    fn a_sonar_genome_waits_for_all_nine_ranges_of_the_step() {
+        let mut inbox = Inbox::default();
+        let now = Instant::now();
+        inbox.on_target(target(3), true, true);
+        for k in 0..8 {
+            assert!(inbox.on_sonar(k, range(3, k as f32), true, true).is_none());
+        }
+        assert!(inbox.on_odom(odom(3), now, TIMEOUT, true, true).is_none());
+        assert_eq!(inbox.missing(t(3), true, true), Some(Missing::Sonar(vec![8])));
+        assert!(inbox.on_sonar(8, range(2, 1.0), true, true).is_none(), "an older reading does not count");
+        let r = inbox.on_sonar(8, range(3, 8.0), true, true).unwrap();
+        assert_eq!(r.sonar, [0.0, 1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]);
+        assert!(inbox.on_sonar(9, range(3, 1.0), true, true).is_none(), "no sonar 9");
+    }
+
+    #[test]
+    fn no_target_ever_means_no_answer() {
+        let mut inbox = Inbox::default();
+        let now = Instant::now();
+        assert!(inbox.on_odom(odom(1), now, TIMEOUT, true, false).is_none());
+        assert!(inbox.on_deadline(now + TIMEOUT).is_none());
+    }
+}
