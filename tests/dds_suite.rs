@@ -53,29 +53,17 @@ fn lockstep_matches_offline_in(settings: Option<&std::path::Path>, domain: u16, 
     }
 }
 
-/// The urban world and a sonar genome: the default genome's weights plus seeded sonar weights (some
-/// MAVs crash, some hit), and a settings file naming the world.
-fn urban_case(dir: &TempDir) -> (std::path::PathBuf, std::path::PathBuf) {
-    let mut rng = mavteam_core::rng::ModelRng::from_seed(7);
-    let paper = GenomeFile::load(&default_genome()).unwrap();
-    let mut genes = Vec::new();
-    for block in 0..3 {
-        genes.extend_from_slice(&paper.genes[block * 8..block * 8 + 8]);
-        genes.extend((0..9).map(|_| rng.symmetric(1.0)));
-    }
-    genes.extend_from_slice(&paper.genes[24..]);
-    let network = mavteam_core::Network::with_architecture(mavteam_core::Architecture::Sonar9, genes).unwrap();
-    let genome = dir.0.join("urban-sonar.genome.json");
-    GenomeFile::of_network(&network, mavteam_core::Provenance { tool: "test".into(), ..Default::default() }).save(&genome).unwrap();
-    let settings = dir.0.join("urban.yaml");
-    std::fs::write(&settings, format!("world: {}\n", repo().join("params/worlds/urban.yaml").display())).unwrap();
-    (genome, settings)
+fn urban_genome() -> std::path::PathBuf {
+    repo().join("params/genomes/urban.genome.json")
+}
+
+fn urban_settings() -> std::path::PathBuf {
+    repo().join("params/evolution-urban.yaml")
 }
 
 #[test]
-fn lockstep_urban_sonar_team_of_four_equals_offline() {
-    let dir = TempDir::new("urban4");
-    let (genome, settings) = urban_case(&dir);
+fn lockstep_urban_genome_team_of_four_equals_offline() {
+    let (genome, settings) = (urban_genome(), urban_settings());
     let offline = mavteam_core::load_settings(&settings).unwrap();
     let crashes: usize = (41..44).map(|seed| offline_json_in(&offline, &genome, 4, seed).matches("\"crashed\"").count()).sum();
     assert!(crashes > 0, "the case has crashes");
@@ -85,10 +73,25 @@ fn lockstep_urban_sonar_team_of_four_equals_offline() {
 }
 
 #[test]
-fn lockstep_urban_sonar_single_mav_equals_offline() {
-    let dir = TempDir::new("urban1");
-    let (genome, settings) = urban_case(&dir);
-    lockstep_matches_offline_in(Some(&settings), 131, 1, &genome, 51, 3);
+fn lockstep_urban_genome_single_mav_equals_offline() {
+    lockstep_matches_offline_in(Some(&urban_settings()), 131, 1, &urban_genome(), 51, 3);
+}
+
+/// The README's city command: the launcher passes one settings file to every node.
+#[test]
+fn launcher_flies_the_urban_genome_as_offline() {
+    let domain = 132;
+    assert_private_network();
+    let out = command(&bin("mavteam"), domain)
+        .args(["run", "--settings", "params/evolution-urban.yaml", "--genome", "params/genomes/urban.genome.json", "--episodes", "2", "--seed", "61"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "mavteam run failed: {}", String::from_utf8_lossy(&out.stderr));
+    let lines: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(str::to_string).collect();
+    let offline = mavteam_core::load_settings(&urban_settings()).unwrap();
+    assert_eq!(lines, vec![offline_json_in(&offline, &urban_genome(), 4, 61), offline_json_in(&offline, &urban_genome(), 4, 62)]);
 }
 
 #[test]

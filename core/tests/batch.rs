@@ -129,6 +129,24 @@ fn crowded_city() -> ScenarioSettings {
     s
 }
 
+/// Every shipped world file loads and fits the paper's arena and placements.
+#[test]
+fn every_shipped_world_loads_and_validates() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/worlds");
+    let mut seen = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        let mut s = ScenarioSettings { world: WorldSetting::Unresolved(path.display().to_string()), ..Default::default() };
+        s.resolve_world(Path::new(".")).unwrap_or_else(|e| panic!("{e}"));
+        s.validate().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        seen += 1;
+    }
+    assert!(seen >= 2);
+    let mut empty = ScenarioSettings { world: WorldSetting::Unresolved(dir.join("empty.yaml").display().to_string()), ..Default::default() };
+    empty.resolve_world(Path::new(".")).unwrap();
+    assert_eq!(empty.scenario(5), ScenarioSettings::default().scenario(5), "empty.yaml is the paper's arena");
+}
+
 #[test]
 fn worlds_with_buildings_every_lane_width_and_batch_size() {
     let genomes = genomes();
