@@ -65,11 +65,16 @@ fn urban_settings() -> std::path::PathBuf {
 fn lockstep_urban_genome_team_of_four_equals_offline() {
     let (genome, settings) = (urban_genome(), urban_settings());
     let offline = mavteam_core::load_settings(&settings).unwrap();
-    let crashes: usize = (41..44).map(|seed| offline_json_in(&offline, &genome, 4, seed).matches("\"crashed\"").count()).sum();
-    assert!(crashes > 0, "the case has crashes");
-    let differ = (41..44).filter(|&seed| offline_json_in(&offline, &genome, 4, seed) != offline_json_in(&offline, &default_genome(), 4, seed)).count();
-    assert!(differ > 0, "the sonar weights change these episodes, so a controller ignoring its sonars fails the test");
-    lockstep_matches_offline_in(Some(&settings), 130, 4, &genome, 41, 3);
+    // Three episodes from the first seed (from 41) whose team loses a MAV to a building, so the run
+    // over DDS has a crash, and whose outcome the sonar weights change (a controller ignoring its
+    // sonars fails the test).
+    let first = (41..200)
+        .find(|&seed| {
+            let episode = offline_json_in(&offline, &genome, 4, seed);
+            episode.contains("\"crashed\"") && episode != offline_json_in(&offline, &default_genome(), 4, seed)
+        })
+        .expect("a crash within 160 seeds");
+    lockstep_matches_offline_in(Some(&settings), 130, 4, &genome, first, 3);
 }
 
 #[test]
@@ -78,18 +83,17 @@ fn lockstep_urban_genome_single_mav_equals_offline() {
 }
 
 /// The README's city command: the launcher passes one settings file to every node.
+/// `mavteam run ARGS`: it succeeds; its stdout lines.
+fn launcher_lines(domain: u16, args: &[&str]) -> Vec<String> {
+    assert_private_network();
+    let out = command(&bin("mavteam"), domain).arg("run").args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).output().unwrap();
+    assert!(out.status.success(), "mavteam run failed: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap().lines().map(str::to_string).collect()
+}
+
 #[test]
 fn launcher_flies_the_urban_genome_as_offline() {
-    let domain = 132;
-    assert_private_network();
-    let out = command(&bin("mavteam"), domain)
-        .args(["run", "--settings", "params/evolution-urban.yaml", "--genome", "params/genomes/urban.genome.json", "--episodes", "2", "--seed", "61"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "mavteam run failed: {}", String::from_utf8_lossy(&out.stderr));
-    let lines: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(str::to_string).collect();
+    let lines = launcher_lines(132, &["--settings", "params/evolution-urban.yaml", "--genome", "params/genomes/urban.genome.json", "--episodes", "2", "--seed", "61"]);
     let offline = mavteam_core::load_settings(&urban_settings()).unwrap();
     assert_eq!(lines, vec![offline_json_in(&offline, &urban_genome(), 4, 61), offline_json_in(&offline, &urban_genome(), 4, 62)]);
 }
@@ -112,16 +116,7 @@ fn lockstep_paper_genome_misses_identically() {
 
 #[test]
 fn launcher_prints_the_offline_json() {
-    let domain = 113;
-    assert_private_network();
-    let out = command(&bin("mavteam"), domain)
-        .args(["run", "--team-size", "1", "--episodes", "2", "--seed", "31"])
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "mavteam run failed: {}", String::from_utf8_lossy(&out.stderr));
-    let lines: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(str::to_string).collect();
+    let lines = launcher_lines(113, &["--team-size", "1", "--episodes", "2", "--seed", "31"]);
     assert_eq!(lines, vec![offline_json(&default_genome(), 1, 31), offline_json(&default_genome(), 1, 32)]);
 }
 

@@ -110,6 +110,16 @@ pub fn inputs(position: DVec3, attitude: DQuat, target: DVec3, code: GrayCode) -
     Inputs::from_vector(&x)
 }
 
+/// A network's command from the paper's inputs and, for an architecture that reads them, the sonar
+/// readings (asked for only then): the one function offline and the DDS controller use.
+pub fn command_of(network: &Network, inputs: &Inputs, readings: impl FnOnce() -> [f32; SONAR_COUNT], sonar: &SonarSettings) -> Command {
+    if network.architecture().uses_sonar() {
+        network.act_on(&sonar_inputs(inputs, &readings(), sonar))
+    } else {
+        network.act(inputs)
+    }
+}
+
 /// The input vector of `perceptron-sonar-9`: the paper's 8 inputs, then the sonar levels. The DDS
 /// controller builds it with this function from its topics.
 pub fn sonar_inputs(inputs: &Inputs, readings: &[f32; SONAR_COUNT], settings: &SonarSettings) -> [f64; SONAR_INPUTS] {
@@ -199,14 +209,9 @@ impl World {
         sonar::readings(m.position, m.attitude, &around, &s.sonar)
     }
 
-    /// Command of MAV `i` from `network` at the current state (the sonars read only when the
-    /// architecture takes them).
+    /// Command of MAV `i` from `network` at the current state.
     pub fn command(&self, i: usize, network: &Network) -> Command {
-        let inputs = self.inputs(i);
-        if !network.architecture().uses_sonar() {
-            return network.act(&inputs);
-        }
-        network.act_on(&sonar_inputs(&inputs, &self.sonar_readings(i), &self.settings.sonar))
+        command_of(network, &self.inputs(i), || self.sonar_readings(i), &self.settings.sonar)
     }
 
     /// Advance one step. `commands[i]` is MAV i's command for this step (ignored for MAVs no longer

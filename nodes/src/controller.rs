@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _, Result};
 use futures::{FutureExt, StreamExt};
-use mavteam_core::episode::{inputs, sonar_inputs};
+use mavteam_core::episode::{command_of, inputs};
 use mavteam_core::{GenomeFile, ScenarioSettings};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
@@ -68,13 +68,12 @@ fn genome_info(g: &LoadedGenome, stamp: Time) -> GenomeInfo {
 }
 
 /// The pure part: the command for one odometry message with its target position and sonar ranges
-/// (read only by a sonar architecture), as [`mavteam_core::World::command`] computes it offline.
+/// (read only by a sonar architecture): [`command_of`], as offline.
 pub fn command_for(genome: &GenomeFile, settings: &ScenarioSettings, ready: &Ready, frame: &str) -> MavCommand {
     let (position, attitude) = convert::pose_of(&ready.odom);
     let t = ready.target.point;
     let x = inputs(position, attitude, glam::DVec3::new(t.x, t.y, t.z), settings.gray_code);
-    let network = genome.network();
-    let c = if network.architecture().uses_sonar() { network.act_on(&sonar_inputs(&x, &ready.sonar, &settings.sonar)) } else { network.act(&x) };
+    let c = command_of(&genome.network(), &x, || ready.sonar, &settings.sonar);
     MavCommand { header: header(ready.odom.header.stamp, frame), yaw: c.yaw, pitch: c.pitch, roll: c.roll, detonate: c.detonate }
 }
 
