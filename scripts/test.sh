@@ -35,6 +35,7 @@ if tail -n +3 /proc/self/net/dev | cut -d: -f1 | tr -d " " | grep -vx lo | grep 
   exit 2
 fi
 [[ "${1:-}" == "--" ]] && shift
-cargo test --workspace --offline "$@"
+# The shipped-genome re-derivations run the release mav-evolve built above (same code, faster).
+MAVTEAM_BIN_DIR="$here/target/release" cargo test --workspace --offline "$@"
 echo "== interop tests against real rclpy and Cyclone DDS (pytest)"
 MAVTEAM_BIN_DIR="$here/target/release" .venv/bin/python -m pytest -q -p no:cacheprovider tests/interop

@@ -93,7 +93,8 @@ fn launcher_lines(domain: u16, args: &[&str]) -> Vec<String> {
 
 #[test]
 fn launcher_flies_the_urban_genome_as_offline() {
-    let lines = launcher_lines(132, &["--settings", "params/evolution-urban.yaml", "--genome", "params/genomes/urban.genome.json", "--episodes", "2", "--seed", "61"]);
+    let lines =
+        launcher_lines(132, &["--settings", "params/evolution-urban.yaml", "--genome", "params/genomes/urban.genome.json", "--episodes", "2", "--seed", "61"]);
     let offline = mavteam_core::load_settings(&urban_settings()).unwrap();
     assert_eq!(lines, vec![offline_json_in(&offline, &urban_genome(), 4, 61), offline_json_in(&offline, &urban_genome(), 4, 62)]);
 }

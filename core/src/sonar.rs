@@ -77,11 +77,14 @@ impl SonarSettings {
     }
 }
 
-/// Unit direction vectors of the sensors in the body frame (FLU).
-pub fn body_directions() -> [DVec3; SONAR_COUNT] {
-    SONAR_DIRECTIONS_DEG.map(|(az, el)| {
-        let (az, el) = (az.to_radians(), el.to_radians());
-        DVec3::new(libm::cos(el) * libm::cos(az), libm::cos(el) * libm::sin(az), libm::sin(el))
+/// Unit direction vectors of the sensors in the body frame (FLU), computed once.
+pub fn body_directions() -> &'static [DVec3; SONAR_COUNT] {
+    static DIRECTIONS: std::sync::OnceLock<[DVec3; SONAR_COUNT]> = std::sync::OnceLock::new();
+    DIRECTIONS.get_or_init(|| {
+        SONAR_DIRECTIONS_DEG.map(|(az, el)| {
+            let (az, el) = (az.to_radians(), el.to_radians());
+            DVec3::new(libm::cos(el) * libm::cos(az), libm::cos(el) * libm::sin(az), libm::sin(el))
+        })
     })
 }
 
@@ -156,7 +159,7 @@ mod tests {
 
     #[test]
     fn directions_are_unit_and_fan_out_as_documented() {
-        let d = body_directions();
+        let d = *body_directions();
         for v in d {
             assert!((v.length() - 1.0).abs() < 1e-15);
         }

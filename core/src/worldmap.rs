@@ -111,6 +111,9 @@ pub struct WorldMap {
     /// Per cell (row-major, x fastest), the range of `indices` holding the buildings overlapping it.
     cell_ranges: Vec<(u32, u32)>,
     indices: Vec<u32>,
+    /// Per cell: the horizontal distance from the cell to the nearest building footprint, GU (a ray
+    /// shorter than this, starting in the cell, meets no building).
+    clearance: Vec<f64>,
 }
 
 impl PartialEq for WorldMap {
@@ -153,7 +156,21 @@ impl WorldMap {
             indices.extend(list);
             cell_ranges.push((start, indices.len() as u32));
         }
-        WorldMap { file, origin, cells_x, cells_y, cell_ranges, indices }
+        let clearance = (0..cells_x * cells_y)
+            .map(|c| {
+                let (x0, y0) = ((c % cells_x) as f64 * CELL_GU, (c / cells_x) as f64 * CELL_GU);
+                let gap = |lo: f64, hi: f64, a: f64, b: f64| (a - hi).max(lo - b).max(0.0);
+                file.buildings
+                    .iter()
+                    .map(|b| {
+                        let (lo, hi) = (b.min(), b.max());
+                        let (dx, dy) = (gap(x0, x0 + CELL_GU, lo[0], hi[0]), gap(y0, y0 + CELL_GU, lo[1], hi[1]));
+                        (dx * dx + dy * dy).sqrt()
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            })
+            .collect();
+        WorldMap { file, origin, cells_x, cells_y, cell_ranges, indices, clearance }
     }
 
     pub fn file(&self) -> &WorldFile {
@@ -223,6 +240,9 @@ impl WorldMap {
         let (mut cx, step_x, mut next_x, delta_x) = axis(0);
         let (mut cy, step_y, mut next_y, delta_y) = axis(1);
         let (nx, ny) = (self.cells_x as i64, self.cells_y as i64);
+        if (0..nx).contains(&cx) && (0..ny).contains(&cy) && self.clearance[(cy * nx + cx) as usize] > limit {
+            return best;
+        }
         let mut entry = 0.0f64;
         while entry <= limit.min(best) {
             if (0..nx).contains(&cx) && (0..ny).contains(&cy) {

@@ -26,6 +26,16 @@ fn files_under(dir: &Path, suffix: &str) -> Vec<PathBuf> {
     out
 }
 
+/// The mav-evolve binary: the release build scripts/test.sh makes first when `MAVTEAM_BIN_DIR`
+/// names it (the same code; it re-derives the urban genome's replication in half the time), else
+/// this test build's.
+fn evolver() -> PathBuf {
+    match std::env::var_os("MAVTEAM_BIN_DIR") {
+        Some(dir) => Path::new(&dir).join("mav-evolve"),
+        None => PathBuf::from(env!("CARGO_BIN_EXE_mav-evolve")),
+    }
+}
+
 #[test]
 fn every_evolution_config_parses_and_validates() {
     let configs: Vec<PathBuf> =
@@ -62,7 +72,7 @@ fn every_shipped_genome_is_rederived_from_its_provenance() {
         fs::create_dir_all(&dir).unwrap();
         let config_path = dir.join("config.json");
         fs::write(&config_path, serde_json::to_string(&config).unwrap()).unwrap();
-        let status = Command::new(env!("CARGO_BIN_EXE_mav-evolve"))
+        let status = Command::new(evolver())
             .args(["evolve", "--quiet", "--no-timing", "--replication", &replication.to_string(), "--config"])
             .arg(&config_path)
             .arg("--out")
