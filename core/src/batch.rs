@@ -26,7 +26,7 @@ use crate::lanes::{LaneMask, Lanes, Mask, Real};
 use crate::rules::{Event, Progress, Team};
 use crate::scenario::ScenarioSettings;
 use crate::sensors::TableEdges;
-use crate::sonar::{self, Surroundings, SONAR_COUNT};
+use crate::sonar::{self, SONAR_COUNT};
 use crate::worldmap::WorldMap;
 
 /// One episode to run: a team of clones of `network`, the test with this seed. The jobs of one run
@@ -277,14 +277,8 @@ impl<const N: usize, const G: usize, const I: usize> Team for LaneTeam<'_, N, G,
         let v = &mut self.vectors[lane / N];
         let l = lane % N;
         set_mask(&mut v.flying, l, false);
-        let a = &v.attitude;
-        self.mavs[m] = Mav {
-            position: get_v3(&v.position, l),
-            attitude: DQuat::from_xyzw(a.x.0[l], a.y.0[l], a.z.0[l], a.w.0[l]),
-            energy: v.energy.0[l] as u32,
-            cause: Some(cause),
-            steps: step,
-        };
+        self.mavs[m] =
+            Mav { position: get_v3(&v.position, l), attitude: get_quat(&v.attitude, l), energy: v.energy.0[l] as u32, cause: Some(cause), steps: step };
         self.owner[lane] = (usize::MAX, 0);
         self.free.push(lane);
     }
@@ -302,6 +296,10 @@ fn set_v3<const N: usize>(v: &mut V3<Lanes<N>>, lane: usize, p: DVec3) {
 
 fn get_v3<const N: usize>(v: &V3<Lanes<N>>, lane: usize) -> DVec3 {
     DVec3::new(v.x.0[lane], v.y.0[lane], v.z.0[lane])
+}
+
+fn get_quat<const N: usize>(q: &Quat<Lanes<N>>, lane: usize) -> DQuat {
+    DQuat::from_xyzw(q.x.0[lane], q.y.0[lane], q.z.0[lane], q.w.0[lane])
 }
 
 fn set_mask<const N: usize>(m: &mut LaneMask<N>, lane: usize, v: bool) {
@@ -396,11 +394,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
                 let others = run.lanes.iter().enumerate().filter(|(j, _)| *j != m).filter_map(|(_, o)| *o);
                 teammates.extend(others.map(|o| get_v3(&self.vectors[o / N].position, o % N)));
                 let (v, l) = (&self.vectors[lane / N], lane % N);
-                let a = &v.attitude;
-                let attitude = DQuat::from_xyzw(a.x.0[l], a.y.0[l], a.z.0[l], a.w.0[l]);
-                let around =
-                    Surroundings { map: s.world.map(), arena: s.arena_extent(), teammates: &teammates, teammate_radius_gu: s.collision_distance_gu / 2.0 };
-                let readings = sonar::readings(get_v3(&v.position, l), attitude, &around, &s.sonar);
+                let readings = sonar::readings(get_v3(&v.position, l), get_quat(&v.attitude, l), &s.surroundings(&teammates), &s.sonar);
                 for (k, r) in readings.iter().enumerate() {
                     self.sonar[lane * SONAR_COUNT + k] = s.sonar.level(*r);
                 }
@@ -415,6 +409,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
         let c = Lanes::<N>::splat;
         let min_energy = c(s.move_cost_fu.max(1) as f64);
         let map: &WorldMap = s.world.map();
+        let may_crash = !map.is_empty();
         if I > PAPER_INPUTS {
             self.sense_sonar();
         }
@@ -468,7 +463,6 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             v.energy = Lanes::select(movers, Lanes::select(spent.lt(c(0.0)), c(0.0), spent), v.energy);
             let exited = movers & !kernel::inside_box(v.position, s.arena_extent());
             let exhausted = movers & !exited & v.energy.lt(min_energy);
-            let may_crash = !map.is_empty();
             if (detonates | exited | exhausted).any() || may_crash {
                 for l in 0..N {
                     let (episode, m) = self.owner[index * N + l];

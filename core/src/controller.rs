@@ -75,6 +75,25 @@ impl Network {
         self.architecture
     }
 
+    /// This network as `to`: the same, or a paper network with zero weights for `to`'s extra inputs
+    /// (so it flies as before until evolution uses them). Other conversions are refused.
+    pub fn widened(&self, to: Architecture) -> Result<Network, String> {
+        if self.architecture == to {
+            return Ok(self.clone());
+        }
+        if self.architecture != Architecture::Paper {
+            return Err(format!("a {} genome cannot seed {to}", self.architecture));
+        }
+        let (old, new) = (self.architecture.inputs(), to.inputs());
+        let mut genes = Vec::with_capacity(to.genes());
+        for block in 0..3 {
+            genes.extend_from_slice(&self.genes[block * old..(block + 1) * old]);
+            genes.extend(std::iter::repeat_n(0.0, new - old));
+        }
+        genes.extend_from_slice(&self.genes[3 * old..]);
+        Network::with_architecture(to, genes)
+    }
+
     pub fn genes(&self) -> &[f64] {
         &self.genes
     }

@@ -18,7 +18,7 @@ use crate::kernel::{self, V3};
 use crate::rules::{Event, Progress, Team};
 use crate::scenario::{Scenario, ScenarioSettings};
 use crate::sensors::{GrayCode, Inputs, RawInputs, TableEdges};
-use crate::sonar::{self, SonarSettings, Surroundings, SONAR_COUNT};
+use crate::sonar::{self, SonarSettings, SONAR_COUNT};
 
 /// How a MAV's test ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, serde::Deserialize)]
@@ -204,9 +204,8 @@ impl World {
     pub fn sonar_readings(&self, i: usize) -> [f32; SONAR_COUNT] {
         let s = &self.settings;
         let teammates: Vec<DVec3> = self.mavs.iter().enumerate().filter(|(j, m)| *j != i && m.flying()).map(|(_, m)| m.position).collect();
-        let around = Surroundings { map: s.world.map(), arena: s.arena_extent(), teammates: &teammates, teammate_radius_gu: s.collision_distance_gu / 2.0 };
         let m = &self.mavs[i];
-        sonar::readings(m.position, m.attitude, &around, &s.sonar)
+        sonar::readings(m.position, m.attitude, &s.surroundings(&teammates), &s.sonar)
     }
 
     /// Command of MAV `i` from `network` at the current state.

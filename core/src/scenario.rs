@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::flight::level_attitude;
 use crate::rng::ModelRng;
 use crate::sensors::GrayCode;
-use crate::sonar::SonarSettings;
+use crate::sonar::{SonarSettings, Surroundings};
 use crate::worldmap::{Layout, WorldSetting};
 use crate::ModelError;
 
@@ -284,6 +284,12 @@ impl ScenarioSettings {
     /// What a generated world keeps clear: the start corners within inset + noise + 60 GU.
     pub fn world_layout(&self) -> Layout {
         Layout { arena: self.arena_extent(), start_clear_gu: self.start_inset_gu + self.start_noise_xy_gu + 60.0 }
+    }
+
+    /// What a sonar ray can meet besides buildings: this arena, and these teammates' bounding spheres
+    /// (diameter `collision_distance_gu`).
+    pub fn surroundings<'a>(&'a self, teammates: &'a [glam::DVec3]) -> Surroundings<'a> {
+        Surroundings { map: self.world.map(), arena: self.arena_extent(), teammates, teammate_radius_gu: self.collision_distance_gu / 2.0 }
     }
 
     /// Read a named world (a path relative to `base`, or a generated one).

@@ -41,19 +41,7 @@ fn genomes() -> Vec<Network> {
 /// Sonar networks: the shipped paper genomes with zero sonar weights (they fly as before) and random
 /// ones.
 fn sonar_genomes() -> Vec<Network> {
-    let mut all: Vec<Network> = shipped_genomes()
-        .iter()
-        .map(|n| {
-            let g = n.genes();
-            let mut genes = Vec::new();
-            for block in 0..3 {
-                genes.extend_from_slice(&g[block * 8..block * 8 + 8]);
-                genes.extend([0.0; 9]);
-            }
-            genes.extend_from_slice(&g[24..]);
-            Network::with_architecture(Architecture::Sonar9, genes).unwrap()
-        })
-        .collect();
+    let mut all: Vec<Network> = shipped_genomes().iter().map(|n| n.widened(Architecture::Sonar9).unwrap()).collect();
     all.extend(random_networks(Architecture::Sonar9, 98));
     all
 }

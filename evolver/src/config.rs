@@ -76,27 +76,15 @@ impl SeedGenome {
         Ok(())
     }
 
-    /// The seed's genes in `architecture`'s layout (a paper seed of a sonar network: zero sonar
-    /// weights).
+    /// The seed's genes in `architecture`'s layout ([`mavteam_core::Network::widened`]: a paper seed
+    /// of a sonar network gets zero sonar weights).
     pub fn genes_for(&self, architecture: Architecture) -> Result<Vec<f64>, String> {
         let SeedGenome::Genes { architecture: from, genes } = self else { return Err("not read".into()) };
-        if genes.len() != from.genes() {
-            return Err(format!("expected {} genes for {from}, found {}", from.genes(), genes.len()));
+        if let Some(i) = genes.iter().position(|v| !v.is_finite()) {
+            return Err(format!("genes[{i}]: expected a finite number"));
         }
-        if *from == architecture {
-            return Ok(genes.clone());
-        }
-        if *from != Architecture::Paper {
-            return Err(format!("a {from} genome cannot seed {architecture}"));
-        }
-        let (old, new) = (from.inputs(), architecture.inputs());
-        let mut out = Vec::with_capacity(architecture.genes());
-        for block in 0..3 {
-            out.extend_from_slice(&genes[block * old..(block + 1) * old]);
-            out.extend(std::iter::repeat_n(0.0, new - old));
-        }
-        out.extend_from_slice(&genes[3 * old..]);
-        Ok(out)
+        let seed = mavteam_core::Network::with_architecture(*from, genes.clone())?;
+        Ok(seed.widened(architecture)?.genes().to_vec())
     }
 }
 
@@ -185,9 +173,6 @@ impl EvolutionConfig {
         }
         if let Some(seed) = &g.seed_genome {
             seed.genes_for(g.architecture).map_err(|e| ModelError::setting("ga.seed_genome", e))?;
-            if let Some(i) = seed.genes_for(g.architecture).unwrap_or_default().iter().position(|v| !v.is_finite()) {
-                return Err(ModelError::setting("ga.seed_genome", format!("genes[{i}]: expected a finite number")));
-            }
         }
         if let Some(c) = &g.curriculum {
             let start = ScenarioSettings { start_inset_gu: c.start_inset_gu, ..self.scenario.clone() };
