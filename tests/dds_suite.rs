@@ -187,23 +187,6 @@ fn genome_swap_through_the_parameter_service() {
     assert!(!ok && reason.contains("start-up"), "{reason}");
 }
 
-#[test]
-fn a_killed_controller_does_not_hang_the_episode() {
-    let domain = 116;
-    let mut peer = Peer::new(domain);
-    let status = peer.subscribe::<MavStatus>("/mav_1/status");
-    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
-    let mut procs = Procs::new(domain);
-    procs.team(4, &paper_genome(), &["-p", "episodes:=1", "-p", "seed:=5", "-p", "lockstep_timeout_ms:=300"]);
-    status.until(Duration::from_secs(30), "mav_1 flying at step 20", |s| s.step >= 20 && s.state == MavStatus::STATE_FLYING);
-    procs.kill("mav_1");
-    let started = Instant::now();
-    let r = results.next(Duration::from_secs(120), "a verdict after mav_1's controller was killed");
-    assert_eq!(r.mavs.len(), 4);
-    assert!(r.mavs.iter().all(|m| !m.cause.is_empty()), "every MAV has a cause: {r:?}");
-    assert!(started.elapsed() < Duration::from_secs(120));
-}
-
 fn children_of(pid: u32) -> Vec<u32> {
     let mut out = Vec::new();
     for e in std::fs::read_dir("/proc").unwrap().flatten() {
@@ -364,7 +347,7 @@ fn malformed_and_out_of_range_commands_are_dropped_or_clamped_with_a_log_line() 
         }
         let header = o.header.clone();
         junk.publish(TruncatedCommand { header: header.clone() }).unwrap();
-        cmd.publish(MavCommand { header: header.clone(), yaw: f64::NAN, pitch: 0.0, roll: 0.0, detonate: false }).unwrap();
+        cmd.publish(MavCommand { header: header.clone(), yaw: f64::NAN, pitch: 0.0, roll: 0.0, detonate: false, inputs_stale: false }).unwrap();
         if let Some(p) = previous {
             cmd.publish(MavCommand {
                 header: mavteam_msgs::std_msgs::Header { stamp: p, frame_id: String::new() },
@@ -372,10 +355,11 @@ fn malformed_and_out_of_range_commands_are_dropped_or_clamped_with_a_log_line() 
                 pitch: -1.0,
                 roll: 0.0,
                 detonate: true,
+                inputs_stale: false,
             })
             .unwrap();
         }
-        cmd.publish(MavCommand { header, yaw: 0.0, pitch: 5.0, roll: 0.0, detonate: false }).unwrap();
+        cmd.publish(MavCommand { header, yaw: 0.0, pitch: 5.0, roll: 0.0, detonate: false, inputs_stale: false }).unwrap();
         previous = Some(o.header.stamp);
     };
     assert_eq!(result.mavs[0].cause, "exited", "flew with pitch clamped to +1 and never detonated: {result:?}");
@@ -428,4 +412,187 @@ fn ros_command_line_remaps_renames_and_params_files_on_real_processes() {
     });
     let c = remapped.next(Duration::from_secs(30), "the controller's commands on the remapped topic");
     assert_eq!(c.header.frame_id, "mav_0/base_link");
+}
+
+// ---- Faults (issue: faults, bad input and distribution): real processes, real signals. ----
+
+/// Names of the RustDDS threads of process `pid` (its event loop and discovery).
+fn dds_threads(pid: u32) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(format!("/proc/{pid}/task"))
+        .map(|tasks| tasks.flatten().filter_map(|t| std::fs::read_to_string(t.path().join("comm")).ok()).map(|n| n.trim().to_string()).collect())
+        .unwrap_or_default();
+    names.retain(|n| n.starts_with("RustDDS"));
+    names.sort();
+    names
+}
+
+fn signal(pid: u32, sig: i32) {
+    assert_eq!(unsafe { libc::kill(pid as i32, sig) }, 0, "kill({pid}, {sig})");
+}
+
+/// SIGSTOP for `pause`, then SIGCONT (Ctrl-Z and `fg`, a debugger, a frozen cgroup).
+fn pause_process(pid: u32, pause: Duration) {
+    signal(pid, libc::SIGSTOP);
+    std::thread::sleep(pause);
+    signal(pid, libc::SIGCONT);
+}
+
+/// Every node kind stopped and continued, for 50 ms and for 3 s (longer than every timeout): no node
+/// loses a DDS thread, and the episodes after the one in flight are the model's, equal to offline.
+#[test]
+fn stop_and_continue_of_any_node_leaves_the_team_whole() {
+    let domain = 133;
+    let genome = default_genome();
+    let mut peer = Peer::new(domain);
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let mut procs = Procs::new(domain);
+    procs.team(2, &genome, &["-p", "episodes:=0", "-p", "seed:=100"]);
+    results.next(Duration::from_secs(60), "the first EpisodeResult");
+    let tags = ["mav_sim", "target_tracker", "mav_0", "mav_1"];
+    let threads: Vec<Vec<String>> = tags.iter().map(|t| dds_threads(procs.pid(t))).collect();
+    assert!(threads.iter().all(|t| t.len() == 2), "each node has its two DDS threads: {threads:?}");
+    for pause in [Duration::from_millis(50), Duration::from_secs(3)] {
+        for tag in ["mav_sim", "target_tracker", "mav_1"] {
+            pause_process(procs.pid(tag), pause);
+            // Skip what was delivered by now and the episode in flight; the next two must be exact.
+            let mut last = results.next(Duration::from_secs(60), &format!("an episode after {tag} was paused for {pause:?}")).episode;
+            while let Some(r) = results.try_next(Duration::from_millis(100)) {
+                last = r.episode;
+            }
+            let mut checked = 0;
+            while checked < 2 {
+                let r = results.next(Duration::from_secs(60), &format!("episodes after {tag} was paused for {pause:?}"));
+                if r.episode <= last + 1 {
+                    continue;
+                }
+                assert_eq!(r.substituted_commands, 0, "episode {} after pausing {tag} for {pause:?}", r.episode);
+                assert_eq!(serde_json::to_string(&outcome_of(&r)).unwrap(), offline_json(&genome, 2, r.seed), "seed {} after pausing {tag} for {pause:?}", r.seed);
+                checked += 1;
+            }
+            for (t, before) in tags.iter().zip(&threads) {
+                assert_eq!(&dds_threads(procs.pid(t)), before, "{t}'s DDS threads after pausing {tag} for {pause:?}");
+            }
+        }
+    }
+}
+
+/// The tracker dies mid-episode: the controllers notice once (one timeout), then fly on the last
+/// fix, flagged stale; the target is static, so the episode is still the offline one.
+#[test]
+fn a_killed_tracker_leaves_the_last_fix_flying() {
+    let domain = 134;
+    let genome = default_genome();
+    let seed = (300..400).find(|&s| offline_json(&genome, 2, s).contains("\"success\":true") && run_episode(&ScenarioSettings { team_size: 2, ..Default::default() }, &GenomeFile::load(&genome).unwrap().network(), s, None).steps() > 60).unwrap();
+    let mut peer = Peer::new(domain);
+    let status = peer.subscribe::<MavStatus>("/mav_0/status");
+    let commands = peer.subscribe::<MavCommand>("/mav_0/cmd");
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let mut procs = Procs::new(domain);
+    procs.team(2, &genome, &["-p", "episodes:=1", "-p", &format!("seed:={seed}")]);
+    status.until(Duration::from_secs(30), "mav_0 flying at step 20", |s| s.step >= 20);
+    procs.kill("target_tracker");
+    let r = results.next(Duration::from_secs(60), "the verdict after the tracker was killed");
+    assert_eq!(r.substituted_commands, 0);
+    assert_eq!(serde_json::to_string(&outcome_of(&r)).unwrap(), offline_json(&genome, 2, seed));
+    commands.until(Duration::from_secs(5), "a command flagged inputs_stale", |c| c.inputs_stale);
+    assert!(procs.log("mav_0").contains("flying on the last fix"), "{}", procs.log("mav_0"));
+}
+
+/// A controller killed for good costs its timeouts once: the sim does not wait for it again in
+/// later episodes, and each of those episodes says it is not the model's.
+#[test]
+fn a_dead_controller_is_waited_for_once() {
+    let domain = 135;
+    let mut peer = Peer::new(domain);
+    let status = peer.subscribe::<MavStatus>("/mav_1/status");
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let mut procs = Procs::new(domain);
+    procs.team(2, &paper_genome(), &["-p", "episodes:=4", "-p", "seed:=5", "-p", "lockstep_timeout_ms:=300"]);
+    status.until(Duration::from_secs(30), "mav_1 flying at step 20", |s| s.step >= 20 && s.state == MavStatus::STATE_FLYING);
+    procs.kill("mav_1");
+    let rs: Vec<EpisodeResult> = (0..4).map(|k| results.next(Duration::from_secs(120), &format!("EpisodeResult {k}"))).collect();
+    assert!(rs.iter().all(|r| r.substituted_commands > 0 && r.mavs.iter().all(|m| !m.cause.is_empty())), "{rs:?}");
+    let log = procs.log("mav_sim");
+    assert_eq!(log.matches("mav_1: 3 steps without a command").count(), 1, "dropped once:\n{log}");
+    assert_eq!(log.matches("mav_1: no command for step").count(), 3, "three timeouts in all, not three per episode:\n{log}");
+}
+
+/// A new sim run beside controllers and a tracker of the last one: its first episode is the model's.
+#[test]
+fn a_restarted_sim_starts_clean() {
+    let domain = 136;
+    let genome = default_genome();
+    let mut peer = Peer::new(domain);
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let mut procs = Procs::new(domain);
+    procs.team(2, &genome, &["-p", "episodes:=2", "-p", "seed:=200"]);
+    for _ in 0..2 {
+        results.next(Duration::from_secs(60), "the first run's episodes");
+    }
+    procs.kill("mav_sim");
+    procs.start("mav_sim_again", "mav_sim", &["-p", "team_size:=2", "-p", "episodes:=2", "-p", "seed:=210"]);
+    for seed in [210, 211] {
+        let r = results.until(Duration::from_secs(60), &format!("the new run's seed {seed}"), |r| r.seed == seed);
+        assert_eq!(r.substituted_commands, 0);
+        assert_eq!(serde_json::to_string(&outcome_of(&r)).unwrap(), offline_json(&genome, 2, seed), "seed {seed} of the new run");
+    }
+    assert!(procs.log("mav_0").contains("a new run"), "{}", procs.log("mav_0"));
+}
+
+/// The launcher does not pass off an episode that is not the model's: exit code 3, with the seeds.
+#[test]
+fn launcher_exits_3_when_an_episode_is_not_the_models() {
+    use std::io::BufRead;
+    assert_private_network();
+    let dir = TempDir::new("launcher-not-model");
+    let params = dir.0.join("short-timeout.yaml");
+    std::fs::write(&params, "mav_sim:\n  ros__parameters:\n    lockstep_timeout_ms: 100\n").unwrap();
+    let mut launcher = command(&bin("mavteam"), 137)
+        .args(["run", "--team-size", "2", "--episodes", "30", "--params-file"])
+        .arg(&params)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let kids = wait_for_children(launcher.id(), 4);
+    let controller = *kids
+        .iter()
+        .find(|&&k| std::fs::read_to_string(format!("/proc/{k}/cmdline")).unwrap_or_default().contains("__ns:=/mav_1"))
+        .expect("the controller of mav_1 among the children");
+    let mut lines = std::io::BufReader::new(launcher.stdout.take().unwrap()).lines();
+    lines.next().expect("a first episode line").unwrap();
+    pause_process(controller, Duration::from_millis(1000));
+    assert_eq!(lines.count(), 29, "every episode is still printed");
+    let status = wait_exit(&mut launcher, Duration::from_secs(60));
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(launcher.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert_eq!(status.code(), Some(3), "{stderr}");
+    assert!(stderr.contains("not the model's"), "{stderr}");
+}
+
+/// Ctrl-C in a terminal signals the whole process group: the launcher says it was stopped (130),
+/// not that a child ended early.
+#[test]
+fn group_ctrl_c_stops_the_launcher_with_130() {
+    assert_private_network();
+    let mut cmd = command(&bin("mavteam"), 138);
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        cmd.pre_exec(|| {
+            libc::setpgid(0, 0);
+            Ok(())
+        });
+    }
+    let mut launcher = cmd.args(["run", "--episodes", "1000", "--team-size", "2"]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let kids = wait_for_children(launcher.id(), 4);
+    std::thread::sleep(Duration::from_millis(500));
+    unsafe {
+        libc::kill(-(launcher.id() as i32), libc::SIGINT);
+    }
+    let status = wait_exit(&mut launcher, Duration::from_secs(15));
+    let mut stderr = String::new();
+    std::io::Read::read_to_string(launcher.stderr.as_mut().unwrap(), &mut stderr).unwrap();
+    assert_eq!(status.code(), Some(130), "{stderr}");
+    assert!(!stderr.contains("before the run finished"), "{stderr}");
+    assert_all_stopped(&kids, "after a group SIGINT");
 }

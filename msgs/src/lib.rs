@@ -397,6 +397,8 @@ pub mod mav_team_msgs {
         /// [-1, 1], + right wing down.
         pub roll: f64,
         pub detonate: bool,
+        /// Answered with inputs older than the step (a late or silent tracker or sonar).
+        pub inputs_stale: bool,
     }
 
     /// mav_team_msgs/msg/MavStatus: a MAV's state after each step.
@@ -447,6 +449,8 @@ pub mod mav_team_msgs {
         pub closest_detonation_gu: f64,
         pub energy_retained_fu: u32,
         pub mavs: Vec<MavResult>,
+        /// Lockstep: default commands flown for controllers that did not answer (0: the model's).
+        pub substituted_commands: u32,
     }
 
     /// mav_team_msgs/msg/GenomeInfo: which genome a controller flies (latched).

@@ -229,8 +229,8 @@ fn marker_layout() {
 
 #[test]
 fn mav_command_layout() {
-    let m = MavCommand { header: header(4, "mav_3/base_link"), yaw: 0.25, pitch: -1.0, roll: 0.125, detonate: true };
-    let e = Cdr::default().header(4, 500, "mav_3/base_link").f64(0.25).f64(-1.0).f64(0.125).u8(1).0;
+    let m = MavCommand { header: header(4, "mav_3/base_link"), yaw: 0.25, pitch: -1.0, roll: 0.125, detonate: true, inputs_stale: true };
+    let e = Cdr::default().header(4, 500, "mav_3/base_link").f64(0.25).f64(-1.0).f64(0.125).u8(1).u8(1).0;
     assert_eq!(encode(&m), e);
     round_trip(&m);
 }
@@ -254,10 +254,11 @@ fn episode_result_layout() {
         closest_detonation_gu: 14.25,
         energy_retained_fu: 856,
         mavs: vec![MavResult { id: 0, cause: "detonated".into(), steps: 145, energy_fu: 856, position: Point { x: 1.0, y: 2.0, z: 3.0 } }],
+        substituted_commands: 7,
     };
     let mut e = Cdr::default();
     e = e.header(9, 500, "map").u32(1).u64(5).u8(1).u32(145).u8(1).f64(14.25).u32(856);
-    e = e.u32(1).u32(0).string("detonated").u32(145).u32(856).f64(1.0).f64(2.0).f64(3.0);
+    e = e.u32(1).u32(0).string("detonated").u32(145).u32(856).f64(1.0).f64(2.0).f64(3.0).u32(7);
     assert_eq!(encode(&m), e.0);
     round_trip(&m);
 }
@@ -312,10 +313,10 @@ fn msg_files_match_the_structs() {
         };
         check(name, rust, serde)
     };
-    expect("MavCommand", &["header", "yaw", "pitch", "roll", "detonate"]);
+    expect("MavCommand", &["header", "yaw", "pitch", "roll", "detonate", "inputs_stale"]);
     expect("MavStatus", &["header", "mav_id", "episode", "seed", "step", "state", "energy_fu"]);
     expect("MavResult", &["id", "cause", "steps", "energy_fu", "position"]);
-    expect("EpisodeResult", &["header", "episode", "seed", "success", "steps", "has_detonation", "closest_detonation_gu", "energy_retained_fu", "mavs"]);
+    expect("EpisodeResult", &["header", "episode", "seed", "success", "steps", "has_detonation", "closest_detonation_gu", "energy_retained_fu", "mavs", "substituted_commands"]);
     expect("GenomeInfo", &["header", "genome_file", "architecture", "genes", "sha256", "provenance_json"]);
     assert_eq!(MavCommand::ros_type(), "mav_team_msgs/msg/MavCommand");
     assert_eq!(Odometry::ros_type(), "nav_msgs/msg/Odometry");

@@ -21,7 +21,7 @@ use ros2_client::ParameterValue;
 use sha2::{Digest, Sha256};
 
 use crate::convert::{self, header};
-use crate::inbox::{Inbox, Ready};
+use crate::inbox::{Event as InboxEvent, Inbox, Ready};
 use crate::ros::{qos_latched, qos_state, NodeSpec, RosNode};
 
 pub fn spec() -> NodeSpec {
@@ -74,7 +74,14 @@ pub fn command_for(genome: &GenomeFile, settings: &ScenarioSettings, ready: &Rea
     let t = ready.target.point;
     let x = inputs(position, attitude, glam::DVec3::new(t.x, t.y, t.z), settings.gray_code);
     let c = command_of(&genome.network(), &x, || ready.sonar, &settings.sonar);
-    MavCommand { header: header(ready.odom.header.stamp, frame), yaw: c.yaw, pitch: c.pitch, roll: c.roll, detonate: c.detonate }
+    MavCommand {
+        header: header(ready.odom.header.stamp, frame),
+        yaw: c.yaw,
+        pitch: c.pitch,
+        roll: c.roll,
+        detonate: c.detonate,
+        inputs_stale: ready.stale,
+    }
 }
 
 /// MAV id from `mav_id` or, when it is -1, from a namespace `/mav_N`.
@@ -121,7 +128,8 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     loop {
         // A pending genome is taken up between two steps: never while a step waits for its inputs.
         if inbox.waiting_stamp().is_none() {
-            if let Some(g) = pending.lock().ok().and_then(|mut p| p.take()) {
+            // (Declaring the parameter at start-up also passes through the set action: not news.)
+            if let Some(g) = pending.lock().ok().and_then(|mut p| p.take()).filter(|g| g.sha256 != genome.sha256 || g.path != genome.path) {
                 node.logger.info(&format!("genome_file now {} ({})", g.path, &g.sha256[..12]));
                 genome = g;
                 publish_genome(&genome);
@@ -173,6 +181,17 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                 if let Some(r) = &ready {
                     node.logger.warn(&format!("inputs for step {:?} incomplete within the timeout ({missing:?}); answering with the latest (stale)", r.odom.header.stamp));
                 }
+            }
+        }
+        for event in inbox.take_events() {
+            match event {
+                InboxEvent::TrackerSilent => {
+                    node.logger.warn("no target broadcast for this step within target_timeout_ms: flying on the last fix (commands flagged inputs_stale) until the tracker is back")
+                }
+                InboxEvent::TrackerBack => node.logger.info("target broadcasts are back"),
+                InboxEvent::NewRun { from, to } => node.logger.warn(&format!(
+                    "sim time went back from {from:?} to {to:?}: a new run; the old run's target and sonar readings are dropped"
+                )),
             }
         }
         let Some(ready) = ready else { continue };

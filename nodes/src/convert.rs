@@ -278,6 +278,8 @@ pub fn episode_result(world: &World, episode: u32, stamp: Time) -> EpisodeResult
                 position: Point { x: m.position[0], y: m.position[1], z: m.position[2] },
             })
             .collect(),
+        // The sim fills it in: the world does not know who commanded it.
+        substituted_commands: 0,
     }
 }
 

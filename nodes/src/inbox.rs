@@ -4,6 +4,14 @@
 //! and, for a genome that reads sonars, every sonar reading carries its stamp. An odometry that is
 //! not ready waits until `timeout` after its first arrival (a re-sent copy of the same step keeps
 //! that deadline), then is answered with the latest of everything, flagged stale.
+//!
+//! Two rules keep a controller useful when its peers fail:
+//! - *A silent tracker*: once a step has timed out waiting for the target, later steps do not wait
+//!   for it again; they are answered at once with the last fix (flagged stale) until a broadcast as
+//!   new as the odometry arrives. A static target is still hit at full speed.
+//! - *A new run*: an odometry older than the newest one seen means the sim restarted (sim time
+//!   jumped back, as ROS treats a `/clock` jump). Target and sonar readings stamped after it belong
+//!   to the old run and are dropped, so the new run's first steps wait for their own.
 
 use std::time::{Duration, Instant};
 
@@ -30,11 +38,27 @@ pub enum Missing {
     Sonar(Vec<usize>),
 }
 
+/// Something the controller logs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Event {
+    /// A step timed out waiting for the target: from now on the last fix is used without waiting.
+    TrackerSilent,
+    /// A fresh broadcast after a silence.
+    TrackerBack,
+    /// Sim time jumped back from `from` to `to`: the old run's target and sonar readings dropped.
+    NewRun { from: Time, to: Time },
+}
+
 #[derive(Debug, Default)]
 pub struct Inbox {
     target: Option<PointStamped>,
     sonar: [Option<Range>; SONAR_COUNT],
     waiting: Option<(Odometry, Instant)>,
+    /// The tracker missed a step's deadline and has not caught up since.
+    tracker_silent: bool,
+    /// The newest odometry stamp seen (for noticing a restarted sim).
+    newest_odom: Option<Time>,
+    events: Vec<Event>,
 }
 
 impl Inbox {
@@ -53,9 +77,15 @@ impl Inbox {
         self.waiting.as_ref().map(|(o, _)| o.header.stamp)
     }
 
+    /// The events since the last call, oldest first.
+    pub fn take_events(&mut self) -> Vec<Event> {
+        std::mem::take(&mut self.events)
+    }
+
     /// What an odometry with `stamp` still lacks.
     pub fn missing(&self, stamp: Time, wait_for_target: bool, needs_sonar: bool) -> Option<Missing> {
-        if wait_for_target && self.target.as_ref().is_none_or(|t| t.header.stamp < stamp) {
+        let target_due = wait_for_target && !self.tracker_silent;
+        if self.target.is_none() || target_due && self.target.as_ref().is_some_and(|t| t.header.stamp < stamp) {
             return Some(Missing::Target);
         }
         let late: Vec<usize> = (0..SONAR_COUNT).filter(|&k| self.sonar[k].as_ref().is_none_or(|r| r.header.stamp != stamp)).collect();
@@ -67,12 +97,26 @@ impl Inbox {
 
     fn ready(&self, odom: Odometry, stale: bool) -> Option<Ready> {
         let target = self.target.clone()?;
+        let stale = stale || self.tracker_silent && target.header.stamp < odom.header.stamp;
         let sonar = std::array::from_fn(|k| self.sonar[k].as_ref().map_or(f32::INFINITY, |r| r.range));
         Some(Ready { odom, target, sonar, stale })
     }
 
     /// An odometry message arrived at `now`.
     pub fn on_odom(&mut self, odom: Odometry, now: Instant, timeout: Duration, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
+        let stamp = odom.header.stamp;
+        match self.newest_odom {
+            Some(newest) if stamp < newest => {
+                self.events.push(Event::NewRun { from: newest, to: stamp });
+                self.target = self.target.take().filter(|t| t.header.stamp <= stamp);
+                self.sonar.iter_mut().for_each(|r| *r = r.take().filter(|r| r.header.stamp <= stamp));
+                self.waiting = None;
+                self.tracker_silent = false;
+                self.newest_odom = Some(stamp);
+            }
+            Some(newest) if stamp <= newest => {}
+            _ => self.newest_odom = Some(stamp),
+        }
         if self.missing(odom.header.stamp, wait_for_target, needs_sonar).is_none() {
             self.waiting = None;
             return self.ready(odom, false);
@@ -97,6 +141,10 @@ impl Inbox {
 
     /// A (finite) target broadcast arrived.
     pub fn on_target(&mut self, target: PointStamped, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
+        if self.tracker_silent && self.newest_odom.is_none_or(|o| target.header.stamp >= o) {
+            self.tracker_silent = false;
+            self.events.push(Event::TrackerBack);
+        }
         self.target = Some(target);
         self.recheck(wait_for_target, needs_sonar)
     }
@@ -116,6 +164,11 @@ impl Inbox {
         match &self.waiting {
             Some((_, deadline)) if *deadline <= now => {
                 let (odom, _) = self.waiting.take()?;
+                let target_late = self.target.as_ref().is_some_and(|t| t.header.stamp < odom.header.stamp);
+                if target_late && !self.tracker_silent {
+                    self.tracker_silent = true;
+                    self.events.push(Event::TrackerSilent);
+                }
                 self.ready(odom, true)
             }
             _ => None,
@@ -182,6 +235,47 @@ mod tests {
             }
         }
         panic!("the deadline never passed");
+    }
+
+    /// After one timed-out step the tracker counts as silent: later steps are answered at once with
+    /// the last fix, stale, until a broadcast as new as the odometry arrives.
+    #[test]
+    fn a_silent_tracker_costs_one_timeout_then_the_last_fix_is_flown() {
+        let mut inbox = Inbox::default();
+        let start = Instant::now();
+        inbox.on_target(target(1), true, false);
+        assert!(inbox.on_odom(odom(2), start, TIMEOUT, true, false).is_none());
+        assert!(inbox.on_deadline(start + TIMEOUT).unwrap().stale);
+        assert_eq!(inbox.take_events(), vec![Event::TrackerSilent]);
+        let r = inbox.on_odom(odom(3), start + TIMEOUT, TIMEOUT, true, false).expect("no second wait");
+        assert!(r.stale && r.target.header.stamp == t(1));
+        assert!(inbox.take_events().is_empty(), "one log line per silence");
+        // An old broadcast (delayed) does not end the silence; one of the current step does.
+        inbox.on_target(target(2), true, false);
+        assert!(inbox.take_events().is_empty());
+        inbox.on_target(target(3), true, false);
+        assert_eq!(inbox.take_events(), vec![Event::TrackerBack]);
+        let r = inbox.on_odom(odom(3), start + TIMEOUT, TIMEOUT, true, false).unwrap();
+        assert!(!r.stale);
+        assert!(inbox.on_odom(odom(4), start + TIMEOUT, TIMEOUT, true, false).is_none(), "waits again");
+    }
+
+    /// A restarted sim: its odometry is older than the last run's; that run's target is dropped, and
+    /// the new run's first step waits for its own broadcast.
+    #[test]
+    fn sim_time_going_back_drops_the_old_runs_inputs() {
+        let mut inbox = Inbox::default();
+        let now = Instant::now();
+        inbox.on_target(target(50), true, true);
+        for k in 0..SONAR_COUNT {
+            inbox.on_sonar(k, range(50, 3.0), true, true);
+        }
+        assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, true).is_some());
+        assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, true).is_none(), "the old run's target must not answer step 0");
+        assert_eq!(inbox.take_events(), vec![Event::NewRun { from: t(50), to: t(0) }]);
+        assert!(inbox.target().is_none());
+        assert!(inbox.on_target(target(0), true, true).is_none(), "still waits for step 0's sonars");
+        assert_eq!(inbox.missing(t(0), true, true), Some(Missing::Sonar((0..SONAR_COUNT).collect())));
     }
 
     #[test]

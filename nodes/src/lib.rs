@@ -7,6 +7,7 @@
 
 pub mod controller;
 pub mod convert;
+pub mod gate;
 pub mod inbox;
 pub mod ros;
 pub mod ros_args;

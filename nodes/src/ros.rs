@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 use std::net::{IpAddr, Ipv4Addr};
 use std::sync::{Arc, Mutex};
-use std::time::{SystemTime, UNIX_EPOCH};
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use anyhow::{bail, Context as _, Result};
 use futures::StreamExt;
@@ -164,6 +164,7 @@ impl SimClock {
 /// A running node: the ros2-client node plus what ros2-client does not do for us.
 pub struct RosNode {
     pub node: Node,
+    participant: rustdds::DomainParticipant,
     pub namespace: String,
     pub name: String,
     pub args: RosArgs,
@@ -263,7 +264,7 @@ impl RosNode {
             builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
         }
         let participant = builder.build().with_context(|| format!("creating the DDS participant on domain {domain}"))?;
-        let context = Context::from_domain_participant(participant).context("creating the ROS context")?;
+        let context = Context::from_domain_participant(participant.clone()).context("creating the ROS context")?;
         let node_name = NodeName::new(&namespace, &name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?;
         let full_name = if namespace == "/" { format!("/{name}") } else { format!("{namespace}/{name}") };
         let node = context.new_node(node_name, options).with_context(|| format!("creating node {full_name}"))?;
@@ -276,7 +277,7 @@ impl RosNode {
         if let Ok(mut slot) = set_logger.lock() {
             *slot = Some(logger.clone());
         }
-        let mut me = RosNode { node, namespace, name, args, logger, clock, clock_sub: None };
+        let mut me = RosNode { node, participant, namespace, name, args, logger, clock, clock_sub: None };
         me.clock_sub = Some(me.subscribe::<Clock>("/clock", qos_state())?);
         Ok(me)
     }
@@ -329,6 +330,14 @@ impl RosNode {
             );
         }
         Ok(())
+    }
+
+    /// For each of `topics` (resolved names), whether DDS knows a writer on it (one look at the
+    /// discovered writers for all of them).
+    pub fn publishers_present(&self, topics: &[String]) -> Vec<bool> {
+        let writers: std::collections::HashSet<String> =
+            self.participant.discovered_writers().into_iter().map(|w| w.publication_topic_data.topic_name).collect();
+        topics.iter().map(|t| writers.contains(&format!("rt{t}"))).collect()
     }
 
     pub fn param(&self, name: &str) -> ParameterValue {
@@ -395,11 +404,52 @@ where
 {
     let result = build().and_then(|node| {
         let executor = Arc::new(smol::Executor::new());
-        run_node(executor.clone(), body(node, executor))
+        let dds_threads = thread_names(DDS_THREAD_PREFIX);
+        let main = body(node, executor.clone());
+        run_node(executor, async move {
+            futures::select! {
+                r = Box::pin(main).fuse() => r,
+                e = Box::pin(watch_threads(dds_threads, DDS_THREAD_PREFIX, Duration::from_millis(500))).fuse() => Err(e),
+            }
+        })
     });
     if let Err(e) = result {
         eprintln!("{binary}: error: {e:#}");
         std::process::exit(1);
+    }
+}
+
+/// What RustDDS names its threads (the participant's event loop and discovery).
+pub const DDS_THREAD_PREFIX: &str = "RustDDS";
+
+/// The names of this process's threads that start with `prefix` (Linux truncates them to 15 bytes).
+pub fn thread_names(prefix: &str) -> Vec<String> {
+    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else { return Vec::new() };
+    let mut names: Vec<String> = tasks
+        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("comm")).ok())
+        .map(|n| n.trim_end().to_string())
+        .filter(|n| n.starts_with(prefix))
+        .collect();
+    names.sort();
+    names
+}
+
+/// Resolves (with the error to end the node with) once a thread of `expected` has ended: a node
+/// whose DDS threads are gone is deaf and mute, and must not stay up looking healthy.
+pub async fn watch_threads(expected: Vec<String>, prefix: &str, period: Duration) -> anyhow::Error {
+    loop {
+        smol::Timer::after(period).await;
+        let mut now = thread_names(prefix);
+        let gone: Vec<&String> = expected.iter().filter(|name| match now.iter().position(|n| n == *name) {
+            Some(k) => {
+                now.swap_remove(k);
+                false
+            }
+            None => true,
+        }).collect();
+        if !gone.is_empty() {
+            return anyhow::anyhow!("DDS thread(s) {gone:?} ended: this node can no longer communicate; exiting");
+        }
     }
 }
 
@@ -449,6 +499,30 @@ mod tests {
                 assert_eq!(&to_ros_value(&value), &declared.1, "{file}: {name} is the declared default");
             }
         }
+    }
+
+    /// A watched thread that ends is reported by name; live ones are not.
+    #[test]
+    fn the_watchdog_reports_an_ended_thread() {
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let spawn = |name: &str, stop: Arc<std::sync::atomic::AtomicBool>, life: Duration| {
+            std::thread::Builder::new().name(name.into()).spawn(move || {
+                let end = std::time::Instant::now() + life;
+                while std::time::Instant::now() < end && !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+            })
+        };
+        let keeps = spawn("wdtest keeps", stop.clone(), Duration::from_secs(30)).unwrap();
+        let ends = spawn("wdtest ends", stop.clone(), Duration::from_millis(300)).unwrap();
+        std::thread::sleep(Duration::from_millis(50));
+        let expected = thread_names("wdtest");
+        assert_eq!(expected, vec!["wdtest ends".to_string(), "wdtest keeps".to_string()]);
+        let e = smol::block_on(watch_threads(expected, "wdtest", Duration::from_millis(20))).to_string();
+        assert!(e.contains("wdtest ends") && !e.contains("keeps"), "{e}");
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        ends.join().unwrap();
+        keeps.join().unwrap();
     }
 
     #[test]

@@ -21,6 +21,7 @@ use mavteam_msgs::visualization_msgs::MarkerArray;
 use ros2_client::{ParameterValue, Publisher};
 
 use crate::convert;
+use crate::gate::{Gate, GateSettings, Note};
 use crate::ros::{qos_latched, qos_state, spawn_forward, NodeSpec, RosNode};
 
 /// How the sim advances.
@@ -144,18 +145,6 @@ impl SimParams {
     }
 }
 
-/// Reject non-finite commands, clamp out-of-range ones. Returns the command and what was wrong.
-pub fn sanitise(c: &MavCommand) -> Result<(Command, Option<String>), String> {
-    let values = [("yaw", c.yaw), ("pitch", c.pitch), ("roll", c.roll)];
-    if let Some((name, v)) = values.iter().find(|(_, v)| !v.is_finite()) {
-        return Err(format!("{name} = {v} is not finite"));
-    }
-    let clamped: Vec<&str> = values.iter().filter(|(_, v)| v.abs() > 1.0).map(|(n, _)| *n).collect();
-    let cmd = Command { yaw: c.yaw.clamp(-1.0, 1.0), pitch: c.pitch.clamp(-1.0, 1.0), roll: c.roll.clamp(-1.0, 1.0), detonate: c.detonate };
-    let note = (!clamped.is_empty()).then(|| format!("{} outside [-1, 1], clamped", clamped.join(", ")));
-    Ok((cmd, note))
-}
-
 struct MavIo {
     odom: Publisher<Odometry>,
     battery: Publisher<BatteryState>,
@@ -228,12 +217,23 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         params.rate_hz
     ));
     wait_for_controllers(&node, &params).await;
-    let mut sim = Sim { node, params, io, global_step: 0, last_commands: vec![None; n], episode_start: Time::default() };
+    let gate = Gate::new(
+        n,
+        GateSettings {
+            timeout: Duration::from_millis(params.lockstep_timeout_ms),
+            resend: Duration::from_millis(params.resend_ms),
+            dropout_steps: params.dropout_steps,
+        },
+        Instant::now(),
+    );
+    let cmd_topics = (0..n).map(|i| node.topic_name(&format!("/mav_{i}/cmd"))).collect();
+    let mut sim = Sim { node, params, io, global_step: 0, last_commands: vec![None; n], episode_start: Time::default(), gate, cmd_topics };
     let mut episode = 0u32;
     while sim.params.episodes == 0 || episode < sim.params.episodes {
         let result = sim.run_episode(episode).await?;
-        // stdout carries one JSON line per episode (the launcher reads it); a closed pipe is logged.
-        let line = serde_json::to_string(&convert::outcome_of(&result))?;
+        // stdout carries each episode's EpisodeResult as one JSON line, the launcher's typed channel
+        // (its logs go to stderr); a closed pipe is logged.
+        let line = serde_json::to_string(&result)?;
         if let Err(e) = writeln!(std::io::stdout().lock(), "{line}") {
             sim.node.logger.warn(&format!("stdout: {e}; episode result still on /sim/episode"));
         }
@@ -273,6 +273,9 @@ struct Sim {
     last_commands: Vec<Option<Command>>,
     /// Stamp of the current episode's first step: older commands belong to an earlier episode.
     episode_start: Time,
+    gate: Gate,
+    /// `/mav_N/cmd`, resolved (for asking DDS who publishes them).
+    cmd_topics: Vec<String>,
 }
 
 impl Sim {
@@ -315,15 +318,14 @@ impl Sim {
         let n = world.mavs.len();
         self.last_commands = vec![None; n];
         self.episode_start = self.stamp();
-        let mut missed = vec![0u32; n];
-        let mut uncontrolled = vec![false; n];
+        self.gate.begin_episode();
         let period = Duration::from_nanos(self.params.step_period_ns());
         let mut next_tick = Instant::now() + period;
         self.node.logger.info(&format!("episode {episode} (seed {seed}) starts"));
         while !world.ended() {
             self.publish_state(&world, episode);
             let commands = match self.params.mode {
-                Mode::Lockstep => self.collect_lockstep(&world, episode, &mut missed, &mut uncontrolled).await,
+                Mode::Lockstep => self.collect_lockstep(&world, episode).await,
                 Mode::Realtime => {
                     smol::Timer::at(next_tick).await;
                     next_tick += period;
@@ -340,115 +342,85 @@ impl Sim {
             self.global_step += 1;
         }
         self.publish_state(&world, episode);
-        let result = convert::episode_result(&world, episode, self.stamp());
+        let mut result = convert::episode_result(&world, episode, self.stamp());
+        if self.params.mode == Mode::Lockstep {
+            result.substituted_commands = self.gate.substituted();
+        }
         warn_publish(&self.node, "/sim/episode", self.io.episode.publish(result.clone()));
         self.node.logger.info(&format!(
             "episode {episode} (seed {seed}) ended after {} steps: {}",
             world.steps(),
             if world.progress.success { "target hit" } else { "no hit" }
         ));
+        if result.substituted_commands > 0 {
+            self.node.logger.warn(&format!(
+                "episode {episode} (seed {seed}) is not the model's: {} commands were substituted for controllers that did not answer",
+                result.substituted_commands
+            ));
+        }
         self.global_step += 1;
         Ok(result)
     }
 
-    /// Take a command off the wire if it answers `stamp`; log and drop malformed ones.
-    fn accept(&self, i: usize, msg: &MavCommand, stamp: Time, n: usize) -> Option<Command> {
-        if i >= n {
-            return None;
-        }
-        if msg.header.stamp != stamp {
-            if msg.header.stamp > stamp {
-                self.node.logger.warn(&format!("/mav_{i}/cmd: stamp {:?} is ahead of the current step {:?}; dropped", msg.header.stamp, stamp));
-            }
-            return None;
-        }
-        match sanitise(msg) {
-            Ok((cmd, note)) => {
-                if let Some(note) = note {
-                    self.node.logger.warn(&format!("/mav_{i}/cmd: {note}"));
-                }
-                Some(cmd)
-            }
-            Err(e) => {
-                self.node.logger.warn(&format!("/mav_{i}/cmd: {e}; dropped"));
-                None
-            }
-        }
-    }
-
-    async fn collect_lockstep(&self, world: &World, episode: u32, missed: &mut [u32], uncontrolled: &mut [bool]) -> Vec<Command> {
-        let n = world.mavs.len();
+    /// Lockstep: wait for the step's commands as the gate rules (crate::gate), re-sending the state
+    /// to the MAVs that have not answered; the commands the step then uses.
+    async fn collect_lockstep(&mut self, world: &World, episode: u32) -> Vec<Command> {
         let stamp = self.stamp();
-        let mut got: Vec<Option<Command>> = vec![None; n];
-        let waiting = |got: &[Option<Command>], uncontrolled: &[bool]| -> Vec<usize> {
-            (0..n).filter(|&i| world.mavs[i].flying() && got[i].is_none() && !uncontrolled[i]).collect()
-        };
-        let deadline = Instant::now() + Duration::from_millis(self.params.lockstep_timeout_ms);
-        let resend = Duration::from_millis(self.params.resend_ms);
-        let mut next_resend = Instant::now() + resend;
+        let flying: Vec<bool> = world.mavs.iter().map(|m| m.flying()).collect();
+        self.gate.begin_step(stamp, &flying, Instant::now());
         loop {
-            let missing = waiting(&got, uncontrolled);
-            if missing.is_empty() {
-                break;
-            }
+            self.log_notes();
             let now = Instant::now();
-            if now >= deadline {
+            if self.gate.ready(now) {
                 break;
             }
-            if now >= next_resend {
-                // Re-send the state to the MAVs that have not answered (lost or late-discovered).
+            let resend = self.gate.due_resends(now);
+            if !resend.is_empty() {
+                // Someone is late: ask DDS who is still there, then re-send to the rest.
+                self.gate.on_presence(&self.node.publishers_present(&self.cmd_topics));
                 warn_publish(&self.node, "/sim/target", self.io.target.publish(convert::target(world, stamp)));
-                for &i in &missing {
+                for i in self.gate.waiting() {
                     self.publish_mav(world, i, episode, stamp);
                 }
-                next_resend = now + resend;
+                continue;
             }
-            let wake = deadline.min(next_resend);
             futures::select! {
                 m = self.io.commands.recv().fuse() => {
                     if let Ok((i, msg)) = m {
-                        if let Some(cmd) = self.accept(i, &msg, stamp, n) {
-                            got[i] = Some(cmd);
-                            if uncontrolled[i] {
-                                uncontrolled[i] = false;
-                                self.node.logger.info(&format!("mav_{i} answers again"));
-                            }
-                        }
+                        self.gate.on_command(i, &msg);
                     }
                 }
-                _ = FutureExt::fuse(smol::Timer::at(wake)) => {}
+                _ = FutureExt::fuse(smol::Timer::at(self.gate.wake_at())) => {}
             }
         }
-        // Drain commands that arrived together, e.g. from MAVs we had stopped waiting for.
+        // Commands that arrived together (e.g. from MAVs no longer waited for) still count.
         while let Ok((i, msg)) = self.io.commands.try_recv() {
-            if let Some(cmd) = self.accept(i, &msg, stamp, n) {
-                got[i] = Some(cmd);
-            }
+            self.gate.on_command(i, &msg);
         }
-        let mut commands = vec![Command::default(); n];
-        for i in (0..n).filter(|&i| world.mavs[i].flying()) {
-            match got[i] {
-                Some(c) => {
-                    commands[i] = c;
-                    missed[i] = 0;
-                }
-                None => {
-                    missed[i] += 1;
-                    if !uncontrolled[i] {
-                        self.node.logger.warn(&format!(
-                            "mav_{i}: no command for step {} within {} ms; it flies straight without detonating",
-                            world.steps(),
-                            self.params.lockstep_timeout_ms
-                        ));
-                    }
-                    if missed[i] >= self.params.dropout_steps && !uncontrolled[i] {
-                        uncontrolled[i] = true;
-                        self.node.logger.warn(&format!("mav_{i}: {} steps without a command; no longer waiting for it", missed[i]));
-                    }
-                }
-            }
-        }
+        let commands = self.gate.finish(world.steps());
+        self.log_notes();
         commands
+    }
+
+    fn log_notes(&mut self) {
+        let timeout = self.params.lockstep_timeout_ms;
+        for note in self.gate.take_notes() {
+            let line = match note {
+                Note::Clamped { mav, what } => format!("/mav_{mav}/cmd: {what}"),
+                Note::Refused { mav, why } => format!("/mav_{mav}/cmd: {why}; dropped"),
+                Note::Ahead { mav, stamp, step } => {
+                    format!("/mav_{mav}/cmd: stamp {stamp:?} is ahead of the current step {step:?} (another run's?); dropped")
+                }
+                Note::Missed { mav, step } => format!("mav_{mav}: no command for step {step} within {timeout} ms; it flies straight without detonating"),
+                Note::Dropped { mav, missed } => format!("mav_{mav}: {missed} steps without a command; no longer waiting for it"),
+                Note::Gone { mav } => format!("mav_{mav}: no publisher on /mav_{mav}/cmd any more; no longer waiting for it"),
+                Note::Back { mav } => {
+                    self.node.logger.info(&format!("mav_{mav} answers again; waiting for it again"));
+                    continue;
+                }
+            };
+            self.node.logger.warn(&line);
+        }
     }
 
     /// Real time: the newest valid command of each MAV (any stamp not from the future).
@@ -459,7 +431,7 @@ impl Sim {
             if i >= n || msg.header.stamp > stamp || msg.header.stamp < self.episode_start {
                 continue;
             }
-            match sanitise(&msg) {
+            match crate::gate::sanitise(&msg) {
                 Ok((cmd, _)) => self.last_commands[i] = Some(cmd),
                 Err(e) => self.node.logger.warn(&format!("/mav_{i}/cmd: {e}; dropped")),
             }

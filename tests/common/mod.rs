@@ -131,6 +131,16 @@ impl Procs {
         }
     }
 
+    /// The pid of process `tag`.
+    pub fn pid(&self, tag: &str) -> u32 {
+        self.children.iter().find(|(t, _)| t == tag).unwrap_or_else(|| panic!("no process {tag}")).1.id()
+    }
+
+    /// Everything process `tag` has written so far.
+    pub fn log(&self, tag: &str) -> String {
+        std::fs::read_to_string(self.logs.join(format!("{tag}.log"))).unwrap_or_default()
+    }
+
     pub fn kill(&mut self, tag: &str) {
         let (_, child) = self.children.iter_mut().find(|(t, _)| t == tag).unwrap_or_else(|| panic!("no process {tag}"));
         let _ = child.kill();

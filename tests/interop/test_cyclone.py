@@ -112,6 +112,7 @@ class MavCommand(IdlStruct, typename=ros_type("mav_team_msgs", "MavCommand")):
     pitch: t.float64
     roll: t.float64
     detonate: bool
+    inputs_stale: bool
 
 
 @dataclass
@@ -145,6 +146,7 @@ class EpisodeResult(IdlStruct, typename=ros_type("mav_team_msgs", "EpisodeResult
     closest_detonation_gu: t.float64
     energy_retained_fu: t.uint32
     mavs: t.sequence[MavResult]
+    substituted_commands: t.uint32
 
 
 @dataclass
@@ -208,7 +210,7 @@ def test_cyclone_echoes_our_interfaces(domain, procs):
     s = take_until(status, lambda s: s.step > 5 and s.state == 0, 30, "a MavStatus of a flying MAV")
     assert s.mav_id == 0 and s.energy_fu == 1000 - s.step
     r = take_until(episodes, lambda r: r.seed == 40, 60, "the EpisodeResult of seed 40")
-    assert as_outcome(r) == offline(40, 1)
+    assert as_outcome(r) == offline(40, 1) and r.substituted_commands == 0
     g = take_until(genome, lambda g: True, 30, "the latched GenomeInfo")
     assert g.architecture == "paper3d-8in-4out" and len(g.genes) == 29 and g.genome_file.endswith("default.genome.json")
     assert json.loads(g.provenance_json)["tool"].startswith("mav-evolve")
@@ -239,7 +241,7 @@ def test_cyclone_flies_one_mav_of_a_lockstep_team(domain, procs, seed):
                 continue
             p, q = o.pose.pose.position, o.pose.pose.orientation
             yaw, pitch, roll, det = mavmodel.act(genes, mavmodel.inputs((p.x, p.y, p.z), (q.x, q.y, q.z, q.w), tgt))
-            cmd.write(MavCommand(header=Header(stamp=Time(*stamp), frame_id="mav_1/base_link"), yaw=yaw, pitch=pitch, roll=roll, detonate=det))
+            cmd.write(MavCommand(header=Header(stamp=Time(*stamp), frame_id="mav_1/base_link"), yaw=yaw, pitch=pitch, roll=roll, detonate=det, inputs_stale=False))
             answered.add(stamp)
         results = episodes.take(N=10)
         if results:

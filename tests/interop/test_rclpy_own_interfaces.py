@@ -30,6 +30,7 @@ def test_rclpy_echoes_our_interfaces_and_sees_the_genome_swap(ros, procs):
            "mavs": [{"id": m.id, "cause": m.cause, "steps": m.steps, "energy": m.energy_fu,
                      "position": [m.position.x, m.position.y, m.position.z]} for m in r.mavs]}
     assert got == want
+    assert r.substituted_commands == 0
     # The episodes go on (episodes:=0): commands and status keep coming even if rclpy matched late.
     ros.wait_for(lambda: len(cmds) > 10, 30, "MavCommand messages on /mav_0/cmd in rclpy")
     assert all(-1.0 <= c.yaw <= 1.0 and c.header.frame_id == "mav_0/base_link" for c in cmds)

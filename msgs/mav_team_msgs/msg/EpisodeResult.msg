@@ -12,3 +12,7 @@ float64 closest_detonation_gu
 # Energy of that MAV when it detonated, FU.
 uint32 energy_retained_fu
 MavResult[] mavs
+# Lockstep: steps at which a flying MAV flew the default command because its controller did not
+# answer in time (summed over MAVs). 0 means the episode is the model's, equal to offline; more
+# means it is not, and the launcher exits non-zero. Real time: always 0 (not the model's anyway).
+uint32 substituted_commands

@@ -9,3 +9,7 @@ float64 pitch
 float64 roll
 # True: detonate where the MAV is, instead of moving.
 bool detonate
+# True when the controller answered with inputs older than this step (the target broadcast or a
+# sonar reading did not come within its target_timeout_ms, or the tracker is silent): the command
+# flies on the last fix.
+bool inputs_stale

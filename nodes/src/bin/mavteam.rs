@@ -1,7 +1,9 @@
 //! `mavteam run`: the team launcher. Starts mav_sim, target_tracker and one mav_controller per MAV
 //! with proper `--ros-args`, prefixes their logs, prints one JSON line per episode (the schema of
-//! `mav-evolve episode`) and exits 0 after the sim's last episode. Ctrl-C or SIGTERM stops every
-//! child; a child that dies early is reported, the rest are stopped, and the exit code is non-zero.
+//! `mav-evolve episode`) and exits 0 after the sim's last episode, or 3 if a lockstep episode is not
+//! the model's (a controller did not answer in time, so the sim flew a default command for it).
+//! Ctrl-C or SIGTERM stops every child (exit 130); a child that dies early is reported, the rest are
+//! stopped, and the exit code is 1.
 
 use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
@@ -12,6 +14,8 @@ use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand, ValueEnum};
+use mavteam_msgs::mav_team_msgs::EpisodeResult;
+use mavteam_nodes::convert::outcome_of;
 
 #[derive(Parser)]
 #[command(name = "mavteam", version, about = "Launch a MAV team (sim, target tracker, controllers) over ROS 2 DDS")]
@@ -124,8 +128,14 @@ impl Drop for Proc {
 }
 
 enum Event {
-    Episode(String),
+    Episode(Box<EpisodeResult>),
     Exited(String, Option<i32>),
+}
+
+/// The level of a node's log line (`[LEVEL] [stamp] [name]: ...`, crate::ros::Logger's format), or
+/// `Error` for a node's fatal `BINARY: error: ...` line.
+fn is_warning_or_worse(line: &str) -> bool {
+    matches!(line.split(']').next(), Some("[WARN" | "[ERROR")) || line.contains(": error: ")
 }
 
 fn spawn(name: &str, program: &Path, args: &[String], verbose: bool, events: mpsc::Sender<Event>) -> Result<Proc> {
@@ -144,19 +154,24 @@ fn spawn(name: &str, program: &Path, args: &[String], verbose: bool, events: mps
     let stderr = child.stderr.take().context("child stderr")?;
     let tag = name.to_string();
     let tx = events.clone();
+    // The sim's stdout is a typed channel: one EpisodeResult (JSON) per line. No other node writes
+    // to stdout; what one does is shown as it is.
+    let is_sim = name == "mav_sim";
     std::thread::spawn(move || {
         for line in BufReader::new(stdout).lines().map_while(Result::ok) {
-            if line.starts_with('{') {
-                let _ = tx.send(Event::Episode(line));
-            } else {
-                eprintln!("[{tag}] {line}");
+            match serde_json::from_str::<EpisodeResult>(&line) {
+                Ok(r) if is_sim => {
+                    let _ = tx.send(Event::Episode(Box::new(r)));
+                }
+                Err(e) if is_sim => eprintln!("[{tag}] stdout line is not an EpisodeResult ({e}): {line}"),
+                _ => eprintln!("[{tag}] {line}"),
             }
         }
     });
     let tag = name.to_string();
     std::thread::spawn(move || {
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if verbose || line.contains("[WARN]") || line.contains("[ERROR]") || line.contains("error:") {
+            if verbose || is_warning_or_worse(&line) {
                 eprintln!("[{tag}] {line}");
             }
         }
@@ -277,19 +292,39 @@ fn run(a: RunArgs) -> Result<ExitCode> {
     let suite = launch(&a)?;
     let rx = &suite.events;
     let mut episodes_seen = 0;
+    let mut not_the_model = Vec::new();
+    let stopping = || {
+        eprintln!("mavteam: stopping on signal");
+        ExitCode::from(130)
+    };
     loop {
         if stop.load(Ordering::SeqCst) {
-            eprintln!("mavteam: stopping on signal");
-            return Ok(ExitCode::from(130));
+            return Ok(stopping());
         }
         match rx.recv_timeout(Duration::from_millis(100)) {
-            Ok(Event::Episode(line)) => {
-                out(&line)?;
+            Ok(Event::Episode(r)) => {
+                out(&serde_json::to_string(&outcome_of(&r))?)?;
+                if r.substituted_commands > 0 {
+                    eprintln!(
+                        "mavteam: episode {} (seed {}) is not the model's: {} commands were substituted for controllers that did not answer in time",
+                        r.episode, r.seed, r.substituted_commands
+                    );
+                    not_the_model.push(r.seed);
+                }
                 episodes_seen += 1;
             }
             Ok(Event::Exited(name, code)) => {
                 if name == "mav_sim" && code == Some(0) && episodes_seen >= a.episodes {
+                    if !not_the_model.is_empty() {
+                        eprintln!("mavteam: {} of {episodes_seen} episodes are not the model's (seeds {not_the_model:?}); exit code 3", not_the_model.len());
+                        return Ok(ExitCode::from(3));
+                    }
                     return Ok(ExitCode::SUCCESS);
+                }
+                // A group Ctrl-C reaches the children too: one may exit before our handler runs.
+                std::thread::sleep(Duration::from_millis(200));
+                if stop.load(Ordering::SeqCst) {
+                    return Ok(stopping());
                 }
                 let how = code.map_or("was killed by a signal".to_string(), |c| format!("exited with code {c}"));
                 eprintln!("mavteam: {name} {how} before the run finished; stopping the others");
@@ -302,14 +337,14 @@ fn run(a: RunArgs) -> Result<ExitCode> {
 }
 
 /// Episode lines of a suite with their arrival times, until `n` arrived or a child exited.
-fn collect_episodes(suite: &Suite, n: u32, stop: &AtomicBool) -> Result<Vec<(std::time::Instant, serde_json::Value)>> {
+fn collect_episodes(suite: &Suite, n: u32, stop: &AtomicBool) -> Result<Vec<(std::time::Instant, EpisodeResult)>> {
     let mut out = Vec::new();
     while out.len() < n as usize {
         if stop.load(Ordering::SeqCst) {
             bail!("stopped on signal");
         }
         match suite.events.recv_timeout(Duration::from_secs(120)) {
-            Ok(Event::Episode(line)) => out.push((std::time::Instant::now(), serde_json::from_str(&line).context("episode JSON")?)),
+            Ok(Event::Episode(r)) => out.push((std::time::Instant::now(), *r)),
             Ok(Event::Exited(name, code)) if name != "mav_sim" || out.len() < n as usize => bail!("{name} exited ({code:?}) during the benchmark"),
             Ok(Event::Exited(..)) => break,
             Err(_) => bail!("no episode within 120 s"),
@@ -329,7 +364,7 @@ fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
         let suite = launch(&a)?;
         let lines = collect_episodes(&suite, episodes, &stop)?;
         drop(suite);
-        let steps: u64 = lines[1..].iter().map(|(_, v)| v["steps"].as_u64().unwrap_or(0)).sum();
+        let steps: u64 = lines[1..].iter().map(|(_, r)| r.steps as u64).sum();
         let seconds = lines.last().map(|l| l.0).unwrap_or_else(std::time::Instant::now).duration_since(lines[0].0).as_secs_f64();
         out(&format!(
             "  team size {team_size:>2}: {steps} steps in {seconds:.3} s = {:.0} steps/s ({:.0} MAV-steps/s)",

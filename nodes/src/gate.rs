@@ -1,0 +1,374 @@
+//! The sim's lockstep gate as a pure state machine: for each step, which MAVs the sim waits for,
+//! when it re-sends their state, when it gives up, and which commands the step then uses. The sim
+//! node only moves messages and the clock in and out (docs/topics.md, "Robustness", states these
+//! rules; each has a unit test below).
+//!
+//! - A flying MAV is waited for until its command for the current step arrives, `timeout` after the
+//!   step was published. Until then its state is re-sent every `resend`.
+//! - A MAV without a command at the deadline flies the default command (straight, no detonation)
+//!   for that step: a *substituted* command, counted per episode (an episode with any is not the
+//!   model's, and says so).
+//! - After `dropout_steps` such steps in a row, or at once when DDS knows no writer on its command
+//!   topic, the gate stops waiting for the MAV (*dropped*). This is remembered across episodes, so
+//!   a dead controller costs its timeouts once, not in every episode.
+//! - A dropped MAV is waited for again after any sign of life: a command of any stamp, or a writer
+//!   on its command topic appearing again.
+//! - Commands: only the current step's stamp counts (older ones answer re-sends; newer ones are
+//!   from another run and are noted); non-finite values are refused, values outside [-1, 1]
+//!   clamped; each with a note for the log.
+
+use std::time::{Duration, Instant};
+
+use mavteam_core::Command;
+use mavteam_msgs::builtin_interfaces::Time;
+use mavteam_msgs::mav_team_msgs::MavCommand;
+
+/// The gate's timing (the sim's parameters of the same names).
+#[derive(Debug, Clone, Copy)]
+pub struct GateSettings {
+    /// `lockstep_timeout_ms`.
+    pub timeout: Duration,
+    /// `resend_ms`.
+    pub resend: Duration,
+    /// `dropout_steps` (at least 1).
+    pub dropout_steps: u32,
+}
+
+/// Something the sim logs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Note {
+    /// Values outside [-1, 1] were clamped.
+    Clamped { mav: usize, what: String },
+    /// The command was refused.
+    Refused { mav: usize, why: String },
+    /// A stamp later than the current step: another run's (a restarted sim) or a broken clock.
+    Ahead { mav: usize, stamp: Time, step: Time },
+    /// No command within the timeout: the MAV flew the default command for `step`.
+    Missed { mav: usize, step: u32 },
+    /// The gate stopped waiting for the MAV after `missed` steps without a command.
+    Dropped { mav: usize, missed: u32 },
+    /// No writer on the MAV's command topic: not waited for.
+    Gone { mav: usize },
+    /// A dropped MAV showed life; it is waited for again.
+    Back { mav: usize },
+}
+
+/// Reject non-finite commands, clamp out-of-range ones. Returns the command and what was clamped.
+pub fn sanitise(c: &MavCommand) -> Result<(Command, Option<String>), String> {
+    let values = [("yaw", c.yaw), ("pitch", c.pitch), ("roll", c.roll)];
+    if let Some((name, v)) = values.iter().find(|(_, v)| !v.is_finite()) {
+        return Err(format!("{name} = {v} is not finite"));
+    }
+    let clamped: Vec<&str> = values.iter().filter(|(_, v)| v.abs() > 1.0).map(|(n, _)| *n).collect();
+    let cmd = Command { yaw: c.yaw.clamp(-1.0, 1.0), pitch: c.pitch.clamp(-1.0, 1.0), roll: c.roll.clamp(-1.0, 1.0), detonate: c.detonate };
+    let note = (!clamped.is_empty()).then(|| format!("{} outside [-1, 1], clamped", clamped.join(", ")));
+    Ok((cmd, note))
+}
+
+/// The lockstep gate of a team of `n` MAVs.
+#[derive(Debug)]
+pub struct Gate {
+    settings: GateSettings,
+    /// Steps in a row without a command, per MAV (reset by a command).
+    missed: Vec<u32>,
+    /// Not waited for (see the module doc); kept across episodes.
+    dropped: Vec<bool>,
+    /// A writer on the MAV's command topic, as DDS last reported it.
+    present: Vec<bool>,
+    /// The current step.
+    stamp: Time,
+    flying: Vec<bool>,
+    got: Vec<Option<Command>>,
+    deadline: Instant,
+    next_resend: Instant,
+    substituted: u32,
+    notes: Vec<Note>,
+}
+
+impl Gate {
+    pub fn new(n: usize, settings: GateSettings, now: Instant) -> Self {
+        let settings = GateSettings { dropout_steps: settings.dropout_steps.max(1), ..settings };
+        Gate {
+            settings,
+            missed: vec![0; n],
+            dropped: vec![false; n],
+            present: vec![true; n],
+            stamp: Time::default(),
+            flying: vec![false; n],
+            got: vec![None; n],
+            deadline: now,
+            next_resend: now,
+            substituted: 0,
+            notes: Vec::new(),
+        }
+    }
+
+    /// A new episode: its substituted-command count starts at 0 (who is dropped is remembered).
+    pub fn begin_episode(&mut self) {
+        self.substituted = 0;
+        self.missed.iter_mut().for_each(|m| *m = 0);
+    }
+
+    /// Step `stamp` was published at `now`; `flying[i]`: MAV i needs a command.
+    pub fn begin_step(&mut self, stamp: Time, flying: &[bool], now: Instant) {
+        self.stamp = stamp;
+        self.flying.clear();
+        self.flying.extend_from_slice(flying);
+        self.got.iter_mut().for_each(|g| *g = None);
+        self.deadline = now + self.settings.timeout;
+        self.next_resend = now + self.settings.resend;
+    }
+
+    /// A command from MAV `i` arrived (any stamp).
+    pub fn on_command(&mut self, i: usize, msg: &MavCommand) {
+        if i >= self.got.len() {
+            return;
+        }
+        if self.dropped[i] {
+            // Any answer, even to an old step, shows the controller is there again.
+            self.dropped[i] = false;
+            self.notes.push(Note::Back { mav: i });
+        }
+        if msg.header.stamp != self.stamp {
+            if msg.header.stamp > self.stamp {
+                self.notes.push(Note::Ahead { mav: i, stamp: msg.header.stamp, step: self.stamp });
+            }
+            return;
+        }
+        match sanitise(msg) {
+            Ok((cmd, note)) => {
+                if let Some(what) = note {
+                    self.notes.push(Note::Clamped { mav: i, what });
+                }
+                self.got[i] = Some(cmd);
+            }
+            Err(why) => self.notes.push(Note::Refused { mav: i, why }),
+        }
+    }
+
+    /// What DDS knows: `present[i]` is true when MAV i's command topic has a writer.
+    pub fn on_presence(&mut self, present: &[bool]) {
+        for (i, &p) in present.iter().enumerate().take(self.present.len()) {
+            if p == self.present[i] {
+                continue;
+            }
+            self.present[i] = p;
+            if !p && !self.dropped[i] {
+                self.dropped[i] = true;
+                self.notes.push(Note::Gone { mav: i });
+            } else if p && self.dropped[i] {
+                self.dropped[i] = false;
+                self.notes.push(Note::Back { mav: i });
+            }
+        }
+    }
+
+    /// The MAVs the current step still waits for.
+    pub fn waiting(&self) -> Vec<usize> {
+        (0..self.got.len()).filter(|&i| self.is_waiting(i)).collect()
+    }
+
+    fn is_waiting(&self, i: usize) -> bool {
+        self.flying[i] && self.got[i].is_none() && !self.dropped[i]
+    }
+
+    /// True when the step can go: every awaited command is in, or the deadline has passed.
+    pub fn ready(&self, now: Instant) -> bool {
+        now >= self.deadline || !(0..self.got.len()).any(|i| self.is_waiting(i))
+    }
+
+    /// When the node should look again (the next re-send or the deadline).
+    pub fn wake_at(&self) -> Instant {
+        self.deadline.min(self.next_resend)
+    }
+
+    /// The MAVs whose state is to be re-sent at `now` (empty before the re-send time).
+    pub fn due_resends(&mut self, now: Instant) -> Vec<usize> {
+        if now < self.next_resend {
+            return Vec::new();
+        }
+        self.next_resend = now + self.settings.resend;
+        self.waiting()
+    }
+
+    /// The commands the step uses: each flying MAV's own, or the default one (substituted, noted).
+    pub fn finish(&mut self, step: u32) -> Vec<Command> {
+        let mut commands = vec![Command::default(); self.got.len()];
+        for i in (0..self.got.len()).filter(|&i| self.flying[i]) {
+            match self.got[i] {
+                Some(c) => {
+                    commands[i] = c;
+                    self.missed[i] = 0;
+                }
+                None => {
+                    self.substituted += 1;
+                    self.missed[i] += 1;
+                    if !self.dropped[i] {
+                        self.notes.push(Note::Missed { mav: i, step });
+                        if self.missed[i] >= self.settings.dropout_steps {
+                            self.dropped[i] = true;
+                            self.notes.push(Note::Dropped { mav: i, missed: self.missed[i] });
+                        }
+                    }
+                }
+            }
+        }
+        commands
+    }
+
+    /// Commands of this episode's steps that were not the controllers' (lockstep: 0 = the model's).
+    pub fn substituted(&self) -> u32 {
+        self.substituted
+    }
+
+    /// The notes since the last call, oldest first.
+    pub fn take_notes(&mut self) -> Vec<Note> {
+        std::mem::take(&mut self.notes)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use mavteam_msgs::std_msgs::Header;
+
+    const SETTINGS: GateSettings = GateSettings { timeout: Duration::from_millis(1000), resend: Duration::from_millis(50), dropout_steps: 3 };
+
+    fn t(sec: i32) -> Time {
+        Time { sec, nanosec: 0 }
+    }
+    fn cmd(sec: i32, yaw: f64) -> MavCommand {
+        MavCommand { header: Header { stamp: t(sec), frame_id: String::new() }, yaw, pitch: 0.5, roll: -0.25, detonate: false, inputs_stale: false }
+    }
+
+    #[test]
+    fn the_step_goes_when_every_flying_mav_has_answered() {
+        let now = Instant::now();
+        let mut g = Gate::new(3, SETTINGS, now);
+        g.begin_step(t(1), &[true, true, false], now);
+        assert_eq!(g.waiting(), vec![0, 1], "a MAV that is not flying is not waited for");
+        g.on_command(1, &cmd(1, 0.25));
+        assert!(!g.ready(now));
+        g.on_command(0, &cmd(1, -0.5));
+        assert!(g.ready(now));
+        let c = g.finish(0);
+        assert_eq!((c[0].yaw, c[1].yaw, c[1].pitch, c[1].roll), (-0.5, 0.25, 0.5, -0.25));
+        assert_eq!(c[2], Command::default());
+        assert_eq!(g.substituted(), 0);
+        assert!(g.take_notes().is_empty());
+    }
+
+    #[test]
+    fn old_stamps_are_ignored_and_newer_ones_noted() {
+        let now = Instant::now();
+        let mut g = Gate::new(1, SETTINGS, now);
+        g.begin_step(t(5), &[true], now);
+        g.on_command(0, &cmd(4, 0.1));
+        assert_eq!(g.waiting(), vec![0], "a re-send's answer to step 4 does not answer step 5");
+        g.on_command(0, &cmd(9, 0.1));
+        assert_eq!(g.take_notes(), vec![Note::Ahead { mav: 0, stamp: t(9), step: t(5) }]);
+        assert_eq!(g.waiting(), vec![0]);
+        g.on_command(7, &cmd(5, 0.1));
+        assert!(g.take_notes().is_empty(), "no MAV 7: ignored");
+    }
+
+    #[test]
+    fn non_finite_commands_are_refused_and_large_ones_clamped() {
+        let now = Instant::now();
+        let mut g = Gate::new(2, SETTINGS, now);
+        g.begin_step(t(1), &[true, true], now);
+        g.on_command(0, &cmd(1, f64::NAN));
+        g.on_command(1, &MavCommand { roll: -3.0, ..cmd(1, 2.0) });
+        let notes = g.take_notes();
+        assert!(matches!(&notes[0], Note::Refused { mav: 0, why } if why.contains("yaw = NaN")), "{notes:?}");
+        assert!(matches!(&notes[1], Note::Clamped { mav: 1, what } if what == "yaw, roll outside [-1, 1], clamped"), "{notes:?}");
+        assert_eq!(g.waiting(), vec![0]);
+        let c = g.finish(0);
+        assert_eq!((c[1].yaw, c[1].roll), (1.0, -1.0));
+    }
+
+    #[test]
+    fn state_is_resent_every_resend_period_to_the_silent_only() {
+        let now = Instant::now();
+        let mut g = Gate::new(2, SETTINGS, now);
+        g.begin_step(t(1), &[true, true], now);
+        g.on_command(0, &cmd(1, 0.0));
+        assert!(g.due_resends(now + Duration::from_millis(49)).is_empty());
+        assert_eq!(g.wake_at(), now + Duration::from_millis(50));
+        assert_eq!(g.due_resends(now + Duration::from_millis(50)), vec![1]);
+        assert_eq!(g.wake_at(), now + Duration::from_millis(100));
+        assert!(g.due_resends(now + Duration::from_millis(60)).is_empty());
+    }
+
+    #[test]
+    fn after_the_timeout_the_default_command_is_flown_and_counted() {
+        let now = Instant::now();
+        let mut g = Gate::new(2, SETTINGS, now);
+        g.begin_episode();
+        g.begin_step(t(1), &[true, true], now);
+        g.on_command(0, &cmd(1, 0.3));
+        assert!(!g.ready(now + Duration::from_millis(999)));
+        assert!(g.ready(now + SETTINGS.timeout));
+        let c = g.finish(7);
+        assert_eq!(c[1], Command::default());
+        assert_eq!(g.substituted(), 1);
+        assert_eq!(g.take_notes(), vec![Note::Missed { mav: 1, step: 7 }]);
+        g.begin_episode();
+        assert_eq!(g.substituted(), 0, "counted per episode");
+    }
+
+    /// Dropped after `dropout_steps` misses in a row; the drop outlives the episode (a dead
+    /// controller costs its timeouts once); any command brings the MAV back.
+    #[test]
+    fn a_silent_mav_is_dropped_across_episodes_until_it_answers() {
+        let now = Instant::now();
+        let mut g = Gate::new(2, SETTINGS, now);
+        g.begin_episode();
+        for step in 0..3 {
+            g.begin_step(t(step), &[true, true], now);
+            g.on_command(0, &cmd(step, 0.0));
+            g.finish(step as u32);
+        }
+        let notes = g.take_notes();
+        assert_eq!(notes.last(), Some(&Note::Dropped { mav: 1, missed: 3 }), "{notes:?}");
+        g.begin_episode();
+        g.begin_step(t(10), &[true, true], now);
+        assert_eq!(g.waiting(), vec![0], "still dropped in the next episode");
+        g.on_command(0, &cmd(10, 0.0));
+        assert!(g.ready(now), "the step does not wait for the dropped MAV");
+        g.finish(0);
+        assert_eq!(g.substituted(), 1, "its default command is still counted");
+        assert!(g.take_notes().is_empty(), "no log line per step for a dropped MAV");
+        // The controller answers an old step: it is back, and waited for from now on.
+        g.on_command(1, &cmd(10, 0.0));
+        assert_eq!(g.take_notes(), vec![Note::Back { mav: 1 }]);
+        g.begin_step(t(11), &[true, true], now);
+        assert_eq!(g.waiting(), vec![0, 1]);
+    }
+
+    #[test]
+    fn a_mav_without_a_writer_is_not_waited_for_until_one_appears() {
+        let now = Instant::now();
+        let mut g = Gate::new(3, SETTINGS, now);
+        g.on_presence(&[true, false, true]);
+        assert_eq!(g.take_notes(), vec![Note::Gone { mav: 1 }]);
+        g.begin_step(t(1), &[true, true, true], now);
+        assert_eq!(g.waiting(), vec![0, 2]);
+        g.on_presence(&[true, false, true]);
+        assert!(g.take_notes().is_empty(), "only changes are news");
+        g.on_presence(&[true, true, true]);
+        assert_eq!(g.take_notes(), vec![Note::Back { mav: 1 }]);
+        assert_eq!(g.waiting(), vec![0, 1, 2]);
+    }
+
+    #[test]
+    fn a_mav_that_lands_is_no_longer_waited_for() {
+        let now = Instant::now();
+        let mut g = Gate::new(2, SETTINGS, now);
+        g.begin_step(t(1), &[true, false], now);
+        g.on_command(0, &cmd(1, 0.0));
+        assert!(g.ready(now));
+        assert_eq!(g.finish(0)[1], Command::default());
+        assert_eq!(g.substituted(), 0, "a MAV that is not flying needs no command");
+    }
+}
