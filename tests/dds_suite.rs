@@ -596,3 +596,18 @@ fn group_ctrl_c_stops_the_launcher_with_130() {
     assert!(!stderr.contains("before the run finished"), "{stderr}");
     assert_all_stopped(&kids, "after a group SIGINT");
 }
+
+/// `--help` prints the node's parameters and exits 0 without reading the ROS environment or opening
+/// DDS: a ROS_DOMAIN_ID that would make the node fail does not matter.
+#[test]
+fn help_never_touches_the_network() {
+    assert_private_network();
+    for (binary, parameter) in [("mav_sim", "lockstep_timeout_ms"), ("mav_controller", "genome_file"), ("target_tracker", "noise_std_gu")] {
+        let run = |args: &[&str]| command(&bin(binary), 139).env("ROS_DOMAIN_ID", "not-a-number").args(args).output().unwrap();
+        let help = run(&["--help"]);
+        let text = String::from_utf8_lossy(&help.stdout);
+        assert!(help.status.success() && text.contains(parameter) && text.contains("Usage:"), "{binary} --help: {text}");
+        let node = run(&[]);
+        assert!(!node.status.success() && String::from_utf8_lossy(&node.stderr).contains("ROS_DOMAIN_ID"), "{binary} without --help reads the environment");
+    }
+}

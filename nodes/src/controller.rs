@@ -24,6 +24,8 @@ use crate::convert::{self, header};
 use crate::inbox::{Event as InboxEvent, Inbox, Ready};
 use crate::ros::{qos_latched, qos_state, NodeSpec, RosNode};
 
+pub const ABOUT: &str = "mav_controller: one MAV's evolved neural controller. Answers each odometry with a MavCommand computed from the genome, the tracker's target broadcast and (for a sonar genome) its nine ranges.";
+
 pub fn spec() -> NodeSpec {
     NodeSpec {
         name: "mav_controller",

@@ -8,8 +8,8 @@
 //! - A MAV without a command at the deadline flies the default command (straight, no detonation)
 //!   for that step: a *substituted* command, counted per episode (an episode with any is not the
 //!   model's, and says so).
-//! - After `dropout_steps` such steps in a row, or at once when DDS knows no writer on its command
-//!   topic, the gate stops waiting for the MAV (*dropped*). This is remembered across episodes, so
+//! - After `dropout_steps` such steps in a row, or at once when the writer DDS had seen on its
+//!   command topic is gone, the gate stops waiting for the MAV (*dropped*). This is remembered across episodes, so
 //!   a dead controller costs its timeouts once, not in every episode.
 //! - A dropped MAV is waited for again after any sign of life: a command of any stamp, or a writer
 //!   on its command topic appearing again.
@@ -73,8 +73,9 @@ pub struct Gate {
     missed: Vec<u32>,
     /// Not waited for (see the module doc); kept across episodes.
     dropped: Vec<bool>,
-    /// A writer on the MAV's command topic, as DDS last reported it.
-    present: Vec<bool>,
+    /// A writer on the MAV's command topic, as DDS last reported it (`None`: never seen one, which
+    /// may be discovery still under way, not a controller gone).
+    present: Vec<Option<bool>>,
     /// The current step.
     stamp: Time,
     flying: Vec<bool>,
@@ -92,7 +93,7 @@ impl Gate {
             settings,
             missed: vec![0; n],
             dropped: vec![false; n],
-            present: vec![true; n],
+            present: vec![None; n],
             stamp: Time::default(),
             flying: vec![false; n],
             got: vec![None; n],
@@ -149,10 +150,11 @@ impl Gate {
     /// What DDS knows: `present[i]` is true when MAV i's command topic has a writer.
     pub fn on_presence(&mut self, present: &[bool]) {
         for (i, &p) in present.iter().enumerate().take(self.present.len()) {
-            if p == self.present[i] {
+            let was = self.present[i];
+            if was == Some(p) || was.is_none() && !p {
                 continue;
             }
-            self.present[i] = p;
+            self.present[i] = Some(p);
             if !p && !self.dropped[i] {
                 self.dropped[i] = true;
                 self.notes.push(Note::Gone { mav: i });
@@ -347,9 +349,13 @@ mod tests {
     }
 
     #[test]
-    fn a_mav_without_a_writer_is_not_waited_for_until_one_appears() {
+    fn a_mav_whose_writer_is_gone_is_not_waited_for_until_one_appears() {
         let now = Instant::now();
         let mut g = Gate::new(3, SETTINGS, now);
+        g.on_presence(&[true, false, true]);
+        assert!(g.take_notes().is_empty(), "never seen a writer: discovery may be under way");
+        g.on_presence(&[true, true, true]);
+        assert!(g.take_notes().is_empty());
         g.on_presence(&[true, false, true]);
         assert_eq!(g.take_notes(), vec![Note::Gone { mav: 1 }]);
         g.begin_step(t(1), &[true, true, true], now);

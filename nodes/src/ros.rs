@@ -396,13 +396,41 @@ pub fn spawn_forward<M: RosMessage>(
         .detach();
 }
 
-/// The whole `main()` of a node binary: build the node, run `body` with it on an executor until the
-/// body ends or SIGINT/SIGTERM arrives; any error goes to stderr as `BINARY: error: ...`, exit 1.
-pub fn node_main<Fut>(binary: &str, build: impl FnOnce() -> Result<RosNode>, body: impl FnOnce(RosNode, Arc<smol::Executor<'static>>) -> Fut)
-where
+/// `BINARY --help`: what the node is, its parameters with defaults, the ROS arguments it reads.
+pub fn help_text(binary: &str, about: &str, spec: &NodeSpec) -> String {
+    let mut t = format!("{about}\n\nUsage: {binary} [--help] [--ros-args [-r FROM:=TO] [-p NAME:=VALUE] [--params-file FILE] [--log-level LEVEL]]\n\n");
+    t += &format!("Node {}{}{} ({}), parameters (docs/parameters.md):\n", spec.namespace, if spec.namespace == "/" { "" } else { "/" }, spec.name, "rename with -r __node:=NAME, -r __ns:=/NS");
+    for (name, default) in &spec.parameters {
+        let fixed = if spec.read_only.contains(name) { ", read at start-up only" } else { "" };
+        t += &format!("  {name:<22} {} (default {default:?}{fixed})\n", type_label(default));
+    }
+    t += "  use_sim_time           a bool (default false): follow /clock\n\nEnvironment: ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE (LOCALHOST), ROS_LOCALHOST_ONLY.\n";
+    t
+}
+
+/// `-h` or `--help` among the arguments before `--ros-args`.
+fn wants_help(argv: &[String]) -> bool {
+    argv.iter().skip(1).take_while(|a| *a != "--ros-args").any(|a| a == "-h" || a == "--help")
+}
+
+/// The whole `main()` of a node binary: with `--help`, print [`help_text`] and exit 0 before reading
+/// the environment or opening DDS; else build the node from `spec`, run `body` with it on an
+/// executor until the body ends, SIGINT/SIGTERM arrives or a DDS thread dies; any error goes to
+/// stderr as `BINARY: error: ...`, exit 1.
+pub fn node_main<Fut>(
+    binary: &str,
+    about: &str,
+    spec: NodeSpec,
+    build: impl FnOnce(NodeSpec) -> Result<RosNode>,
+    body: impl FnOnce(RosNode, Arc<smol::Executor<'static>>) -> Fut,
+) where
     Fut: std::future::Future<Output = Result<()>> + Send + 'static,
 {
-    let result = build().and_then(|node| {
+    if wants_help(&std::env::args().collect::<Vec<_>>()) {
+        print!("{}", help_text(binary, about, &spec));
+        return;
+    }
+    let result = build(spec).and_then(|node| {
         let executor = Arc::new(smol::Executor::new());
         let dds_threads = thread_names(DDS_THREAD_PREFIX);
         let main = body(node, executor.clone());

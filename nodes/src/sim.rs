@@ -47,6 +47,8 @@ pub struct SimParams {
     pub publish_sonar: bool,
 }
 
+pub const ABOUT: &str = "mav_sim: the world of a MAV team. Steps it in lockstep with the controllers (default) or in real time, publishes odometry, battery, status, sonar ranges, /tf, /clock, markers and episode results.";
+
 pub fn spec() -> NodeSpec {
     NodeSpec {
         name: "mav_sim",

@@ -9,7 +9,9 @@ fn main() {
     let slot = pending.clone();
     node_main(
         "mav_controller",
-        || RosNode::new(controller::spec(), Some(controller::validator()), Some(controller::on_set(slot))),
+        controller::ABOUT,
+        controller::spec(),
+        |spec| RosNode::new(spec, Some(controller::validator()), Some(controller::on_set(slot))),
         |node, ex| controller::run(node, ex, pending),
     );
 }

@@ -26,6 +26,7 @@ async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> Resul
 }
 
 fn main() {
-    let spec = || NodeSpec { name: "mavteam_echo", namespace: "/", parameters: vec![], read_only: vec![] };
-    mavteam_nodes::ros::node_main("mavteam_echo", || RosNode::new(spec(), None, None), run);
+    let spec = NodeSpec { name: "mavteam_echo", namespace: "/", parameters: vec![], read_only: vec![] };
+    let about = "mavteam_echo: republishes every std_msgs/msg/Header from `ping` on `pong` (latency benchmark).";
+    mavteam_nodes::ros::node_main("mavteam_echo", about, spec, |spec| RosNode::new(spec, None, None), run);
 }
