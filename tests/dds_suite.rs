@@ -181,6 +181,22 @@ fn genome_swap_through_the_parameter_service() {
     }
     assert!(genome_info.try_next(Duration::from_millis(300)).is_none(), "no new genome info after a refusal");
 
+    // A refusal quoting a 70 kB architecture name is cut short, and the service still answers.
+    let huge = dir.0.join("huge.genome.json");
+    std::fs::write(&huge, std::fs::read_to_string(&pitch).unwrap().replace("paper3d-8in-4out", &"x".repeat(70_000))).unwrap();
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParameterValue::String(huge.display().to_string()));
+    assert!(!ok && reason.contains("huge.genome.json") && reason.contains("more bytes") && reason.len() <= 1100, "{} bytes: {}", reason.len(), &reason[..200]);
+    // A FIFO is refused at once (reading one would block the node).
+    let fifo = dir.0.join("fifo.genome.json");
+    let c_path = std::ffi::CString::new(fifo.display().to_string()).unwrap();
+    assert_eq!(unsafe { libc::mkfifo(c_path.as_ptr(), 0o600) }, 0);
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParameterValue::String(fifo.display().to_string()));
+    assert!(!ok && reason.contains("not a regular file"), "{reason}");
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParameterValue::String(yaw.display().to_string()));
+    assert!(ok, "the service still works: {reason}");
+    cmds.until(Duration::from_secs(10), "commands of the yaw genome again", |c| c.yaw == 1.0 && c.pitch == 0.0);
+    assert!(procs.log("mav_0").len() < 100_000, "the log does not echo the 70 kB name");
+
     let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "mav_id", ParameterValue::Integer(3));
     assert!(!ok && reason.contains("start-up"), "{reason}");
     let (ok, reason) = peer.set_parameter("/mav_sim", "seed", ParameterValue::Integer(3));

@@ -62,8 +62,9 @@ pub struct GenomeFile {
 /// A genome file that could not be used; the message names the file and the field.
 #[derive(Debug, thiserror::Error)]
 pub enum GenomeError {
-    #[error("{path}: cannot read: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    // The I/O error is part of the message, not a `source`: error chains would print it twice.
+    #[error("{path}: cannot read: {error}")]
+    Io { path: PathBuf, error: std::io::Error },
     #[error("{path}: {field}: {message}")]
     Invalid { path: PathBuf, field: String, message: String },
 }
@@ -85,9 +86,18 @@ impl GenomeFile {
         }
     }
 
-    /// Parse and validate; `path` is only used in error messages.
+    /// [`GenomeFile::from_json`] of a file's bytes, which must be UTF-8.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, GenomeError> {
+        let text = std::str::from_utf8(bytes)
+            .map_err(|_| GenomeError::Invalid { path: path.to_owned(), field: "(document)".into(), message: "not UTF-8 text".into() })?;
+        Self::from_json(text, path)
+    }
+
+    /// Parse and validate; `path` is only used in error messages (which quote at most 500 bytes of
+    /// the input).
     pub fn from_json(text: &str, path: &Path) -> Result<Self, GenomeError> {
-        let invalid = |field: &str, message: String| GenomeError::Invalid { path: path.to_owned(), field: field.to_owned(), message };
+        let invalid =
+            |field: &str, message: String| GenomeError::Invalid { path: path.to_owned(), field: field.to_owned(), message: crate::clip(&message, 500).into_owned() };
         let mut de = serde_json::Deserializer::from_str(text);
         let file: GenomeFile = serde_path_to_error::deserialize(&mut de).map_err(|e| {
             let field = e.path().to_string();
@@ -115,8 +125,8 @@ impl GenomeFile {
     }
 
     pub fn load(path: &Path) -> Result<Self, GenomeError> {
-        let text = std::fs::read_to_string(path).map_err(|source| GenomeError::Io { path: path.to_owned(), source })?;
-        Self::from_json(&text, path)
+        let bytes = crate::read_input(path).map_err(|error| GenomeError::Io { path: path.to_owned(), error })?;
+        Self::from_bytes(&bytes, path)
     }
 
     /// Pretty JSON with a trailing newline.
@@ -126,8 +136,11 @@ impl GenomeFile {
         s
     }
 
+    /// Write the file, after checking it as the loader will: a file this tool writes always loads.
     pub fn save(&self, path: &Path) -> Result<(), GenomeError> {
-        std::fs::write(path, self.to_json()).map_err(|source| GenomeError::Io { path: path.to_owned(), source })
+        let json = self.to_json();
+        Self::from_json(&json, path)?;
+        std::fs::write(path, json).map_err(|error| GenomeError::Io { path: path.to_owned(), error })
     }
 
     pub fn architecture(&self) -> Architecture {
@@ -203,5 +216,9 @@ mod tests {
         g.genes[5] = f64::INFINITY;
         // serde_json writes inf as null, which is not a number.
         assert!(reject(&g.to_json()).contains("genes[5]"));
+        // ... and never written.
+        let path = std::env::temp_dir().join(format!("mavteam-inf-{}.genome.json", std::process::id()));
+        assert!(g.save(&path).unwrap_err().to_string().contains("genes[5]"));
+        assert!(!path.exists());
     }
 }

@@ -44,8 +44,9 @@ pub use scenario::{load_settings, ScenarioSettings};
 pub enum ModelError {
     #[error("setting {field}: {message}")]
     Setting { field: String, message: String },
-    #[error("{path}: cannot read: {source}")]
-    Io { path: std::path::PathBuf, source: std::io::Error },
+    // The I/O error is part of the message, not a `source`: error chains would print it twice.
+    #[error("{path}: cannot read: {error}")]
+    Io { path: std::path::PathBuf, error: std::io::Error },
     #[error("{path}: {field}: {message}")]
     Parse { path: std::path::PathBuf, field: String, message: String },
 }
@@ -62,9 +63,41 @@ pub fn load_yaml<T: serde::de::DeserializeOwned>(path: &Path) -> Result<T, Model
     parse_yaml(&read_text(path)?, path)
 }
 
-/// A text file's content; the error names the file.
+/// The largest input file any binary reads (settings, worlds, genomes, parameter files), bytes.
+pub const MAX_INPUT_BYTES: u64 = 16 << 20;
+
+/// An input file's bytes: only a regular file (a FIFO would block the reader, `/dev/zero` never
+/// ends), at most [`MAX_INPUT_BYTES`].
+pub fn read_input(path: &Path) -> std::io::Result<Vec<u8>> {
+    use std::io::{Error, ErrorKind, Read};
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        let kind = if meta.is_dir() { "a directory" } else { "not a regular file (a FIFO, socket or device?)" };
+        return Err(Error::new(ErrorKind::InvalidInput, kind));
+    }
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)?.take(MAX_INPUT_BYTES + 1).read_to_end(&mut bytes)?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(Error::new(ErrorKind::InvalidData, format!("larger than {} MiB", MAX_INPUT_BYTES >> 20)));
+    }
+    Ok(bytes)
+}
+
+/// An input file's text ([`read_input`], UTF-8); the error names the file.
 pub fn read_text(path: &Path) -> Result<String, ModelError> {
-    std::fs::read_to_string(path).map_err(|source| ModelError::Io { path: path.to_owned(), source })
+    let io = |error| ModelError::Io { path: path.to_owned(), error };
+    let bytes = read_input(path).map_err(io)?;
+    String::from_utf8(bytes).map_err(|_| io(std::io::Error::new(std::io::ErrorKind::InvalidData, "not UTF-8 text")))
+}
+
+/// At most `max` bytes of `text` (cut at a character boundary), saying how much was left out:
+/// error messages quote their input, and an input can be megabytes.
+pub fn clip(text: &str, max: usize) -> std::borrow::Cow<'_, str> {
+    if text.len() <= max {
+        return text.into();
+    }
+    let cut = (0..=max).rev().find(|&i| text.is_char_boundary(i)).unwrap_or(0);
+    format!("{}... ({} more bytes)", &text[..cut], text.len() - cut).into()
 }
 
 /// Parse YAML text into `T`; `path` is only used in messages.
@@ -73,6 +106,62 @@ pub fn parse_yaml<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Re
     serde_path_to_error::deserialize(de).map_err(|e| {
         let field = e.path().to_string();
         let field = if field == "." { "(document)".to_string() } else { field };
-        ModelError::Parse { path: path.to_owned(), field, message: e.into_inner().to_string() }
+        // serde_yaml's messages may start with the path too.
+        let message = e.into_inner().to_string();
+        let message = message.strip_prefix(&format!("{field}: ")).map(str::to_string).unwrap_or(message);
+        ModelError::Parse { path: path.to_owned(), field, message: clip(&message, 500).into_owned() }
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Inputs that would block, never end or exhaust memory are refused with what they are; every
+    /// message says its cause once.
+    #[test]
+    fn only_regular_files_of_bounded_size_are_read() {
+        let dir = std::env::temp_dir().join(format!("mavteam-read-input-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let e = read_text(&dir).unwrap_err().to_string();
+        assert!(e.ends_with("cannot read: a directory"), "{e}");
+        let e = read_text(Path::new("/dev/zero")).unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+        let fifo = dir.join("fifo");
+        let status = std::process::Command::new("mkfifo").arg(&fifo).status().unwrap();
+        assert!(status.success());
+        assert!(read_text(&fifo).unwrap_err().to_string().contains("not a regular file"), "a FIFO is not opened (that would block)");
+        let big = dir.join("big.yaml");
+        std::fs::File::create(&big).unwrap().set_len(MAX_INPUT_BYTES + 1).unwrap();
+        assert!(read_text(&big).unwrap_err().to_string().contains("larger than 16 MiB"));
+        let missing = read_text(&dir.join("none")).unwrap_err().to_string();
+        assert_eq!(missing.matches("No such file").count(), 1, "{missing}");
+        std::fs::write(dir.join("ok.yaml"), "a: 1\n").unwrap();
+        assert_eq!(read_text(&dir.join("ok.yaml")).unwrap(), "a: 1\n");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn clip_cuts_at_a_character_boundary_and_says_how_much() {
+        assert_eq!(clip("short", 10), "short");
+        assert_eq!(clip("ééé", 3), "é... (4 more bytes)");
+        assert_eq!(clip(&"x".repeat(70_000), 5), "xxxxx... (69995 more bytes)");
+    }
+
+    #[test]
+    fn a_parse_error_names_its_field_once() {
+        #[derive(Debug, serde::Deserialize)]
+        #[allow(dead_code)]
+        struct S {
+            scenario: Inner,
+        }
+        #[derive(Debug, serde::Deserialize)]
+        #[allow(dead_code)]
+        struct Inner {
+            gray_code: crate::sensors::GrayCode,
+        }
+        let e = parse_yaml::<S>("scenario:\n  gray_code: bogus\n", Path::new("s.yaml")).unwrap_err().to_string();
+        assert_eq!(e.matches("scenario.gray_code").count(), 1, "{e}");
+        assert!(e.starts_with("s.yaml: scenario.gray_code: unknown variant `bogus`"), "{e}");
+    }
 }

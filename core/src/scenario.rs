@@ -12,6 +12,9 @@ use crate::sonar::{SonarSettings, Surroundings};
 use crate::worldmap::{Layout, WorldSetting};
 use crate::ModelError;
 
+/// The largest length (or speed per step) a scenario may set, GU: a million times the paper's arena.
+pub const MAX_LENGTH_GU: f64 = 1e9;
+
 /// Settings of the simulated world. YAML/JSON, unknown fields rejected.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -141,7 +144,8 @@ pub struct Scenario {
 }
 
 impl ScenarioSettings {
-    /// Check ranges; the error names the field and what was expected.
+    /// Check ranges; the error names the field and what was expected. Lengths are bounded by
+    /// [`MAX_LENGTH_GU`] so that positions, distances and fitness stay well inside f64's range.
     pub fn validate(&self) -> Result<(), ModelError> {
         if self.max_turn_deg.is_nan() || self.max_turn_deg > MAX_TURN_LIMIT_DEG {
             return Err(ModelError::setting("max_turn_deg", format!("expected at most {MAX_TURN_LIMIT_DEG} degrees per step, got {}", self.max_turn_deg)));
@@ -154,8 +158,8 @@ impl ScenarioSettings {
             ("max_turn_deg", self.max_turn_deg),
         ];
         for (field, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ModelError::setting(field, format!("expected a finite number > 0, got {v}")));
+            if !(v.is_finite() && v > 0.0 && v <= MAX_LENGTH_GU) {
+                return Err(ModelError::setting(field, format!("expected a number > 0 and <= {MAX_LENGTH_GU:e}, got {v}")));
             }
         }
         let non_negative = [
@@ -171,8 +175,8 @@ impl ScenarioSettings {
             ("target_clearance_gu", self.target_clearance_gu),
         ];
         for (field, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ModelError::setting(field, format!("expected a finite number >= 0, got {v}")));
+            if !(v.is_finite() && (0.0..=MAX_LENGTH_GU).contains(&v)) {
+                return Err(ModelError::setting(field, format!("expected 0..={MAX_LENGTH_GU:e}, got {v}")));
             }
         }
         if !(0.0..=1.0).contains(&self.target_area_fraction) {
@@ -424,5 +428,9 @@ mod tests {
         let bad = ScenarioSettings { max_turn_deg: 90.5, ..Default::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("max_turn_deg"));
         assert!(ScenarioSettings { max_turn_deg: 90.0, ..Default::default() }.validate().is_ok());
+        let bad = ScenarioSettings { arena_x_gu: 1e300, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("arena_x_gu"), "absurd lengths are refused");
+        let bad = ScenarioSettings { collision_distance_gu: 1e300, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("collision_distance_gu"));
     }
 }

@@ -150,7 +150,31 @@ impl EvolutionConfig {
     pub fn validate(&self) -> Result<(), ModelError> {
         self.scenario.validate()?;
         let g = &self.ga;
-        let produced = g.parents * g.offspring_per_parent + if g.keep_parents { g.parents } else { 0 };
+        // Sizes are bounded so that a typo (1e8) is an error naming the field, not an allocation
+        // failure: each bound is far above any run this tool is for.
+        for (field, v, max) in [
+            ("ga.population", g.population as u64, MAX_POPULATION),
+            ("ga.tests_per_team", g.tests_per_team as u64, MAX_TESTS_PER_TEAM),
+            ("ga.validation_episodes", g.validation_episodes as u64, MAX_VALIDATION_EPISODES),
+            ("ga.generations", g.generations as u64, MAX_GENERATIONS),
+            ("ga.replications", g.replications as u64, MAX_REPLICATIONS),
+        ] {
+            if !(1..=max).contains(&v) {
+                return Err(ModelError::setting(field, format!("expected 1..={max}, got {v}")));
+            }
+        }
+        let episodes = g.population as u64 * g.tests_per_team as u64;
+        if episodes > MAX_EPISODES_PER_GENERATION {
+            return Err(ModelError::setting(
+                "ga.tests_per_team",
+                format!("population x tests_per_team = {episodes} episodes per generation; expected at most {MAX_EPISODES_PER_GENERATION}"),
+            ));
+        }
+        let produced = g
+            .parents
+            .checked_mul(g.offspring_per_parent)
+            .and_then(|p| p.checked_add(if g.keep_parents { g.parents } else { 0 }))
+            .ok_or_else(|| ModelError::setting("ga.offspring_per_parent", format!("parents x offspring_per_parent overflows ({} x {})", g.parents, g.offspring_per_parent)))?;
         if g.parents == 0 || g.parents > g.population {
             return Err(ModelError::setting("ga.parents", format!("expected 1..=population ({}), got {}", g.population, g.parents)));
         }
@@ -160,15 +184,12 @@ impl EvolutionConfig {
                 format!("parents x offspring_per_parent (+ parents if keep_parents) must equal population {}, got {produced}", g.population),
             ));
         }
-        if g.tests_per_team == 0 || g.generations == 0 || g.replications == 0 {
-            return Err(ModelError::setting("ga.tests_per_team/generations/replications", "expected all > 0".into()));
-        }
         if !(0.0..=1.0).contains(&g.mutation_probability) {
             return Err(ModelError::setting("ga.mutation_probability", format!("expected 0..=1, got {}", g.mutation_probability)));
         }
         for (field, v) in [("ga.mutation_range", g.mutation_range), ("ga.init_range", g.init_range)] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(ModelError::setting(field, format!("expected a finite number >= 0, got {v}")));
+            if !(v.is_finite() && (0.0..=MAX_GENE_RANGE).contains(&v)) {
+                return Err(ModelError::setting(field, format!("expected 0..={MAX_GENE_RANGE}, got {v}")));
             }
         }
         if let Some(seed) = &g.seed_genome {
@@ -185,13 +206,11 @@ impl EvolutionConfig {
             ("fitness.success_bonus", self.fitness.success_bonus),
             ("fitness.exit_penalty", self.fitness.exit_penalty),
             ("fitness.crash_penalty", self.fitness.crash_penalty),
+            ("fitness.no_detonation_distance_gu", self.fitness.no_detonation_distance_gu),
         ] {
-            if !v.is_finite() {
-                return Err(ModelError::setting(field, format!("expected a finite number, got {v}")));
+            if !(v.is_finite() && v.abs() <= MAX_FITNESS_TERM) {
+                return Err(ModelError::setting(field, format!("expected a number within +-{MAX_FITNESS_TERM:e}, got {v}")));
             }
-        }
-        if !self.fitness.no_detonation_distance_gu.is_finite() {
-            return Err(ModelError::setting("fitness.no_detonation_distance_gu", "expected a finite number".into()));
         }
         Ok(())
     }
@@ -217,6 +236,18 @@ impl EvolutionConfig {
 /// Scenario settings from a file that is either a scenario settings file or a whole evolution config
 /// (then its `scenario` section is used, and its other sections must be valid too, so that no binary
 /// accepts a config that `mav-evolve evolve` refuses).
+/// Bounds of the GA's sizes (docs/evolution.md).
+pub const MAX_POPULATION: u64 = 100_000;
+pub const MAX_TESTS_PER_TEAM: u64 = 100_000;
+pub const MAX_EPISODES_PER_GENERATION: u64 = 10_000_000;
+pub const MAX_VALIDATION_EPISODES: u64 = 1_000_000;
+pub const MAX_GENERATIONS: u64 = 1_000_000;
+pub const MAX_REPLICATIONS: u64 = 10_000;
+/// `init_range` and `mutation_range`: genes stay finite over any number of generations.
+pub const MAX_GENE_RANGE: f64 = 1e6;
+/// Fitness bonuses, penalties and distances, |value|.
+pub const MAX_FITNESS_TERM: f64 = 1e9;
+
 pub fn load_scenario(path: &Path) -> Result<ScenarioSettings, ModelError> {
     let text = mavteam_core::read_text(path)?;
     if mavteam_core::scenario::is_evolution_config(&text, path)? {

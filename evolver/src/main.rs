@@ -213,7 +213,7 @@ impl IsaArg {
 fn main() {
     let cli = Cli::parse();
     if let Err(e) = run(cli) {
-        eprintln!("mav-evolve: error: {e:#}");
+        eprintln!("mav-evolve: error: {}", mavteam_core::clip(&format!("{e:#}"), 4000));
         std::process::exit(1);
     }
 }

@@ -276,3 +276,37 @@ fn bad_genomes_are_refused_with_file_and_field() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success() && err.contains("bad.yaml") && err.contains("team_sise"), "{err}");
 }
+
+/// Sizes a config can ask for are bounded (a typo must not abort on a failed allocation), products
+/// are checked, and values that would write non-finite genes or NaN figures are refused, each naming
+/// its field.
+#[test]
+fn absurd_sizes_and_ranges_are_refused_with_the_field() {
+    let t = TempDir::new("absurd");
+    for (replace, field) in [
+        ("population: 20", "ga.population"),
+        ("tests_per_team: 4", "ga.tests_per_team"),
+        ("validation_episodes: 20", "ga.validation_episodes"),
+        ("offspring_per_parent: 10", "ga.offspring_per_parent"),
+    ] {
+        let key = replace.split(':').next().unwrap();
+        for value in ["100000000", "4294967295", "0"] {
+            let value = if key == "offspring_per_parent" && value == "0" { "9223372036854775807" } else { value };
+            let cfg = t.0.join("absurd.yaml");
+            fs::write(&cfg, SMALL.replace(replace, &format!("{key}: {value}"))).unwrap();
+            let out = bin().args(["evolve", "--quiet", "--out"]).arg(t.0.join("run")).arg("--config").arg(&cfg).output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert_eq!(out.status.code(), Some(1), "{key}: {value}: {err}");
+            assert!(err.contains("absurd.yaml") || err.contains(field), "{key}: {value}: {err}");
+            assert!(err.contains(field), "{key}: {value} names {field}: {err}");
+        }
+    }
+    for extra in ["  init_range: 1.0e308\n", "  mutation_range: 1.0e308\n"] {
+        let cfg = t.0.join("range.yaml");
+        fs::write(&cfg, format!("{SMALL}{extra}")).unwrap();
+        let out = bin().args(["evolve", "--quiet", "--out"]).arg(t.0.join("run")).arg("--config").arg(&cfg).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success() && err.contains(extra.trim().split(':').next().unwrap()), "{err}");
+    }
+    assert!(!t.0.join("run").exists(), "nothing written for a refused config");
+}

@@ -51,9 +51,9 @@ pub struct LoadedGenome {
 
 /// Load and validate a genome file; the error names the file and the field.
 pub fn load_genome(path: &str) -> Result<LoadedGenome, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("{path}: cannot read: {e}"))?;
-    let text = String::from_utf8(bytes.clone()).map_err(|_| format!("{path}: not UTF-8 text"))?;
-    let file = GenomeFile::from_json(&text, Path::new(path)).map_err(|e| e.to_string())?;
+    let shown = mavteam_core::clip(path, 300);
+    let bytes = mavteam_core::read_input(Path::new(path)).map_err(|e| format!("{shown}: cannot read: {e}"))?;
+    let file = GenomeFile::from_bytes(&bytes, Path::new(shown.as_ref())).map_err(|e| e.to_string())?;
     let sha256 = Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect();
     Ok(LoadedGenome { path: path.to_string(), file, sha256 })
 }

@@ -33,6 +33,11 @@ pub fn qos_latched(depth: usize) -> QosProfile {
     qos_state().durability(Durability::TransientLocal).history(History::KeepLast { depth })
 }
 
+/// Longest refusal reason a parameter service replies with, bytes.
+pub const MAX_REASON_BYTES: usize = 1000;
+/// Longest log line, bytes (a message quoting a huge input is cut).
+pub const MAX_LOG_BYTES: usize = 4000;
+
 /// Log levels in rosout's numbering.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum Level {
@@ -119,6 +124,8 @@ impl Logger {
             return;
         }
         let stamp = self.clock.now();
+        let msg = mavteam_core::clip(msg, MAX_LOG_BYTES);
+        let msg = msg.as_ref();
         let label = match level {
             Level::Debug => "DEBUG",
             Level::Info => "INFO",
@@ -228,14 +235,19 @@ impl RosNode {
         let read_only = spec.read_only.clone();
         let node_label = name.clone();
         options = options.parameter_validator(Box::new(move |n, v| {
-            type_check(n, v)?;
-            if started_check.load(std::sync::atomic::Ordering::SeqCst) && read_only.contains(&n) {
-                return Err(format!("{n} is read at start-up only; restart {node_label} to change it"));
-            }
-            match &validator {
-                Some(f) => f(n, v),
-                None => Ok(()),
-            }
+            let check = || {
+                type_check(n, v)?;
+                if started_check.load(std::sync::atomic::Ordering::SeqCst) && read_only.contains(&n) {
+                    return Err(format!("{n} is read at start-up only; restart {node_label} to change it"));
+                }
+                match &validator {
+                    Some(f) => f(n, v),
+                    None => Ok(()),
+                }
+            };
+            // The reason goes back in the service reply: a long one (it may quote the input) must not
+            // make the reply too large to deliver.
+            check().map_err(|reason| mavteam_core::clip(&reason, MAX_REASON_BYTES).into_owned())
         }));
         let clock = SimClock::default();
         clock.use_sim_time.store(use_sim_time, std::sync::atomic::Ordering::Relaxed);
@@ -442,7 +454,7 @@ pub fn node_main<Fut>(
         })
     });
     if let Err(e) = result {
-        eprintln!("{binary}: error: {e:#}");
+        eprintln!("{binary}: error: {}", mavteam_core::clip(&format!("{e:#}"), MAX_LOG_BYTES));
         std::process::exit(1);
     }
 }

@@ -443,7 +443,7 @@ fn main() -> ExitCode {
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("mavteam: error: {e:#}");
+            eprintln!("mavteam: error: {}", mavteam_core::clip(&format!("{e:#}"), mavteam_nodes::ros::MAX_LOG_BYTES));
             ExitCode::from(2)
         }
     }
