@@ -321,19 +321,15 @@ impl Sim {
         self.last_commands = vec![None; n];
         self.episode_start = self.stamp();
         self.gate.begin_episode();
-        let period = Duration::from_nanos(self.params.step_period_ns());
-        let mut next_tick = Instant::now() + period;
+        let mut ticker = Ticker::new(Duration::from_nanos(self.params.step_period_ns()), Instant::now());
         self.node.logger.info(&format!("episode {episode} (seed {seed}) starts"));
         while !world.ended() {
             self.publish_state(&world, episode);
             let commands = match self.params.mode {
                 Mode::Lockstep => self.collect_lockstep(&world, episode).await,
                 Mode::Realtime => {
-                    smol::Timer::at(next_tick).await;
-                    next_tick += period;
-                    if Instant::now() > next_tick {
-                        next_tick = Instant::now() + period;
-                    }
+                    smol::Timer::at(ticker.next).await;
+                    ticker.tick(Instant::now());
                     self.collect_latest(&world)
                 }
             };
@@ -354,6 +350,9 @@ impl Sim {
             world.steps(),
             if world.progress.success { "target hit" } else { "no hit" }
         ));
+        if ticker.missed > 0 {
+            self.node.logger.warn(&format!("episode {episode}: {} real-time ticks missed (the sim was late and skipped them)", ticker.missed));
+        }
         if result.substituted_commands > 0 {
             self.node.logger.warn(&format!(
                 "episode {episode} (seed {seed}) is not the model's: {} commands were substituted for controllers that did not answer",
@@ -442,10 +441,51 @@ impl Sim {
     }
 }
 
+/// Real-time pacing: the next tick's time, and how many ticks were skipped because a step ended
+/// after the following tick was already due (never caught up in a burst).
+#[derive(Debug)]
+pub struct Ticker {
+    pub next: Instant,
+    period: Duration,
+    pub missed: u64,
+}
+
+impl Ticker {
+    pub fn new(period: Duration, now: Instant) -> Self {
+        Ticker { next: now + period, period, missed: 0 }
+    }
+
+    /// The tick at `self.next` was taken at `now`.
+    pub fn tick(&mut self, now: Instant) {
+        self.next += self.period;
+        if now > self.next {
+            let late = now.duration_since(self.next);
+            self.missed += 1 + (late.as_nanos() / self.period.as_nanos().max(1)) as u64;
+            self.next = now + self.period;
+        }
+    }
+}
+
 /// Value checks of parameter changes (the read-only list refuses the rest after start-up).
 pub fn validator() -> crate::ros::ParamCallback {
     Box::new(|name, value| match (name, value) {
         ("rate_hz", ParameterValue::Double(r)) if !(r.is_finite() && *r > 0.0) => Err(format!("rate_hz: expected > 0, got {r}")),
         _ => Ok(()),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn late_ticks_are_skipped_and_counted() {
+        let start = Instant::now();
+        let ms = Duration::from_millis;
+        let mut t = Ticker::new(ms(20), start);
+        t.tick(start + ms(21));
+        assert_eq!((t.next, t.missed), (start + ms(40), 0), "on time");
+        t.tick(start + ms(95));
+        assert_eq!((t.next, t.missed), (start + ms(115), 2), "ticks at 60 and 80 were skipped");
+    }
 }

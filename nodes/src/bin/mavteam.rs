@@ -64,7 +64,8 @@ struct RunArgs {
     seed: u64,
     #[arg(long, value_enum, default_value_t = Mode::Lockstep)]
     mode: Mode,
-    /// ROS parameter file passed to every node (after the shipped ones in params/).
+    /// ROS parameter file passed to every node (`--params-file`; the nodes' defaults are the values
+    /// in params/*.yaml, which document them).
     #[arg(long)]
     params_file: Option<PathBuf>,
     /// Print the children's log lines too (stderr, prefixed).
