@@ -248,6 +248,14 @@ fn wait_for_children(pid: u32, n: usize) -> Vec<u32> {
     }
 }
 
+/// The launcher's child that controls mav_1.
+fn controller_of_mav_1(kids: &[u32]) -> u32 {
+    *kids
+        .iter()
+        .find(|&&k| std::fs::read_to_string(format!("/proc/{k}/cmdline")).unwrap_or_default().contains("__ns:=/mav_1"))
+        .expect("the controller of mav_1 among the children")
+}
+
 fn wait_exit(child: &mut std::process::Child, within: Duration) -> std::process::ExitStatus {
     let deadline = Instant::now() + within;
     loop {
@@ -278,10 +286,7 @@ fn launcher_reports_a_crashed_child() {
     assert_private_network();
     let mut launcher = start_launcher(118);
     let kids = wait_for_children(launcher.id(), 4);
-    let controller = *kids
-        .iter()
-        .find(|&&k| std::fs::read_to_string(format!("/proc/{k}/cmdline")).unwrap_or_default().contains("__ns:=/mav_1"))
-        .expect("the controller of mav_1 among the children");
+    let controller = controller_of_mav_1(&kids);
     std::thread::sleep(Duration::from_millis(500));
     unsafe {
         libc::kill(controller as i32, libc::SIGKILL);
@@ -571,10 +576,7 @@ fn launcher_exits_3_when_an_episode_is_not_the_models() {
         .spawn()
         .unwrap();
     let kids = wait_for_children(launcher.id(), 4);
-    let controller = *kids
-        .iter()
-        .find(|&&k| std::fs::read_to_string(format!("/proc/{k}/cmdline")).unwrap_or_default().contains("__ns:=/mav_1"))
-        .expect("the controller of mav_1 among the children");
+    let controller = controller_of_mav_1(&kids);
     let mut lines = std::io::BufReader::new(launcher.stdout.take().unwrap()).lines();
     lines.next().expect("a first episode line").unwrap();
     pause_process(controller, Duration::from_millis(1000));
