@@ -100,8 +100,32 @@ pub fn clip(text: &str, max: usize) -> std::borrow::Cow<'_, str> {
     format!("{}... ({} more bytes)", &text[..cut], text.len() - cut).into()
 }
 
+/// Deepest `[`/`{` nesting a YAML input may have: the parser's time grows with the square of it
+/// (100 000 levels took 30 s), and no file of ours nests beyond a few.
+pub const MAX_YAML_FLOW_DEPTH: usize = 64;
+
+/// Refuse YAML nested deeper than [`MAX_YAML_FLOW_DEPTH`], before any parser sees it. Counted
+/// naively (brackets in strings too): over-counting only refuses absurd files sooner.
+pub fn check_yaml_depth(text: &str) -> Result<(), String> {
+    let mut depth = 0usize;
+    for (line, l) in text.lines().enumerate() {
+        for c in l.chars() {
+            match c {
+                '[' | '{' => depth += 1,
+                ']' | '}' => depth = depth.saturating_sub(1),
+                _ => {}
+            }
+            if depth > MAX_YAML_FLOW_DEPTH {
+                return Err(format!("[ and {{ nested deeper than {MAX_YAML_FLOW_DEPTH} levels at line {}", line + 1));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Parse YAML text into `T`; `path` is only used in messages.
 pub fn parse_yaml<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Result<T, ModelError> {
+    check_yaml_depth(text).map_err(|message| ModelError::Parse { path: path.to_owned(), field: "(document)".into(), message })?;
     let de = serde_yaml::Deserializer::from_str(text);
     serde_path_to_error::deserialize(de).map_err(|e| {
         let field = e.path().to_string();
@@ -146,6 +170,14 @@ mod tests {
         assert_eq!(clip("short", 10), "short");
         assert_eq!(clip("ééé", 3), "é... (4 more bytes)");
         assert_eq!(clip(&"x".repeat(70_000), 5), "xxxxx... (69995 more bytes)");
+    }
+
+    #[test]
+    fn deep_nesting_is_refused_at_once() {
+        let deep = format!("a: {}{}\n", "[".repeat(100_000), "]".repeat(100_000));
+        let e = parse_yaml::<serde_yaml::Value>(&deep, Path::new("d.yaml")).unwrap_err().to_string();
+        assert!(e.contains("nested deeper than 64 levels at line 1"), "{e}");
+        assert!(parse_yaml::<serde_yaml::Value>("a: [[1, 2], {b: [3]}]\n", Path::new("ok.yaml")).is_ok());
     }
 
     #[test]

@@ -365,8 +365,12 @@ pub fn is_evolution_config(text: &str, path: &std::path::Path) -> Result<bool, M
 /// level too), its world read relative to the file's folder, validated. Errors name the file and the
 /// field. The evolver validates a config's other sections itself.
 pub fn load_settings(path: &std::path::Path) -> Result<ScenarioSettings, ModelError> {
-    let text = crate::read_text(path)?;
-    let mut settings: ScenarioSettings = if is_evolution_config(&text, path)? {
+    settings_from_text(&crate::read_text(path)?, path)
+}
+
+/// [`load_settings`] of a file's text; `path` names it in errors and locates a world file.
+pub fn settings_from_text(text: &str, path: &std::path::Path) -> Result<ScenarioSettings, ModelError> {
+    let mut settings: ScenarioSettings = if is_evolution_config(text, path)? {
         #[derive(Deserialize)]
         #[serde(deny_unknown_fields)]
         struct Sections {
@@ -377,9 +381,9 @@ pub fn load_settings(path: &std::path::Path) -> Result<ScenarioSettings, ModelEr
             #[serde(default, rename = "ga")]
             _ga: serde_yaml::Value,
         }
-        crate::parse_yaml::<Sections>(&text, path)?.scenario
+        crate::parse_yaml::<Sections>(text, path)?.scenario
     } else {
-        crate::parse_yaml(&text, path)?
+        crate::parse_yaml(text, path)?
     };
     let in_file = |e: ModelError| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() };
     settings.resolve_world(path.parent().unwrap_or(std::path::Path::new("."))).map_err(in_file)?;

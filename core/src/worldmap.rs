@@ -100,6 +100,12 @@ pub struct WorldFile {
 /// arena.
 const CELL_GU: f64 = 20.0;
 
+/// Most buildings a world may have.
+pub const MAX_BUILDINGS: usize = 5000;
+/// How far (x and y, GU) a world's buildings may reach: indexing costs grid cells x buildings, so
+/// both are bounded (at most 250 000 cells; the paper's arena is 1000 x 750 GU).
+pub const MAX_WORLD_GU: f64 = 10_000.0;
+
 /// A resolved world: its buildings and the grid over them.
 #[derive(Debug, Clone)]
 pub struct WorldMap {
@@ -128,7 +134,8 @@ impl WorldMap {
         empty_map().clone()
     }
 
-    /// Index `file`'s buildings (geometry checked by [`WorldMap::check`]).
+    /// Index `file`'s buildings (geometry checked by [`WorldMap::check`]). A world beyond the bounds
+    /// ([`MAX_BUILDINGS`], [`MAX_WORLD_GU`]) is not indexed, at no cost: `check` refuses it.
     pub fn build(file: WorldFile, origin: String) -> WorldMap {
         let (mut max_x, mut max_y) = (0.0f64, 0.0f64);
         for b in &file.buildings {
@@ -136,10 +143,11 @@ impl WorldMap {
             max_x = max_x.max(hi[0]);
             max_y = max_y.max(hi[1]);
         }
-        let cells = |extent: f64| if file.buildings.is_empty() { 0 } else { (extent / CELL_GU).floor() as usize + 1 };
+        let indexable = file.buildings.len() <= MAX_BUILDINGS && max_x <= MAX_WORLD_GU && max_y <= MAX_WORLD_GU;
+        let cells = |extent: f64| if file.buildings.is_empty() || !indexable { 0 } else { (extent / CELL_GU).floor() as usize + 1 };
         let (cells_x, cells_y) = (cells(max_x), cells(max_y));
         let mut per_cell: Vec<Vec<u32>> = vec![Vec::new(); cells_x * cells_y];
-        for (i, b) in file.buildings.iter().enumerate() {
+        for (i, b) in file.buildings.iter().enumerate().filter(|_| cells_x * cells_y > 0) {
             let (lo, hi) = (b.min(), b.max());
             let (x0, x1) = (cell_of(lo[0], cells_x), cell_of(hi[0], cells_x));
             let (y0, y1) = (cell_of(lo[1], cells_y), cell_of(hi[1], cells_y));
@@ -283,6 +291,9 @@ impl WorldMap {
     /// Geometry checks against the arena: every size > 0 and finite, every building inside the arena
     /// box. Errors name the building (`buildings[i].size`).
     pub fn check(&self, arena: [f64; 3]) -> Result<(), String> {
+        if self.file.buildings.len() > MAX_BUILDINGS {
+            return Err(format!("buildings: {} of them; expected at most {MAX_BUILDINGS}", self.file.buildings.len()));
+        }
         for (i, b) in self.file.buildings.iter().enumerate() {
             if !b.centre.iter().all(|v| v.is_finite()) {
                 return Err(format!("buildings[{i}].centre: expected finite numbers, got {:?}", b.centre));
@@ -291,6 +302,9 @@ impl WorldMap {
                 return Err(format!("buildings[{i}].size: expected three finite numbers > 0, got {:?}", b.size));
             }
             let (lo, hi) = (b.min(), b.max());
+            if hi[0] > MAX_WORLD_GU || hi[1] > MAX_WORLD_GU {
+                return Err(format!("buildings[{i}]: reaches x {}, y {}; a world's buildings stay within {MAX_WORLD_GU} GU", hi[0], hi[1]));
+            }
             if lo[0] < 0.0 || lo[1] < 0.0 || hi[0] > arena[0] || hi[1] > arena[1] || hi[2] > arena[2] {
                 return Err(format!(
                     "buildings[{i}]: spans x {}..{}, y {}..{}, height {}: outside the arena 0..{} x 0..{} x 0..{} GU",

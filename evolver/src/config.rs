@@ -136,7 +136,13 @@ pub struct EvolutionConfig {
 impl EvolutionConfig {
     /// Read and validate a config file; its world is read relative to the file's folder.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        let mut config: EvolutionConfig = mavteam_core::load_yaml(path)?;
+        Self::from_text(&mavteam_core::read_text(path)?, path)
+    }
+
+    /// [`EvolutionConfig::load`] of a file's text; `path` names it in errors and locates the files
+    /// it refers to.
+    pub fn from_text(text: &str, path: &Path) -> Result<Self, ModelError> {
+        let mut config: EvolutionConfig = mavteam_core::parse_yaml(text, path)?;
         let in_file = |e: ModelError| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() };
         let base = path.parent().unwrap_or(Path::new("."));
         config.scenario.resolve_world(base).map_err(in_file)?;

@@ -383,6 +383,20 @@ impl RosNode {
     }
 }
 
+/// Decode a sample's serialized payload (the 4-byte encapsulation header, then the data) as a
+/// subscription of ours does: the header's representation must be one the CDR adapter supports,
+/// then the adapter decodes. Exposed for the fuzz tests, which feed it arbitrary bytes.
+pub fn decode_sample<M: RosMessage>(payload: &[u8]) -> std::result::Result<M, String> {
+    use rustdds::no_key::DeserializerAdapter;
+    use rustdds::CDRDeserializerAdapter;
+    let sample = rustdds::SerializedPayload::from_bytes(&rustdds::bytes::Bytes::copy_from_slice(payload)).map_err(|e| e.to_string())?;
+    let encoding = <CDRDeserializerAdapter<M> as DeserializerAdapter<M>>::supported_encodings()
+        .iter()
+        .find(|r| **r == sample.representation_identifier)
+        .ok_or_else(|| format!("unsupported representation {:?}", sample.representation_identifier))?;
+    CDRDeserializerAdapter::<M>::from_bytes(&sample.value, *encoding).map_err(|e| e.to_string())
+}
+
 /// Hand every message of `sub` to `on_message` from a task on `executor`, until it returns false;
 /// messages that do not decode go to `on_error` (with what was wrong) and are dropped.
 pub fn spawn_forward<M: RosMessage>(

@@ -62,6 +62,7 @@ impl ParamValue {
 
     /// `-p name:=value`: the value is read as YAML, as ROS does (`1` int, `1.0` double, `true`).
     pub fn parse_cli(text: &str) -> Result<Self, String> {
+        mavteam_core::check_yaml_depth(text)?;
         let yaml: serde_yaml::Value = serde_yaml::from_str(text).unwrap_or_else(|_| serde_yaml::Value::String(text.to_string()));
         match yaml {
             serde_yaml::Value::Null => Ok(ParamValue::String(text.to_string())),
@@ -173,6 +174,7 @@ fn key_matches(key: &str, namespace: &str, name: &str) -> bool {
 pub fn params_from_file(path: &Path, namespace: &str, name: &str) -> Result<Vec<(String, ParamValue)>, RosArgsError> {
     let err = |message: String| RosArgsError::ParamsFile { path: path.to_owned(), message };
     let text = mavteam_core::read_input(path).map_err(|e| err(format!("cannot read: {e}"))).and_then(|b| String::from_utf8(b).map_err(|_| err("not UTF-8 text".into())))?;
+    mavteam_core::check_yaml_depth(&text).map_err(err)?;
     let doc: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| err(format!("not YAML: {e}")))?;
     let sections = doc.as_mapping().ok_or_else(|| err("expected a mapping of node names to `ros__parameters:`".into()))?;
     let mut out = Vec::new();
