@@ -629,3 +629,78 @@ fn help_never_touches_the_network() {
         assert!(!node.status.success() && String::from_utf8_lossy(&node.stderr).contains("ROS_DOMAIN_ID"), "{binary} without --help reads the environment");
     }
 }
+
+/// The sim's episode results so far, from its stdout (one EpisodeResult JSON line each).
+fn sim_results(procs: &Procs, tag: &str) -> Vec<EpisodeResult> {
+    procs.log(tag).lines().filter_map(|l| serde_json::from_str(l).ok()).collect()
+}
+
+/// Two hosts on a bad link (5% of frames lost each way, 20 ms delay; a relay of ours, seeded):
+/// sim and tracker on one, the controllers on the other. Lockstep still equals offline.
+#[test]
+fn lockstep_over_a_lossy_link_between_two_hosts_equals_offline() {
+    let link = TwoHosts::new(0.05, Duration::from_millis(20), 7);
+    let genome = default_genome();
+    let mut procs = Procs::new(140);
+    let g = format!("genome_file:={}", genome.display());
+    procs.start_in(link.host(0), "mav_sim", "mav_sim", &["-p", "team_size:=2", "-p", "episodes:=3", "-p", "seed:=70"]);
+    procs.start_in(link.host(0), "target_tracker", "target_tracker", &[]);
+    for i in 0..2 {
+        let ns = format!("__ns:=/mav_{i}");
+        procs.start_in(link.host(1), &format!("mav_{i}"), "mav_controller", &["-r", &ns, "-p", &g]);
+    }
+    let deadline = Instant::now() + Duration::from_secs(240);
+    let results = loop {
+        let r = sim_results(&procs, "mav_sim");
+        if r.len() == 3 {
+            break r;
+        }
+        assert!(Instant::now() < deadline, "3 episodes over the lossy link within 240 s; got {}", r.len());
+        std::thread::sleep(Duration::from_millis(200));
+    };
+    let (copied, dropped) = *link.counts.lock().unwrap();
+    eprintln!("lossy link: {copied} frames copied, {dropped} dropped");
+    assert!(dropped > 0 && copied > 20 * dropped / 2, "the link lost frames: {copied} copied, {dropped} dropped");
+    for r in results {
+        assert_eq!(r.substituted_commands, 0, "seed {}: every command crossed the link in time", r.seed);
+        assert_eq!(serde_json::to_string(&outcome_of(&r)).unwrap(), offline_json(&genome, 2, r.seed), "seed {} across the lossy link", r.seed);
+    }
+}
+
+/// Measurement, not a check (run with `--ignored --nocapture`; figures in docs/reliability.md): real
+/// time at 50 Hz across the two-host link, clean and lossy, against offline on the same seeds.
+#[test]
+#[ignore]
+fn realtime_over_a_lossy_link_measured() {
+    let genome = default_genome();
+    let episodes = 10;
+    for (k, (loss, delay_ms)) in [(0.0, 0u64), (0.05, 20)].into_iter().enumerate() {
+        let link = TwoHosts::new(loss, Duration::from_millis(delay_ms), 7);
+        let mut procs = Procs::new(141 + k as u16);
+        let g = format!("genome_file:={}", genome.display());
+        let e = format!("episodes:={episodes}");
+        procs.start_in(link.host(0), "mav_sim", "mav_sim", &["-p", "team_size:=2", "-p", &e, "-p", "seed:=80", "-p", "mode:=realtime"]);
+        procs.start_in(link.host(0), "target_tracker", "target_tracker", &[]);
+        for i in 0..2 {
+            let ns = format!("__ns:=/mav_{i}");
+            procs.start_in(link.host(1), &format!("mav_{i}"), "mav_controller", &["-r", &ns, "-p", &g, "-p", "wait_for_target:=false"]);
+        }
+        let deadline = Instant::now() + Duration::from_secs(600);
+        let results = loop {
+            let r = sim_results(&procs, "mav_sim");
+            if r.len() == episodes {
+                break r;
+            }
+            assert!(Instant::now() < deadline, "episodes in real time");
+            std::thread::sleep(Duration::from_millis(500));
+        };
+        let hits = results.iter().filter(|r| r.success).count();
+        let same = results.iter().filter(|r| serde_json::to_string(&outcome_of(r)).unwrap() == offline_json(&genome, 2, r.seed)).count();
+        let offline_hits = results.iter().filter(|r| offline_json(&genome, 2, r.seed).contains("\"success\":true")).count();
+        let (copied, dropped) = *link.counts.lock().unwrap();
+        eprintln!(
+            "real time, loss {loss}, delay {delay_ms} ms: {hits}/{episodes} hits (offline {offline_hits}/{episodes}), {same} episodes equal to offline, mean steps {:.1}; {copied} frames copied, {dropped} dropped",
+            results.iter().map(|r| r.steps as f64).sum::<f64>() / episodes as f64
+        );
+    }
+}

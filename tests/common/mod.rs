@@ -294,3 +294,179 @@ impl Peer {
         })
     }
 }
+
+/// Two network namespaces ("hosts"), each with loopback and one TAP interface, joined by a relay of
+/// ours in this process that copies Ethernet frames between the two TAPs with seeded loss and
+/// delay (this kernel has no `netem`). Nothing else is attached to the TAPs, so no packet can leave
+/// the machine. Processes are started in a host with [`Procs::start_in`].
+pub struct TwoHosts {
+    /// Holder processes whose network namespaces are the hosts.
+    holders: Vec<Child>,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    relay: Vec<std::thread::JoinHandle<()>>,
+    /// Frames copied and dropped, both directions.
+    pub counts: Arc<std::sync::Mutex<(u64, u64)>>,
+}
+
+/// Open a TAP device named `name` in the network namespace of `pid` (from a thread that joins it).
+fn open_tap(pid: u32, name: &str) -> File {
+    let (pid, name) = (pid, name.to_string());
+    std::thread::spawn(move || unsafe {
+        let ns = File::open(format!("/proc/{pid}/ns/net")).unwrap();
+        assert_eq!(libc::setns(std::os::fd::AsRawFd::as_raw_fd(&ns), libc::CLONE_NEWNET), 0, "setns: {}", std::io::Error::last_os_error());
+        let tun = std::fs::OpenOptions::new().read(true).write(true).open("/dev/net/tun").expect("/dev/net/tun");
+        #[repr(C)]
+        struct IfReq {
+            name: [u8; 16],
+            flags: libc::c_short,
+            _pad: [u8; 22],
+        }
+        let mut req = IfReq { name: [0; 16], flags: (libc::IFF_TAP | libc::IFF_NO_PI) as libc::c_short, _pad: [0; 22] };
+        req.name[..name.len()].copy_from_slice(name.as_bytes());
+        const TUNSETIFF: libc::c_ulong = 0x4004_54ca;
+        assert_eq!(libc::ioctl(std::os::fd::AsRawFd::as_raw_fd(&tun), TUNSETIFF, &mut req), 0, "TUNSETIFF: {}", std::io::Error::last_os_error());
+        tun
+    })
+    .join()
+    .unwrap()
+}
+
+fn in_ns(pid: u32, script: &str) {
+    let status = Command::new("nsenter").args(["-t", &pid.to_string(), "-n", "sh", "-ec", script]).status().expect("nsenter");
+    assert!(status.success(), "in namespace of {pid}: {script}");
+}
+
+impl TwoHosts {
+    /// Hosts 10.88.0.1 and 10.88.0.2 on one link; each frame is dropped with `loss` and delivered
+    /// `delay` after it was sent, in order (seeded: the same frames drop in every run of a sequence).
+    pub fn new(loss: f64, delay: Duration, seed: u64) -> Self {
+        assert_private_network();
+        let mut holders = Vec::new();
+        for _ in 0..2 {
+            let mut cmd = Command::new("unshare");
+            cmd.args(["--net", "sleep", "3600"]).stdin(Stdio::null());
+            unsafe {
+                use std::os::unix::process::CommandExt;
+                cmd.pre_exec(|| {
+                    libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL);
+                    Ok(())
+                });
+            }
+            holders.push(cmd.spawn().expect("unshare --net"));
+        }
+        // unshare has entered its namespace once its ns link differs from ours.
+        let ours = std::fs::read_link("/proc/self/ns/net").unwrap();
+        for h in &holders {
+            let deadline = Instant::now() + Duration::from_secs(5);
+            while std::fs::read_link(format!("/proc/{}/ns/net", h.id())).map(|l| l == ours).unwrap_or(true) {
+                assert!(Instant::now() < deadline, "the host namespace did not appear");
+                std::thread::sleep(Duration::from_millis(10));
+            }
+        }
+        let taps: Vec<File> = holders.iter().map(|h| open_tap(h.id(), "mtap0")).collect();
+        for (k, h) in holders.iter().enumerate() {
+            in_ns(
+                h.id(),
+                &format!(
+                    "ip link set lo up; ip link set lo multicast on; ip addr add 10.88.0.{}/24 dev mtap0; ip link set mtap0 multicast on; ip link set mtap0 up; ip route add 224.0.0.0/4 dev mtap0",
+                    k + 1
+                ),
+            );
+        }
+        let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let counts = Arc::new(std::sync::Mutex::new((0, 0)));
+        let mut relay = Vec::new();
+        for (dir, (from, to)) in [(0u64, (0, 1)), (1, (1, 0))] {
+            let reader = taps[from].try_clone().unwrap();
+            let writer = taps[to].try_clone().unwrap();
+            let (stop, counts) = (stop.clone(), counts.clone());
+            relay.push(std::thread::spawn(move || relay_frames(reader, writer, loss, delay, seed.wrapping_add(dir), stop, counts)));
+        }
+        TwoHosts { holders, stop, relay, counts }
+    }
+
+    /// The pid whose network namespace is host `k` (0 or 1).
+    pub fn host(&self, k: usize) -> u32 {
+        self.holders[k].id()
+    }
+}
+
+/// Copy frames from `reader` to `writer`: each dropped with probability `loss`, the rest written
+/// `delay` after they were read, in order.
+fn relay_frames(
+    reader: File,
+    writer: File,
+    loss: f64,
+    delay: Duration,
+    seed: u64,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+    counts: Arc<std::sync::Mutex<(u64, u64)>>,
+) {
+    use rand::{Rng, SeedableRng};
+    use std::io::{Read, Write};
+    let (tx, rx) = std::sync::mpsc::channel::<(Instant, Vec<u8>)>();
+    let writer_stop = stop.clone();
+    let delivery = std::thread::spawn(move || {
+        let mut writer = writer;
+        while let Ok((due, frame)) = rx.recv() {
+            if writer_stop.load(std::sync::atomic::Ordering::Relaxed) {
+                return;
+            }
+            std::thread::sleep(due.saturating_duration_since(Instant::now()));
+            let _ = writer.write_all(&frame);
+        }
+    });
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut reader = reader;
+    let fd = std::os::fd::AsRawFd::as_raw_fd(&reader);
+    let mut buf = vec![0u8; 65536];
+    while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+        // Wait at most 100 ms so that the thread notices `stop`.
+        let mut poll = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+        if unsafe { libc::poll(&mut poll, 1, 100) } <= 0 {
+            continue;
+        }
+        let Ok(n) = reader.read(&mut buf) else { break };
+        let dropped = rng.random::<f64>() < loss;
+        if let Ok(mut c) = counts.lock() {
+            if dropped {
+                c.1 += 1;
+            } else {
+                c.0 += 1;
+            }
+        }
+        if !dropped && tx.send((Instant::now() + delay, buf[..n].to_vec())).is_err() {
+            break;
+        }
+    }
+    drop(tx);
+    let _ = delivery.join();
+}
+
+impl Drop for TwoHosts {
+    fn drop(&mut self) {
+        self.stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        for h in &mut self.holders {
+            let _ = h.kill();
+            let _ = h.wait();
+        }
+        for r in self.relay.drain(..) {
+            let _ = r.join();
+        }
+    }
+}
+
+impl Procs {
+    /// [`Procs::start`] inside the network namespace of `host` (a [`TwoHosts::host`]), discovering
+    /// over its link (not loopback only).
+    pub fn start_in(&mut self, host: u32, tag: &str, binary: &str, ros_args: &[&str]) -> u32 {
+        let log = File::create(self.logs.join(format!("{tag}.log"))).unwrap();
+        let mut cmd = command(Path::new("nsenter"), self.domain);
+        cmd.env("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET").args(["-t", &host.to_string(), "-n", "--"]).arg(bin(binary));
+        cmd.arg("--ros-args").args(ros_args).stdout(log.try_clone().unwrap()).stderr(log);
+        let child = cmd.spawn().unwrap_or_else(|e| panic!("starting {binary} in host {host}: {e}"));
+        let pid = child.id();
+        self.children.push((tag.to_string(), child));
+        pid
+    }
+}

@@ -42,6 +42,12 @@ enum Cmd {
         episodes: u32,
         #[arg(long, default_value = "params/genomes/default.genome.json")]
         genome: PathBuf,
+        /// Instead: a real-time soak of this many seconds (lost ticks, tick p99, RSS per process).
+        #[arg(long)]
+        soak_s: Option<f64>,
+        /// Team size of the soak.
+        #[arg(long, default_value_t = 16)]
+        team_size: usize,
     },
 }
 
@@ -374,63 +380,139 @@ fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
         ))?;
     }
     // Real time at 50 Hz: arrival times of /clock at a subscriber in this process.
-    let spec = mavteam_nodes::ros::NodeSpec { name: "mavteam_bench", namespace: "/", parameters: vec![], read_only: vec![] };
-    let mut peer = mavteam_nodes::ros::RosNode::with_args(
-        spec,
-        vec!["mavteam".into()],
-        mavteam_nodes::ros_args::domain_id_from_env()?,
-        mavteam_nodes::ros_args::localhost_only_from_env(),
-        None,
-        None,
-    )?;
-    let executor = Arc::new(smol::Executor::new());
-    peer.spawn_background(&executor)?;
-    let clock = peer.subscribe::<mavteam_msgs::rosgraph_msgs::Clock>("/clock", mavteam_nodes::ros::qos_state())?;
-    let arrivals = Arc::new(std::sync::Mutex::new(Vec::new()));
-    let sink = arrivals.clone();
-    mavteam_nodes::ros::spawn_forward(
-        &executor,
-        clock,
-        move |c: mavteam_msgs::rosgraph_msgs::Clock| {
-            if let Ok(mut v) = sink.lock() {
-                v.push((std::time::Instant::now(), c.clock));
-            }
-            true
-        },
-        |e| eprintln!("/clock: malformed message dropped: {e}"),
-    );
-    let ex = executor.clone();
-    std::thread::spawn(move || smol::block_on(ex.run(futures::future::pending::<()>())));
+    let probe = ClockProbe::start()?;
     let a = RunArgs { genome, team_size: Some(4), episodes: 2, mode: Mode::Realtime, ..RunArgs::default() };
     let suite = launch(&a)?;
     collect_episodes(&suite, 2, &stop)?;
     drop(suite);
-    let v = arrivals.lock().map_err(|_| anyhow::anyhow!("lock"))?.clone();
-    // One arrival per distinct stamp (the sim publishes /clock once per tick).
-    let mut ticks: Vec<std::time::Instant> = Vec::new();
-    let mut last = None;
-    for (t, stamp) in v {
-        if Some(stamp) != last {
-            ticks.push(t);
-            last = Some(stamp);
+    let t = TickStats::of(&probe.ticks_since(None), 20.0)?;
+    out(&format!("real time, 4 MAVs at 50 Hz (target 20 ms), {}", t.line()))?;
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Arrival times of `/clock` at a subscriber in this process, one per distinct stamp (the sim
+/// publishes /clock once per tick).
+struct ClockProbe {
+    arrivals: Arc<std::sync::Mutex<Vec<(std::time::Instant, mavteam_msgs::builtin_interfaces::Time)>>>,
+    _node: mavteam_nodes::ros::RosNode,
+}
+
+impl ClockProbe {
+    fn start() -> Result<Self> {
+        let spec = mavteam_nodes::ros::NodeSpec { name: "mavteam_bench", namespace: "/", parameters: vec![], read_only: vec![] };
+        let mut node = mavteam_nodes::ros::RosNode::with_args(
+            spec,
+            vec!["mavteam".into()],
+            mavteam_nodes::ros_args::domain_id_from_env()?,
+            mavteam_nodes::ros_args::localhost_only_from_env(),
+            None,
+            None,
+        )?;
+        let executor = Arc::new(smol::Executor::new());
+        node.spawn_background(&executor)?;
+        let clock = node.subscribe::<mavteam_msgs::rosgraph_msgs::Clock>("/clock", mavteam_nodes::ros::qos_state())?;
+        let arrivals = Arc::new(std::sync::Mutex::new(Vec::new()));
+        let sink = arrivals.clone();
+        mavteam_nodes::ros::spawn_forward(
+            &executor,
+            clock,
+            move |c: mavteam_msgs::rosgraph_msgs::Clock| {
+                if let Ok(mut v) = sink.lock() {
+                    if v.last().is_none_or(|(_, last)| *last != c.clock) {
+                        v.push((std::time::Instant::now(), c.clock));
+                    }
+                }
+                true
+            },
+            |e| eprintln!("/clock: malformed message dropped: {e}"),
+        );
+        std::thread::spawn(move || smol::block_on(executor.run(futures::future::pending::<()>())));
+        Ok(ClockProbe { arrivals, _node: node })
+    }
+
+    /// Tick arrival times (after `since`, if given).
+    fn ticks_since(&self, since: Option<std::time::Instant>) -> Vec<std::time::Instant> {
+        let v = self.arrivals.lock().map(|v| v.clone()).unwrap_or_default();
+        v.into_iter().map(|(t, _)| t).filter(|t| since.is_none_or(|s| *t >= s)).collect()
+    }
+}
+
+/// Tick intervals at a subscriber: their distribution, and ticks lost (an interval of k periods
+/// stands for k - 1 lost ticks, k rounded).
+struct TickStats {
+    sorted_ms: Vec<f64>,
+    lost: u64,
+}
+
+impl TickStats {
+    fn of(ticks: &[std::time::Instant], period_ms: f64) -> Result<Self> {
+        let mut sorted_ms: Vec<f64> = ticks.windows(2).map(|w| w[1].duration_since(w[0]).as_secs_f64() * 1e3).collect();
+        if sorted_ms.len() < 10 {
+            bail!("only {} /clock ticks seen in real time", ticks.len());
         }
+        let lost = sorted_ms.iter().map(|d| ((d / period_ms).round() as u64).saturating_sub(1)).sum();
+        sorted_ms.sort_by(f64::total_cmp);
+        Ok(TickStats { sorted_ms, lost })
     }
-    let mut intervals: Vec<f64> = ticks.windows(2).map(|w| w[1].duration_since(w[0]).as_secs_f64() * 1e3).collect();
-    if intervals.len() < 10 {
-        bail!("only {} /clock ticks seen in real time", ticks.len());
+
+    fn quantile(&self, q: f64) -> f64 {
+        self.sorted_ms[((self.sorted_ms.len() - 1) as f64 * q).round() as usize]
     }
-    intervals.sort_by(f64::total_cmp);
-    let n = intervals.len();
-    let mean = intervals.iter().sum::<f64>() / n as f64;
-    let sd = (intervals.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64).sqrt();
-    let p = |q: f64| intervals[((n - 1) as f64 * q).round() as usize];
-    out(&format!(
-        "real time, 4 MAVs at 50 Hz (target 20 ms), {n} tick intervals at a /clock subscriber: mean {mean:.3} ms, sd {sd:.3} ms, p1 {:.3} ms, median {:.3} ms, p99 {:.3} ms, max {:.3} ms",
-        p(0.01),
-        p(0.5),
-        p(0.99),
-        intervals[n - 1]
-    ))?;
+
+    fn line(&self) -> String {
+        let v = &self.sorted_ms;
+        let n = v.len();
+        let mean = v.iter().sum::<f64>() / n as f64;
+        let sd = (v.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / n as f64).sqrt();
+        format!(
+            "{n} tick intervals at a /clock subscriber: mean {mean:.3} ms, sd {sd:.3} ms, p1 {:.3} ms, median {:.3} ms, p99 {:.3} ms, max {:.3} ms, lost ticks {}",
+            self.quantile(0.01),
+            self.quantile(0.5),
+            self.quantile(0.99),
+            v[n - 1],
+            self.lost
+        )
+    }
+}
+
+/// Resident memory of a process, kB (VmRSS).
+fn rss_kb(pid: u32) -> Option<u64> {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).ok()?;
+    status.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+}
+
+/// Real time at 50 Hz for `seconds` (after 5 s of warm-up) with `team_size` MAVs: tick intervals and
+/// lost ticks at a /clock subscriber, and every process's RSS at the start and the end.
+fn soak(seconds: f64, team_size: usize, genome: PathBuf) -> Result<ExitCode> {
+    let stop = install_stop_flag()?;
+    let probe = ClockProbe::start()?;
+    let a = RunArgs { genome, team_size: Some(team_size), episodes: u32::MAX, mode: Mode::Realtime, ..RunArgs::default() };
+    let suite = launch(&a)?;
+    let wait = |d: Duration| -> Result<()> {
+        let end = std::time::Instant::now() + d;
+        while std::time::Instant::now() < end {
+            if stop.load(Ordering::SeqCst) {
+                bail!("stopped on signal");
+            }
+            if let Ok(Event::Exited(name, code)) = suite.events.recv_timeout(Duration::from_millis(200)) {
+                bail!("{name} exited ({code:?}) during the soak");
+            }
+        }
+        Ok(())
+    };
+    wait(Duration::from_secs(5))?;
+    let start = std::time::Instant::now();
+    let before: Vec<(String, Option<u64>)> = suite._procs.iter().map(|p| (p.name.clone(), rss_kb(p.child.id()))).collect();
+    wait(Duration::from_secs_f64(seconds))?;
+    let after: Vec<Option<u64>> = suite._procs.iter().map(|p| rss_kb(p.child.id())).collect();
+    let t = TickStats::of(&probe.ticks_since(Some(start)), 20.0)?;
+    drop(suite);
+    out(&format!("soak, real time, {team_size} MAVs at 50 Hz for {seconds} s (after 5 s warm-up): {}", t.line()))?;
+    out("RSS per process, start -> end (kB):")?;
+    for ((name, b), a) in before.iter().zip(after) {
+        let show = |v: Option<u64>| v.map_or("-".to_string(), |v| v.to_string());
+        out(&format!("  {name:<16} {:>8} -> {:>8}", show(*b), show(a)))?;
+    }
     Ok(ExitCode::SUCCESS)
 }
 
@@ -439,7 +521,8 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Cmd::Run(a)) => run(a),
         None => run(RunArgs::default()),
-        Some(Cmd::Bench { episodes, genome }) => bench(episodes, genome),
+        Some(Cmd::Bench { soak_s: Some(seconds), team_size, genome, .. }) => soak(seconds, team_size, genome),
+        Some(Cmd::Bench { episodes, genome, .. }) => bench(episodes, genome),
     };
     match result {
         Ok(code) => code,
