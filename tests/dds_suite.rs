@@ -704,3 +704,47 @@ fn realtime_over_a_lossy_link_measured() {
         );
     }
 }
+
+/// kill -9 of a controller and of the tracker, each followed by a fresh process in its place: the
+/// team takes it back, and the episodes after the one in flight equal offline.
+#[test]
+fn killed_and_restarted_nodes_rejoin_the_team() {
+    let domain = 143;
+    let genome = default_genome();
+    let mut peer = Peer::new(domain);
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let mut procs = Procs::new(domain);
+    procs.team(2, &genome, &["-p", "episodes:=0", "-p", "seed:=400", "-p", "lockstep_timeout_ms:=300"]);
+    results.next(Duration::from_secs(60), "the first EpisodeResult");
+    let g = format!("genome_file:={}", genome.display());
+    for (tag, binary, args) in [("mav_1", "mav_controller", vec!["-r", "__ns:=/mav_1", "-p", g.as_str()]), ("target_tracker", "target_tracker", vec![])] {
+        signal(procs.pid(tag), libc::SIGKILL);
+        std::thread::sleep(Duration::from_millis(1500));
+        let again = format!("{tag}_again");
+        procs.start(&again, binary, &args);
+        // Wait until the new process is part of the team (an episode of the model's), then two more.
+        results.until(Duration::from_secs(60), &format!("an episode of the model's after {tag} came back"), |r| {
+            r.substituted_commands == 0 && serde_json::to_string(&outcome_of(r)).unwrap() == offline_json(&genome, 2, r.seed)
+        });
+        for _ in 0..2 {
+            let r = results.next(Duration::from_secs(60), &format!("episodes after {tag} was restarted"));
+            assert_eq!(r.substituted_commands, 0, "seed {} after restarting {tag}", r.seed);
+            assert_eq!(serde_json::to_string(&outcome_of(&r)).unwrap(), offline_json(&genome, 2, r.seed), "seed {} after restarting {tag}", r.seed);
+        }
+        assert!(!dds_threads(procs.pid(&again)).is_empty(), "{again} is up");
+    }
+    // A reader killed for good (a second tracker, reading /sim/target) stops acknowledging until its
+    // lease expires (50 s); the sim's reliable writers keep the last samples and go on (they used to
+    // block after 8192 unacknowledged samples, stalling every other reader too).
+    procs.start("spy", "target_tracker", &["-r", "__node:=spy"]);
+    std::thread::sleep(Duration::from_millis(1500));
+    signal(procs.pid("spy"), libc::SIGKILL);
+    let mut steps = 0;
+    while steps < 20_000 {
+        let r = results.next(Duration::from_secs(60), "episodes after a reader of /sim/target was killed");
+        assert_eq!(r.substituted_commands, 0, "seed {} with a dead reader of /sim/target", r.seed);
+        assert_eq!(serde_json::to_string(&outcome_of(&r)).unwrap(), offline_json(&genome, 2, r.seed), "seed {} with a dead reader", r.seed);
+        steps += r.steps;
+    }
+    assert!(!procs.log("mav_sim").contains("failed: WouldBlock"), "no publish blocked:\n{}", procs.log("mav_sim"));
+}

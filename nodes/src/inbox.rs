@@ -2,13 +2,15 @@
 //! the latest reading of each sonar, and the odometry waiting for them. An odometry message is ready
 //! to answer when the target broadcast is at least as new as it (unless `wait_for_target` is off)
 //! and, for a genome that reads sonars, every sonar reading carries its stamp. An odometry that is
-//! not ready waits until `timeout` after its first arrival (a re-sent copy of the same step keeps
-//! that deadline), then is answered with the latest of everything, flagged stale.
+//! not ready waits until `timeout` after its first arrival (a re-sent copy of the same step, or a
+//! newer step arriving while it waits, keeps that deadline), then is answered with the latest of
+//! everything, flagged stale.
 //!
 //! Two rules keep a controller useful when its peers fail:
 //! - *A silent tracker*: once a step has timed out waiting for the target, later steps do not wait
-//!   for it again; they are answered at once with the last fix (flagged stale) until a broadcast as
-//!   new as the odometry arrives. A static target is still hit at full speed.
+//!   for it again; they are answered at once with the last fix (flagged stale) until the next
+//!   broadcast arrives (any: a tracker catching up is waited for again). A static target is still
+//!   hit at full speed.
 //! - *A new run*: an odometry older than the newest one seen means the sim restarted (sim time
 //!   jumped back, as ROS treats a `/clock` jump). Target and sonar readings stamped after it belong
 //!   to the old run and are dropped, so the new run's first steps wait for their own.
@@ -121,9 +123,11 @@ impl Inbox {
             self.waiting = None;
             return self.ready(odom, false);
         }
+        // The wait began with the first unanswered odometry: a re-sent copy, or a newer step that
+        // came first (the sim gave up on this one sooner than we do), keeps its deadline.
         let deadline = match &self.waiting {
-            Some((w, deadline)) if w.header.stamp == odom.header.stamp => *deadline,
-            _ => now + timeout,
+            Some((_, deadline)) => *deadline,
+            None => now + timeout,
         };
         self.waiting = Some((odom, deadline));
         None
@@ -141,7 +145,9 @@ impl Inbox {
 
     /// A (finite) target broadcast arrived.
     pub fn on_target(&mut self, target: PointStamped, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
-        if self.tracker_silent && self.newest_odom.is_none_or(|o| target.header.stamp >= o) {
+        // Any broadcast, even a late one, means the tracker is there: wait for it again (a tracker
+        // catching up after a pause must not leave us flying an old episode's fix).
+        if self.tracker_silent {
             self.tracker_silent = false;
             self.events.push(Event::TrackerBack);
         }
@@ -250,14 +256,12 @@ mod tests {
         let r = inbox.on_odom(odom(3), start + TIMEOUT, TIMEOUT, true, false).expect("no second wait");
         assert!(r.stale && r.target.header.stamp == t(1));
         assert!(inbox.take_events().is_empty(), "one log line per silence");
-        // An old broadcast (delayed) does not end the silence; one of the current step does.
+        // Any broadcast, even a late one (a tracker catching up), ends the silence: steps wait again.
         inbox.on_target(target(2), true, false);
-        assert!(inbox.take_events().is_empty());
-        inbox.on_target(target(3), true, false);
         assert_eq!(inbox.take_events(), vec![Event::TrackerBack]);
-        let r = inbox.on_odom(odom(3), start + TIMEOUT, TIMEOUT, true, false).unwrap();
-        assert!(!r.stale);
         assert!(inbox.on_odom(odom(4), start + TIMEOUT, TIMEOUT, true, false).is_none(), "waits again");
+        let r = inbox.on_target(target(4), true, false).unwrap();
+        assert!(!r.stale && r.odom.header.stamp == t(4));
     }
 
     /// A restarted sim: its odometry is older than the last run's; that run's target is dropped, and
@@ -276,6 +280,20 @@ mod tests {
         assert!(inbox.target().is_none());
         assert!(inbox.on_target(target(0), true, true).is_none(), "still waits for step 0's sonars");
         assert_eq!(inbox.missing(t(0), true, true), Some(Missing::Sonar((0..SONAR_COUNT).collect())));
+    }
+
+    /// A sim whose lockstep timeout is shorter than ours moves on to the next step while we wait:
+    /// the newer odometry replaces the old one but not the deadline, so the wait still ends.
+    #[test]
+    fn newer_steps_while_waiting_keep_the_deadline() {
+        let mut inbox = Inbox::default();
+        let start = Instant::now();
+        inbox.on_target(target(1), true, false);
+        assert!(inbox.on_odom(odom(2), start, TIMEOUT, true, false).is_none());
+        assert!(inbox.on_odom(odom(3), start + Duration::from_millis(300), TIMEOUT, true, false).is_none());
+        assert_eq!(inbox.deadline(), Some(start + TIMEOUT));
+        let r = inbox.on_deadline(start + TIMEOUT).unwrap();
+        assert!(r.stale && r.odom.header.stamp == t(3), "the newest step is answered");
     }
 
     #[test]
