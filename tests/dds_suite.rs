@@ -748,3 +748,24 @@ fn killed_and_restarted_nodes_rejoin_the_team() {
     }
     assert!(!procs.log("mav_sim").contains("failed: WouldBlock"), "no publish blocked:\n{}", procs.log("mav_sim"));
 }
+
+/// A controller whose settings differ from the sim's where it computes with them (here the Gray code
+/// of its inputs) says which field and does not fly; the episode then says it is not the model's.
+#[test]
+fn a_controller_with_other_settings_refuses_to_fly() {
+    let domain = 144;
+    let dir = TempDir::new("other-settings");
+    let settings = dir.0.join("gray16.yaml");
+    std::fs::write(&settings, "gray_code: gray16\n").unwrap();
+    let mut peer = Peer::new(domain);
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let mut procs = Procs::new(domain);
+    procs.start("mav_sim", "mav_sim", &["-p", "team_size:=1", "-p", "episodes:=1", "-p", "lockstep_timeout_ms:=200"]);
+    procs.start("target_tracker", "target_tracker", &[]);
+    let (g, s) = (format!("genome_file:={}", default_genome().display()), format!("settings_file:={}", settings.display()));
+    procs.start("mav_0", "mav_controller", &["-r", "__ns:=/mav_0", "-p", &g, "-p", &s]);
+    let r = results.next(Duration::from_secs(60), "the episode with a mismatched controller");
+    assert!(r.substituted_commands > 0, "{r:?}");
+    let log = procs.log("mav_0");
+    assert!(log.contains("settings differ from the sim's in gray_code") && log.contains("gray16.yaml"), "{log}");
+}

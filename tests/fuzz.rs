@@ -108,6 +108,20 @@ fn clock_from_arbitrary_bytes() {
     fuzz_message(Clock { clock: header().stamp });
 }
 
+/// `/sim/settings`, and what the controller makes of it.
+#[test]
+fn sim_settings_from_arbitrary_bytes() {
+    let ours = mavteam_core::ScenarioSettings::default();
+    let valid = mavteam_msgs::std_msgs::String { data: serde_json::to_string(&ours).unwrap() };
+    fuzz_message(valid.clone());
+    runner()
+        .run(&texts(valid.data), |text| {
+            let _ = mavteam_nodes::controller::settings_difference(&text, &ours);
+            Ok(())
+        })
+        .unwrap();
+}
+
 /// What test peers and tools subscribe to.
 #[test]
 fn episode_result_and_genome_info_from_arbitrary_bytes() {

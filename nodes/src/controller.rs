@@ -86,6 +86,28 @@ pub fn command_for(genome: &GenomeFile, settings: &ScenarioSettings, ready: &Rea
     }
 }
 
+/// The settings fields a controller computes with (the others are the sim's business): the Gray
+/// code of the inputs and the sonar levels.
+const CONTROLLER_FIELDS: [&str; 2] = ["gray_code", "sonar"];
+
+/// The first field, as a path (`sonar.levels`), in which the sim's settings (`/sim/settings`, JSON)
+/// differ from ours where a controller depends on them; `None` when they agree.
+pub fn settings_difference(sim_json: &str, ours: &ScenarioSettings) -> Result<Option<String>, String> {
+    let sim: serde_json::Value = serde_json::from_str(sim_json).map_err(|e| format!("/sim/settings: not JSON: {e}"))?;
+    let ours = serde_json::to_value(ours).map_err(|e| e.to_string())?;
+    fn first(a: Option<&serde_json::Value>, b: Option<&serde_json::Value>, path: String) -> Option<String> {
+        match (a, b) {
+            (Some(serde_json::Value::Object(x)), Some(serde_json::Value::Object(y))) => {
+                let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+                keys.into_iter().find_map(|k| first(x.get(k), y.get(k), format!("{path}.{k}")))
+            }
+            (a, b) if a == b => None,
+            _ => Some(path),
+        }
+    }
+    Ok(CONTROLLER_FIELDS.iter().find_map(|f| first(sim.get(*f), ours.get(*f), f.to_string())))
+}
+
 /// MAV id from `mav_id` or, when it is -1, from a namespace `/mav_N`.
 pub fn mav_id(param: i64, namespace: &str) -> Result<usize> {
     if param >= 0 {
@@ -113,6 +135,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     let odom_sub = node.subscribe::<Odometry>("odom", qos_state())?;
     let target_sub = node.subscribe::<PointStamped>("/target/position", qos_state())?;
     let sonar_subs = (0..mavteam_core::sonar::SONAR_COUNT).map(|k| node.subscribe::<Range>(&format!("sonar_{k}"), qos_state())).collect::<Result<Vec<_>>>()?;
+    let settings_sub = node.subscribe::<mavteam_msgs::std_msgs::String>("/sim/settings", qos_latched(1))?;
     let publish_genome = |g: &LoadedGenome| {
         if let Err(e) = genome_pub.publish(genome_info(g, node.clock.now())) {
             node.logger.warn(&format!("publishing genome info failed: {e:?}"));
@@ -124,6 +147,9 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     let mut odoms = Box::pin(odom_sub.async_stream());
     let mut targets = Box::pin(target_sub.async_stream());
     let mut sonars = futures::stream::select_all(sonar_subs.iter().enumerate().map(|(k, sub)| Box::pin(sub.async_stream().map(move |m| (k, m)))));
+    let mut sim_settings = Box::pin(settings_sub.async_stream());
+    // Set while the sim's settings differ from ours where they matter: we do not fly then.
+    let mut mismatch: Option<String> = None;
     let mut inbox = Inbox::default();
     let mut last: Option<MavCommand> = None;
     let mut warned_no_target = false;
@@ -177,6 +203,24 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                 Some((k, Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e:?}", node.topic_name(&format!("sonar_{k}")))),
                 None => break,
             },
+            m = sim_settings.next().fuse() => match m {
+                Some(Ok((s, _))) => match settings_difference(&s.data, &settings) {
+                    Ok(d) if d != mismatch => {
+                        match &d {
+                            Some(field) => node.logger.log(
+                                crate::ros::Level::Error,
+                                &format!("settings differ from the sim's in {field} (our settings_file: {:?}); not flying until they agree", node.param_str("settings_file")),
+                            ),
+                            None => node.logger.info("settings agree with the sim's"),
+                        }
+                        mismatch = d;
+                    }
+                    Ok(_) => {}
+                    Err(e) => node.logger.warn(&format!("{e}; ignored")),
+                },
+                Some(Err(e)) => node.logger.warn(&format!("/sim/settings: malformed message dropped: {e:?}")),
+                None => break,
+            },
             _ = FutureExt::fuse(smol::Timer::at(wake)) => {
                 let missing = inbox.waiting_stamp().and_then(|stamp| inbox.missing(stamp, wait_for_target, needs_sonar));
                 ready = inbox.on_deadline(Instant::now());
@@ -197,6 +241,9 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
             }
         }
         let Some(ready) = ready else { continue };
+        if mismatch.is_some() {
+            continue;
+        }
         // A re-sent odometry gets the same answer.
         let cmd = match &last {
             Some(c) if c.header.stamp == ready.odom.header.stamp => c.clone(),
@@ -233,6 +280,23 @@ pub fn on_set(pending: Arc<Mutex<Option<LoadedGenome>>>) -> crate::ros::ParamCal
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_settings_a_controller_uses_must_agree_with_the_sims() {
+        let ours = ScenarioSettings::default();
+        let same = serde_json::to_string(&ScenarioSettings { team_size: 7, ..ours.clone() }).unwrap();
+        assert_eq!(settings_difference(&same, &ours).unwrap(), None, "team size and the world are the sim's business");
+        let gray = ScenarioSettings { gray_code: mavteam_core::sensors::GrayCode::Gray16, ..ours.clone() };
+        assert_eq!(settings_difference(&serde_json::to_string(&gray).unwrap(), &ours).unwrap().as_deref(), Some("gray_code"));
+        let mut sonar = ours.clone();
+        sonar.sonar.levels += 1;
+        assert_eq!(settings_difference(&serde_json::to_string(&sonar).unwrap(), &ours).unwrap().as_deref(), Some("sonar"));
+        let mut both = sonar.clone();
+        let theirs = serde_json::to_string(&both).unwrap();
+        both.sonar.levels += 1;
+        assert_eq!(settings_difference(&theirs, &both).unwrap().as_deref(), Some("sonar.levels"));
+        assert!(settings_difference("{", &ours).unwrap_err().contains("/sim/settings"));
+    }
 
     #[test]
     fn mav_id_from_namespace() {

@@ -206,6 +206,10 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
     // Latched, once: the sonar frames and the buildings (late joiners still get them).
     let tf_static: Publisher<TFMessage> = node.publisher("/tf_static", qos_latched(1))?;
     let obstacles: Publisher<MarkerArray> = node.publisher("/sim/obstacles", qos_latched(1))?;
+    // The scenario settings as JSON (the provenance schema), latched: controllers check theirs against it.
+    let settings_pub: Publisher<mavteam_msgs::std_msgs::String> = node.publisher("/sim/settings", qos_latched(1))?;
+    let settings_json = serde_json::to_string(&params.settings)?;
+    warn_publish(&node, "/sim/settings", settings_pub.publish(mavteam_msgs::std_msgs::String { data: settings_json }));
     if params.publish_sonar {
         warn_publish(&node, "/tf_static", tf_static.publish(convert::sonar_transforms(n, Time::default())));
     }
