@@ -255,8 +255,8 @@ impl Peer {
         self.node.publisher::<M>(topic, qos_state()).unwrap()
     }
 
-    /// `ros2 param set NODE NAME VALUE`: (successful, reason). One client per node, kept; a request
-    /// whose answer does not come within 5 s is sent again (a fresh client's response reader may not
+    /// `ros2 param set NODE NAME VALUE`: (successful, reason). One client per node, kept; the wait
+    /// for the service is bounded (10 s); a request whose answer does not come within 5 s is sent again (a fresh client's response reader may not
     /// be matched by the server yet, and DDS drops the answer), up to 20 s in all.
     pub fn set_parameter(&mut self, node: &str, name: &str, value: ParameterValue) -> (bool, String) {
         if !self.param_clients.contains_key(node) {
@@ -278,7 +278,12 @@ impl Peer {
         let node_ref = &self.node.node;
         let deadline = Instant::now() + Duration::from_secs(20);
         smol::block_on(async {
-            client.wait_for_service(node_ref).await;
+            // ros2-client's wait resolves on graph events and can miss one that came before it was
+            // called (seen once in CI: a hang); bounded, the requests below are re-sent anyway.
+            futures::select! {
+                _ = futures::FutureExt::fuse(client.wait_for_service(node_ref)) => {}
+                _ = futures::FutureExt::fuse(smol::Timer::after(Duration::from_secs(10))) => {}
+            }
             while Instant::now() < deadline {
                 let request = SetParametersRequest { parameter: vec![Parameter { name: name.into(), value: value.clone() }.into()] };
                 let id = client.async_send_request(request).await.expect("sending set_parameters");
