@@ -487,7 +487,12 @@ fn stop_and_continue_of_any_node_leaves_the_team_whole() {
                     continue;
                 }
                 assert_eq!(r.substituted_commands, 0, "episode {} after pausing {tag} for {pause:?}", r.episode);
-                assert_eq!(serde_json::to_string(&outcome_of(&r)).unwrap(), offline_json(&genome, 2, r.seed), "seed {} after pausing {tag} for {pause:?}", r.seed);
+                assert_eq!(
+                    serde_json::to_string(&outcome_of(&r)).unwrap(),
+                    offline_json(&genome, 2, r.seed),
+                    "seed {} after pausing {tag} for {pause:?}",
+                    r.seed
+                );
                 checked += 1;
             }
             for (t, before) in tags.iter().zip(&threads) {
@@ -503,7 +508,12 @@ fn stop_and_continue_of_any_node_leaves_the_team_whole() {
 fn a_killed_tracker_leaves_the_last_fix_flying() {
     let domain = 134;
     let genome = default_genome();
-    let seed = (300..400).find(|&s| offline_json(&genome, 2, s).contains("\"success\":true") && run_episode(&ScenarioSettings { team_size: 2, ..Default::default() }, &GenomeFile::load(&genome).unwrap().network(), s, None).steps() > 60).unwrap();
+    let seed = (300..400)
+        .find(|&s| {
+            offline_json(&genome, 2, s).contains("\"success\":true")
+                && run_episode(&ScenarioSettings { team_size: 2, ..Default::default() }, &GenomeFile::load(&genome).unwrap().network(), s, None).steps() > 60
+        })
+        .unwrap();
     let mut peer = Peer::new(domain);
     let status = peer.subscribe::<MavStatus>("/mav_0/status");
     let commands = peer.subscribe::<MavCommand>("/mav_0/cmd");

@@ -88,16 +88,22 @@ impl GenomeFile {
 
     /// [`GenomeFile::from_json`] of a file's bytes, which must be UTF-8.
     pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, GenomeError> {
-        let text = std::str::from_utf8(bytes)
-            .map_err(|_| GenomeError::Invalid { path: path.to_owned(), field: "(document)".into(), message: "not UTF-8 text".into() })?;
+        let text = std::str::from_utf8(bytes).map_err(|_| GenomeError::Invalid {
+            path: path.to_owned(),
+            field: "(document)".into(),
+            message: "not UTF-8 text".into(),
+        })?;
         Self::from_json(text, path)
     }
 
     /// Parse and validate; `path` is only used in error messages (which quote at most 500 bytes of
     /// the input).
     pub fn from_json(text: &str, path: &Path) -> Result<Self, GenomeError> {
-        let invalid =
-            |field: &str, message: String| GenomeError::Invalid { path: path.to_owned(), field: field.to_owned(), message: crate::clip(&message, 500).into_owned() };
+        let invalid = |field: &str, message: String| GenomeError::Invalid {
+            path: path.to_owned(),
+            field: field.to_owned(),
+            message: crate::clip(&message, 500).into_owned(),
+        };
         let mut de = serde_json::Deserializer::from_str(text);
         let file: GenomeFile = serde_path_to_error::deserialize(&mut de).map_err(|e| {
             let field = e.path().to_string();

@@ -176,11 +176,10 @@ impl EvolutionConfig {
                 format!("population x tests_per_team = {episodes} episodes per generation; expected at most {MAX_EPISODES_PER_GENERATION}"),
             ));
         }
-        let produced = g
-            .parents
-            .checked_mul(g.offspring_per_parent)
-            .and_then(|p| p.checked_add(if g.keep_parents { g.parents } else { 0 }))
-            .ok_or_else(|| ModelError::setting("ga.offspring_per_parent", format!("parents x offspring_per_parent overflows ({} x {})", g.parents, g.offspring_per_parent)))?;
+        let produced =
+            g.parents.checked_mul(g.offspring_per_parent).and_then(|p| p.checked_add(if g.keep_parents { g.parents } else { 0 })).ok_or_else(|| {
+                ModelError::setting("ga.offspring_per_parent", format!("parents x offspring_per_parent overflows ({} x {})", g.parents, g.offspring_per_parent))
+            })?;
         if g.parents == 0 || g.parents > g.population {
             return Err(ModelError::setting("ga.parents", format!("expected 1..=population ({}), got {}", g.population, g.parents)));
         }

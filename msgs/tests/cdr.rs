@@ -316,7 +316,10 @@ fn msg_files_match_the_structs() {
     expect("MavCommand", &["header", "yaw", "pitch", "roll", "detonate", "inputs_stale"]);
     expect("MavStatus", &["header", "mav_id", "episode", "seed", "step", "state", "energy_fu"]);
     expect("MavResult", &["id", "cause", "steps", "energy_fu", "position"]);
-    expect("EpisodeResult", &["header", "episode", "seed", "success", "steps", "has_detonation", "closest_detonation_gu", "energy_retained_fu", "mavs", "substituted_commands"]);
+    expect(
+        "EpisodeResult",
+        &["header", "episode", "seed", "success", "steps", "has_detonation", "closest_detonation_gu", "energy_retained_fu", "mavs", "substituted_commands"],
+    );
     expect("GenomeInfo", &["header", "genome_file", "architecture", "genes", "sha256", "provenance_json"]);
     assert_eq!(MavCommand::ros_type(), "mav_team_msgs/msg/MavCommand");
     assert_eq!(Odometry::ros_type(), "nav_msgs/msg/Odometry");

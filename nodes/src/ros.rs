@@ -425,7 +425,13 @@ pub fn spawn_forward<M: RosMessage>(
 /// `BINARY --help`: what the node is, its parameters with defaults, the ROS arguments it reads.
 pub fn help_text(binary: &str, about: &str, spec: &NodeSpec) -> String {
     let mut t = format!("{about}\n\nUsage: {binary} [--help] [--ros-args [-r FROM:=TO] [-p NAME:=VALUE] [--params-file FILE] [--log-level LEVEL]]\n\n");
-    t += &format!("Node {}{}{} ({}), parameters (docs/parameters.md):\n", spec.namespace, if spec.namespace == "/" { "" } else { "/" }, spec.name, "rename with -r __node:=NAME, -r __ns:=/NS");
+    t += &format!(
+        "Node {}{}{} ({}), parameters (docs/parameters.md):\n",
+        spec.namespace,
+        if spec.namespace == "/" { "" } else { "/" },
+        spec.name,
+        "rename with -r __node:=NAME, -r __ns:=/NS"
+    );
     for (name, default) in &spec.parameters {
         let fixed = if spec.read_only.contains(name) { ", read at start-up only" } else { "" };
         t += &format!("  {name:<22} {} (default {default:?}{fixed})\n", type_label(default));
@@ -494,13 +500,16 @@ pub async fn watch_threads(expected: Vec<String>, prefix: &str, period: Duration
     loop {
         smol::Timer::after(period).await;
         let mut now = thread_names(prefix);
-        let gone: Vec<&String> = expected.iter().filter(|name| match now.iter().position(|n| n == *name) {
-            Some(k) => {
-                now.swap_remove(k);
-                false
-            }
-            None => true,
-        }).collect();
+        let gone: Vec<&String> = expected
+            .iter()
+            .filter(|name| match now.iter().position(|n| n == *name) {
+                Some(k) => {
+                    now.swap_remove(k);
+                    false
+                }
+                None => true,
+            })
+            .collect();
         if !gone.is_empty() {
             return anyhow::anyhow!("DDS thread(s) {gone:?} ended: this node can no longer communicate; exiting");
         }

@@ -173,7 +173,9 @@ fn key_matches(key: &str, namespace: &str, name: &str) -> bool {
 /// Parameters from one ROS YAML parameter file for the node `/namespace/name`.
 pub fn params_from_file(path: &Path, namespace: &str, name: &str) -> Result<Vec<(String, ParamValue)>, RosArgsError> {
     let err = |message: String| RosArgsError::ParamsFile { path: path.to_owned(), message };
-    let text = mavteam_core::read_input(path).map_err(|e| err(format!("cannot read: {e}"))).and_then(|b| String::from_utf8(b).map_err(|_| err("not UTF-8 text".into())))?;
+    let text = mavteam_core::read_input(path)
+        .map_err(|e| err(format!("cannot read: {e}")))
+        .and_then(|b| String::from_utf8(b).map_err(|_| err("not UTF-8 text".into())))?;
     mavteam_core::check_yaml_depth(&text).map_err(err)?;
     let doc: serde_yaml::Value = serde_yaml::from_str(&text).map_err(|e| err(format!("not YAML: {e}")))?;
     let sections = doc.as_mapping().ok_or_else(|| err("expected a mapping of node names to `ros__parameters:`".into()))?;

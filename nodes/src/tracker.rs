@@ -18,7 +18,8 @@ use ros2_client::ParameterValue;
 
 use crate::ros::{qos_state, NodeSpec, ParamCallback, RosNode};
 
-pub const ABOUT: &str = "target_tracker: the satellite-like tracker. Broadcasts /target/position from the sim's truth, with optional rate, noise, latency and dropout.";
+pub const ABOUT: &str =
+    "target_tracker: the satellite-like tracker. Broadcasts /target/position from the sim's truth, with optional rate, noise, latency and dropout.";
 
 pub fn spec() -> NodeSpec {
     NodeSpec {
