@@ -439,12 +439,7 @@ fn ros_command_line_remaps_renames_and_params_files_on_real_processes() {
 
 /// Names of the RustDDS threads of process `pid` (its event loop and discovery).
 fn dds_threads(pid: u32) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(format!("/proc/{pid}/task"))
-        .map(|tasks| tasks.flatten().filter_map(|t| std::fs::read_to_string(t.path().join("comm")).ok()).map(|n| n.trim().to_string()).collect())
-        .unwrap_or_default();
-    names.retain(|n| n.starts_with("RustDDS"));
-    names.sort();
-    names
+    mavteam_nodes::ros::thread_names(&pid.to_string(), mavteam_nodes::ros::DDS_THREAD_PREFIX)
 }
 
 fn signal(pid: u32, sig: i32) {

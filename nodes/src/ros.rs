@@ -464,7 +464,7 @@ pub fn node_main<Fut>(
     }
     let result = build(spec).and_then(|node| {
         let executor = Arc::new(smol::Executor::new());
-        let dds_threads = thread_names(DDS_THREAD_PREFIX);
+        let dds_threads = thread_names("self", DDS_THREAD_PREFIX);
         let main = body(node, executor.clone());
         run_node(executor, async move {
             futures::select! {
@@ -482,9 +482,10 @@ pub fn node_main<Fut>(
 /// What RustDDS names its threads (the participant's event loop and discovery).
 pub const DDS_THREAD_PREFIX: &str = "RustDDS";
 
-/// The names of this process's threads that start with `prefix` (Linux truncates them to 15 bytes).
-pub fn thread_names(prefix: &str) -> Vec<String> {
-    let Ok(tasks) = std::fs::read_dir("/proc/self/task") else { return Vec::new() };
+/// The names of the threads of process `pid` (`"self"`: this one) that start with `prefix` (Linux
+/// truncates them to 15 bytes), sorted.
+pub fn thread_names(pid: &str, prefix: &str) -> Vec<String> {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else { return Vec::new() };
     let mut names: Vec<String> = tasks
         .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("comm")).ok())
         .map(|n| n.trim_end().to_string())
@@ -499,7 +500,7 @@ pub fn thread_names(prefix: &str) -> Vec<String> {
 pub async fn watch_threads(expected: Vec<String>, prefix: &str, period: Duration) -> anyhow::Error {
     loop {
         smol::Timer::after(period).await;
-        let mut now = thread_names(prefix);
+        let mut now = thread_names("self", prefix);
         let gone: Vec<&String> = expected
             .iter()
             .filter(|name| match now.iter().position(|n| n == *name) {
@@ -579,7 +580,7 @@ mod tests {
         let keeps = spawn("wdtest keeps", stop.clone(), Duration::from_secs(30)).unwrap();
         let ends = spawn("wdtest ends", stop.clone(), Duration::from_millis(300)).unwrap();
         std::thread::sleep(Duration::from_millis(50));
-        let expected = thread_names("wdtest");
+        let expected = thread_names("self", "wdtest");
         assert_eq!(expected, vec!["wdtest ends".to_string(), "wdtest keeps".to_string()]);
         let e = smol::block_on(watch_threads(expected, "wdtest", Duration::from_millis(20))).to_string();
         assert!(e.contains("wdtest ends") && !e.contains("keeps"), "{e}");

@@ -102,10 +102,15 @@ impl Procs {
 
     /// Start `bin` with `--ros-args ARGS`; stdout and stderr to `<tag>.log`.
     pub fn start(&mut self, tag: &str, binary: &str, ros_args: &[&str]) -> u32 {
+        let cmd = command(&bin(binary), self.domain);
+        self.spawn_logged(tag, cmd, ros_args)
+    }
+
+    /// Spawn `cmd --ros-args ARGS` as process `tag`, stdout and stderr to `<tag>.log`.
+    fn spawn_logged(&mut self, tag: &str, mut cmd: Command, ros_args: &[&str]) -> u32 {
         let log = File::create(self.logs.join(format!("{tag}.log"))).unwrap();
-        let mut cmd = command(&bin(binary), self.domain);
         cmd.arg("--ros-args").args(ros_args).stdout(log.try_clone().unwrap()).stderr(log);
-        let child = cmd.spawn().unwrap_or_else(|e| panic!("starting {binary}: {e}"));
+        let child = cmd.spawn().unwrap_or_else(|e| panic!("starting {tag} ({cmd:?}): {e}"));
         let pid = child.id();
         self.children.push((tag.to_string(), child));
         pid
@@ -465,13 +470,8 @@ impl Procs {
     /// [`Procs::start`] inside the network namespace of `host` (a [`TwoHosts::host`]), discovering
     /// over its link (not loopback only).
     pub fn start_in(&mut self, host: u32, tag: &str, binary: &str, ros_args: &[&str]) -> u32 {
-        let log = File::create(self.logs.join(format!("{tag}.log"))).unwrap();
         let mut cmd = command(Path::new("nsenter"), self.domain);
         cmd.env("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET").args(["-t", &host.to_string(), "-n", "--"]).arg(bin(binary));
-        cmd.arg("--ros-args").args(ros_args).stdout(log.try_clone().unwrap()).stderr(log);
-        let child = cmd.spawn().unwrap_or_else(|e| panic!("starting {binary} in host {host}: {e}"));
-        let pid = child.id();
-        self.children.push((tag.to_string(), child));
-        pid
+        self.spawn_logged(tag, cmd, ros_args)
     }
 }
