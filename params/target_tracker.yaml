@@ -1,9 +1,9 @@
-# target_tracker parameters (ROS 2 parameter file). Values shown are the defaults: all effects off,
-# so every broadcast equals the ground truth.
+# target_tracker parameters (ROS 2 parameter file). Values shown are the defaults: each follows the
+# sim's `fix` settings (published on /sim/settings), so the broadcast is the fix the offline path flies.
+# Set one to override that field of the sim's fix (offline runs of the sim's settings then differ).
 /**/target_tracker:
   ros__parameters:
-    rate_hz: 0.0              # broadcasts per second of sim time; 0 = one per ground-truth message (every step)
-    noise_std_gu: 0.0         # Gaussian noise on each axis, standard deviation in GU
-    latency_s: 0.0            # broadcast the truth of this many seconds (sim time) ago
-    dropout_probability: 0.0  # probability that a broadcast is not sent, 0..1
-    seed: 0                   # seed of the noise and dropout generator (ChaCha8)
+    period_steps: 0            # a fix every this many steps; 0 = the sim's fix.period_steps
+    latency_steps: -1          # a fix reaches the MAVs this many steps after it was taken; -1 = the sim's
+    noise_std_gu: -1.0         # Gaussian noise of x and y, standard deviation in GU; -1 = the sim's
+    dropout_probability: -1.0  # probability that a fix is lost (the last one is kept), 0..1; -1 = the sim's

@@ -1,5 +1,5 @@
 //! The node suite over real DDS between real processes (issue: node suite). Each test has its own ROS
-//! domain id (110..=139) and kills its processes on drop.
+//! domain id (110..=149) and kills its processes on drop.
 
 mod common;
 
@@ -418,7 +418,7 @@ fn ros_command_line_remaps_renames_and_params_files_on_real_processes() {
     let domain = 121;
     let dir = TempDir::new("cmdline");
     let params = dir.0.join("p.yaml");
-    std::fs::write(&params, "/**:\n  ros__parameters:\n    noise_std_gu: 9.0\n/satellite:\n  ros__parameters:\n    latency_s: 0.5\n").unwrap();
+    std::fs::write(&params, "/**:\n  ros__parameters:\n    noise_std_gu: 9.0\n/satellite:\n  ros__parameters:\n    latency_steps: 5\n").unwrap();
     let mut peer = Peer::new(domain);
     let rosout = peer.subscribe::<Log>("/rosout");
     let remapped = peer.subscribe::<MavCommand>("/elsewhere/cmd");
@@ -429,7 +429,7 @@ fn ros_command_line_remaps_renames_and_params_files_on_real_processes() {
     procs.start("mav_0", "mav_controller", &["-r", "__ns:=/mav_0", "-r", "cmd:=/elsewhere/cmd"]);
     // The renamed tracker read both sections of the file; the remapped controller publishes elsewhere.
     rosout.until(Duration::from_secs(30), "the renamed tracker's start-up line with the file's values", |l| {
-        l.name == "satellite" && l.msg.contains("noise 9 GU") && l.msg.contains("latency 0.5 s")
+        l.name == "satellite" && l.msg.contains("noise 9 GU") && l.msg.contains("latency 5 steps")
     });
     let c = remapped.next(Duration::from_secs(30), "the controller's commands on the remapped topic");
     assert_eq!(c.header.frame_id, "mav_0/base_link");
@@ -773,4 +773,44 @@ fn a_controller_with_other_settings_refuses_to_fly() {
     assert!(r.substituted_commands > 0, "{r:?}");
     let log = procs.log("mav_0");
     assert!(log.contains("settings differ from the sim's in gray_code") && log.contains("gray16.yaml"), "{log}");
+}
+
+// ---- Targets (issue: robust, escaping and cooperative targets, the satellite fix). ----
+
+/// Each target behaviour with a late, noisy, lossy satellite fix: the sim moves the target and
+/// counts hits, the tracker broadcasts core's fix of the sim's settings, the controllers fly it, and
+/// the episodes equal offline. The seeds are ones whose outcome the fix changes (a tracker relaying
+/// the truth fails) and, for the moving targets, where the target moved.
+#[test]
+fn every_target_behaviour_with_a_late_noisy_fix_equals_offline_in_lockstep() {
+    let dir = TempDir::new("tasks");
+    let genome = default_genome();
+    let network = GenomeFile::load(&genome).unwrap().network();
+    for (k, behaviour) in ["static", "robust", "escaping", "cooperative"].into_iter().enumerate() {
+        let path = dir.0.join(format!("{behaviour}.yaml"));
+        let fix = "fix:\n  period_steps: 2\n  latency_steps: 5\n  noise_std_gu: 10.0\n  dropout_probability: 0.2\n";
+        std::fs::write(&path, format!("target:\n  behaviour: {behaviour}\n{fix}")).unwrap();
+        let settings = mavteam_core::load_settings(&path).unwrap();
+        let exact = ScenarioSettings { fix: Default::default(), ..settings.clone() };
+        let base = 100 * k as u64 + 1000;
+        let first = (base..base + 200)
+            .find(|&seed| {
+                let with_fix = run_episode(&settings, &network, seed, None);
+                let moved = with_fix.target != settings.scenario(seed).target;
+                with_fix.outcome() != run_episode(&exact, &network, seed, None).outcome() && (moved || !settings.target.behaviour.moves())
+            })
+            .expect("a seed whose outcome the fix changes within 200");
+        lockstep_matches_offline_in(Some(&path), 145 + k as u16, 4, &genome, first, 1);
+    }
+}
+
+/// `mavteam run --task cooperative` flies the shipped cooperative genome in its settings, as
+/// `mav-evolve episode --settings params/evolution-cooperative.yaml` does.
+#[test]
+fn launcher_runs_a_task_with_its_shipped_genome_and_settings() {
+    let lines = launcher_lines(149, &["--task", "cooperative", "--episodes", "2", "--seed", "71"]);
+    let settings = mavteam_core::load_settings(&repo().join("params/evolution-cooperative.yaml")).unwrap();
+    let genome = repo().join("params/genomes/cooperative.genome.json");
+    assert_eq!(lines, vec![offline_json_in(&settings, &genome, 4, 71), offline_json_in(&settings, &genome, 4, 72)]);
+    assert!(lines.iter().any(|l| l.contains("\"hits\":1") || l.contains("\"hits\":2")), "the episodes hit: {lines:?}");
 }

@@ -47,6 +47,10 @@ pub struct EpisodeEnd {
     pub steps: u32,
     /// The detonation closest to the target (first one on ties).
     pub closest: Option<Detonation>,
+    /// Hits on the target.
+    pub hits: u32,
+    /// The target's true centre at the end.
+    pub target: DVec3,
     pub mavs: Vec<Mav>,
 }
 
@@ -58,13 +62,15 @@ impl EpisodeEnd {
             success: world.progress.success,
             steps: world.progress.step,
             closest: world.closest_detonation().copied(),
+            hits: world.progress.target.hits,
+            target: world.target,
             mavs: world.mavs.clone(),
         }
     }
 
     /// What the GA needs of it.
     pub fn summary(&self) -> TestSummary {
-        TestSummary::from_parts(self.success, self.closest.as_ref(), &self.mavs)
+        TestSummary::from_parts(self.success, self.closest.as_ref(), self.hits, &self.mavs)
     }
 }
 
@@ -212,9 +218,8 @@ struct Vector<const N: usize, const G: usize, const I: usize> {
     attitude: Quat<Lanes<N>>,
     axes: Axes<Lanes<N>>,
     energy: Lanes<N>,
-    /// Centre distance to the target at the start of the step, GU.
-    distance: Lanes<N>,
     genes: [Lanes<N>; G],
+    /// The target the lane's MAV senses: its episode's broadcast.
     target: V3<Lanes<N>>,
     /// The network's inputs when it was last evaluated, and what it gave then: outputs are a
     /// function of the inputs (and the lane's genes), and the discretised inputs often stay the same
@@ -317,7 +322,6 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             attitude: Quat { x: Lanes::splat(0.0), y: Lanes::splat(0.0), z: Lanes::splat(0.0), w: Lanes::splat(1.0) },
             axes: Axes { forward: V3::splat(1.0, 0.0, 0.0), left_z: Lanes::splat(0.0), up_z: Lanes::splat(1.0) },
             energy: Lanes::splat(0.0),
-            distance: Lanes::splat(0.0),
             genes: [Lanes::splat(0.0); G],
             target: V3::splat(0.0, 0.0, 0.0),
             last_inputs: [Lanes::splat(0.0); I],
@@ -342,6 +346,13 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
         let scenario = self.settings.scenario(job.seed);
         let team = self.settings.team_size;
         let episode = self.running.len();
+        let progress = match self.spare.pop() {
+            Some(mut p) => {
+                p.reset(self.settings, &scenario);
+                p
+            }
+            None => Progress::new(self.settings, &scenario),
+        };
         let mut lanes = Vec::with_capacity(team);
         for (m, start) in scenario.starts.iter().enumerate() {
             let lane = self.free.pop().expect("a free lane per MAV");
@@ -362,18 +373,11 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             for (g, value) in v.genes.iter_mut().zip(job.network.genes()) {
                 set(g, l, *value);
             }
-            set_v3(&mut v.target, l, scenario.target);
+            set_v3(&mut v.target, l, progress.target.broadcast);
             set_mask(&mut v.remembered, l, false);
             self.owner[lane] = (episode, m);
             lanes.push(Some(lane));
         }
-        let progress = match self.spare.pop() {
-            Some(mut p) => {
-                p.reset();
-                p
-            }
-            None => Progress::new(team),
-        };
         let mavs = scenario
             .starts
             .iter()
@@ -410,6 +414,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
         let min_energy = c(s.move_cost_fu.max(1) as f64);
         let map: &WorldMap = s.world.map();
         let may_crash = !map.is_empty();
+        let dynamic = crate::target::TargetState::dynamic(s);
         if I > PAPER_INPUTS {
             self.sense_sonar();
         }
@@ -420,7 +425,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             if !flying.any() {
                 continue;
             }
-            let (paper, distance_gu) = kernel::sense(v.position, &v.axes, v.target, self.tables);
+            let (paper, _) = kernel::sense(v.position, &v.axes, v.target, self.tables);
             let mut x = [Lanes::splat(0.0); I];
             x[..PAPER_INPUTS].copy_from_slice(&paper);
             if I > PAPER_INPUTS {
@@ -449,7 +454,6 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             let detonates = v.detonate & flying;
             let movers = flying & !detonates;
             v.before = v.position;
-            v.distance = distance_gu;
             let attitude = kernel::apply_turn(v.attitude, &v.turn);
             let axes = kernel::axes(attitude);
             let position = v.position.add(axes.forward.scale(c(s.speed_gu_per_step)));
@@ -470,8 +474,10 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
                         // It did not move: its position is restored from the start of the step.
                         let unmoved = get_v3(&v.before, l);
                         set_v3(&mut v.position, l, unmoved);
-                        let step = self.running[episode].progress.step + 1;
-                        Event::Detonated(Detonation { mav: m, step, position: unmoved, distance_gu: v.distance.0[l], energy_fu: v.energy.0[l] as u32 })
+                        let progress = &self.running[episode].progress;
+                        // Measured from the true target (the lane senses the broadcast).
+                        let distance_gu = kernel::distance::<f64>(unmoved.into(), progress.target.position.into());
+                        Event::Detonated(Detonation { mav: m, step: progress.step + 1, position: unmoved, distance_gu, energy_fu: v.energy.0[l] as u32 })
                     } else if exited.lane(l) {
                         Event::Exited
                     } else if may_crash && movers.lane(l) && map.segment_hits(get_v3(&v.before, l).to_array(), get_v3(&v.position, l).to_array()) {
@@ -489,8 +495,16 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
         let mut any_ended = false;
         for run in &mut self.running {
             let mut team = LaneTeam { vectors: &mut self.vectors, owner: &mut self.owner, free: &mut self.free, mavs: &mut run.mavs, lanes: &mut run.lanes };
-            any_ended |= run.progress.resolve(s, &run.events, &mut team);
+            let ended = run.progress.resolve(s, &run.events, &mut team);
+            any_ended |= ended;
             run.events.clear();
+            if dynamic && !ended {
+                // The target moved or a new fix came: its lanes sense it from the next step.
+                let broadcast = run.progress.target.broadcast;
+                for lane in run.lanes.iter().flatten() {
+                    set_v3(&mut self.vectors[lane / N].target, lane % N, broadcast);
+                }
+            }
         }
         let mut ended = Vec::new();
         let mut episode = 0;
@@ -507,7 +521,18 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
                 }
             }
             let p = &run.progress;
-            ended.push((run.job, EpisodeEnd { seed: run.seed, success: p.success, steps: p.step, closest: p.closest, mavs: run.mavs }));
+            ended.push((
+                run.job,
+                EpisodeEnd {
+                    seed: run.seed,
+                    success: p.success,
+                    steps: p.step,
+                    closest: p.closest,
+                    hits: p.target.hits,
+                    target: p.target.position,
+                    mavs: run.mavs,
+                },
+            ));
             self.spare.push(run.progress);
         }
         ended

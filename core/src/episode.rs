@@ -136,6 +136,7 @@ pub fn sonar_inputs(inputs: &Inputs, readings: &[f32; SONAR_COUNT], settings: &S
 pub struct World {
     pub settings: ScenarioSettings,
     pub seed: u64,
+    /// The target's true centre now (it moves with an `escaping` or `cooperative` behaviour).
     pub target: DVec3,
     pub mavs: Vec<Mav>,
     /// Every detonation, in step and MAV order.
@@ -170,7 +171,7 @@ impl World {
             settings: settings.clone(),
             seed: scenario.seed,
             target: scenario.target,
-            progress: Progress::new(mavs.len()),
+            progress: Progress::new(settings, scenario),
             before: mavs.iter().map(|m| m.position).collect(),
             mavs,
             detonations: Vec::new(),
@@ -193,10 +194,15 @@ impl World {
         self.progress.step
     }
 
-    /// Inputs of MAV `i` at the current state.
+    /// The satellite fix the MAVs fly at the current step (the truth unless `fix` says otherwise).
+    pub fn broadcast(&self) -> DVec3 {
+        self.progress.target.broadcast
+    }
+
+    /// Inputs of MAV `i` at the current state: its pose against the broadcast, never the truth.
     pub fn inputs(&self, i: usize) -> Inputs {
         let m = &self.mavs[i];
-        inputs(m.position, m.attitude, self.target, self.settings.gray_code)
+        inputs(m.position, m.attitude, self.broadcast(), self.settings.gray_code)
     }
 
     /// The nine sonar readings of MAV `i` at the current state ([`crate::sonar`]): buildings, ground,
@@ -260,6 +266,7 @@ impl World {
         }
         let mut team = Movers { mavs: &mut self.mavs, before: &self.before };
         self.progress.resolve(s, &self.events, &mut team);
+        self.target = self.progress.target.position;
     }
 
     /// The closest detonation to the target, if any (the earlier one on ties).
@@ -276,6 +283,8 @@ impl World {
             steps: self.progress.step,
             closest_detonation_gu: closest.map(|d| d.distance_gu),
             energy_retained: closest.map(|d| d.energy_fu),
+            hits: self.progress.target.hits,
+            target: self.target.to_array(),
             mavs: self
                 .mavs
                 .iter()
@@ -307,6 +316,10 @@ pub struct EpisodeOutcome {
     pub closest_detonation_gu: Option<f64>,
     /// Energy of that MAV when it detonated, FU; `null` if none.
     pub energy_retained: Option<u32>,
+    /// Detonations within the success radius of the target (the paper's target needs 1).
+    pub hits: u32,
+    /// The target's true centre at the end, GU (it moves with `escaping` and `cooperative`).
+    pub target: [f64; 3],
     pub mavs: Vec<MavOutcome>,
 }
 

@@ -72,15 +72,17 @@ pub struct TestSummary {
     pub causes: [u32; Cause::COUNT],
     /// MAV-steps simulated.
     pub mav_steps: u64,
+    /// Hits on the target (a detonation within the success radius).
+    pub hits: u32,
 }
 
 impl TestSummary {
     pub fn of(world: &World) -> Self {
-        TestSummary::from_parts(world.progress.success, world.closest_detonation(), &world.mavs)
+        TestSummary::from_parts(world.progress.success, world.closest_detonation(), world.progress.target.hits, &world.mavs)
     }
 
-    /// From an episode's end: success, closest detonation and the MAVs' end states.
-    pub fn from_parts(success: bool, closest: Option<&Detonation>, mavs: &[Mav]) -> Self {
+    /// From an episode's end: success, closest detonation, hits and the MAVs' end states.
+    pub fn from_parts(success: bool, closest: Option<&Detonation>, hits: u32, mavs: &[Mav]) -> Self {
         let mut causes = [0u32; Cause::COUNT];
         let mut mav_steps = 0u64;
         for m in mavs {
@@ -89,7 +91,7 @@ impl TestSummary {
             }
             mav_steps += m.steps as u64;
         }
-        TestSummary { success, closest: closest.map(|d| (d.distance_gu, d.energy_fu)), causes, mav_steps }
+        TestSummary { success, closest: closest.map(|d| (d.distance_gu, d.energy_fu)), causes, mav_steps, hits }
     }
 }
 
@@ -106,6 +108,8 @@ pub struct TeamEvaluation {
     /// MAVs per end cause summed over the tests, indexed by [`Cause::index`].
     pub causes: [u32; Cause::COUNT],
     pub mav_steps: u64,
+    /// Hits on the target summed over the tests.
+    pub hits: u32,
 }
 
 impl TeamEvaluation {
@@ -123,6 +127,7 @@ pub fn evaluate_tests(tests: &[TestSummary], settings: &FitnessSettings) -> Team
     let mut causes = [0u32; Cause::COUNT];
     let mut mav_steps = 0;
     let mut successes = 0;
+    let mut hits = 0;
     let (mut sum_d, mut sum_e, mut detonating_tests) = (0.0, 0.0, 0u32);
     for t in tests {
         for (total, c) in causes.iter_mut().zip(t.causes) {
@@ -130,6 +135,7 @@ pub fn evaluate_tests(tests: &[TestSummary], settings: &FitnessSettings) -> Team
         }
         mav_steps += t.mav_steps;
         successes += t.success as u32;
+        hits += t.hits;
         if let Some((d, e)) = t.closest {
             sum_d += d;
             sum_e += e as f64;
@@ -155,7 +161,7 @@ pub fn evaluate_tests(tests: &[TestSummary], settings: &FitnessSettings) -> Team
     if settings.crash_penalty != 0.0 {
         fitness -= settings.crash_penalty * causes[Cause::Crashed.index()] as f64 / n;
     }
-    TeamEvaluation { fitness, alpha, beta, tests: tests.len() as u32, successes, causes, mav_steps }
+    TeamEvaluation { fitness, alpha, beta, tests: tests.len() as u32, successes, causes, mav_steps, hits }
 }
 
 /// Fly a team (clones of `network`) through one test per seed and score it.
@@ -169,7 +175,8 @@ mod tests {
     use super::*;
 
     fn test(closest: Option<(f64, u32)>) -> TestSummary {
-        TestSummary { success: matches!(closest, Some((d, _)) if d <= 15.0), closest, causes: [0; Cause::COUNT], mav_steps: 10 }
+        let success = matches!(closest, Some((d, _)) if d <= 15.0);
+        TestSummary { success, closest, causes: [0; Cause::COUNT], mav_steps: 10, hits: success as u32 }
     }
 
     #[test]

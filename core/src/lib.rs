@@ -7,6 +7,7 @@
 //! - [`worldmap`]: worlds as data: buildings from world files or generated, and their grid.
 //! - [`rules`]: the end-of-step rules, written once for every path.
 //! - [`sonar`]: the nine range sensors (paper VI.A, Fig. 9), ray-cast.
+//! - [`target`]: the 2D study's target behaviours and the satellite fix.
 //! - [`episode`]: world state and the scalar step (the evolver's reference path and the sim node).
 //! - [`fitness`]: equation (1).
 //! - [`genome`]: genome files.
@@ -28,6 +29,7 @@ pub mod rules;
 pub mod scenario;
 pub mod sensors;
 pub mod sonar;
+pub mod target;
 pub mod worldmap;
 
 use std::path::Path;

@@ -9,9 +9,12 @@
 //! exited or crashed takes no part in the step's collisions. Collisions are tested pair by pair on
 //! the movers still flying; two whose segments came closer than `collision_distance_gu` both end
 //! `collided`, whatever else they collided with. A mover that can no longer pay for a move ends
-//! `out_of_energy` unless it collided. Then the test ends if a detonation of this step was within
-//! `success_radius_gu` of the target, or no MAV flies, or `max_steps` are done; MAVs still flying
-//! then end `survived`.
+//! `out_of_energy` unless it collided. A detonation within `success_radius_gu` of the target's true
+//! centre is a hit ([`TargetState::hit`]: one neutralises the paper's target, `hits_required`
+//! within `window_steps` a robust or cooperative one). Then the test ends if the target is
+//! neutralised, or no MAV flies, or `max_steps` are done; MAVs still flying then end `survived`.
+//! Otherwise a moving target moves ([`crate::target::flee`], from the MAVs' end-of-step centres)
+//! and the satellite fix observes it: what the MAVs sense at the next step.
 //!
 //! The rules do not depend on the order in which a path reports its events: the closest detonation
 //! is the one nearest the target, the earlier step then the lower MAV index winning ties.
@@ -20,7 +23,8 @@ use glam::DVec3;
 
 use crate::episode::{Cause, Detonation};
 use crate::kernel;
-use crate::scenario::ScenarioSettings;
+use crate::scenario::{Scenario, ScenarioSettings};
+use crate::target::TargetState;
 
 /// What the motion pass found for one flying MAV this step, beyond "moved and flies on".
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,7 +53,7 @@ pub trait Team {
 pub struct Progress {
     /// Steps completed.
     pub step: u32,
-    /// A detonation was within the success radius.
+    /// The target is neutralised.
     pub success: bool,
     pub ended: bool,
     /// The detonation closest to the target so far.
@@ -65,10 +69,15 @@ pub struct Progress {
     /// Scratch: MAVs that collided this step, out-of-energy candidates.
     collided: Vec<bool>,
     exhausted: Vec<usize>,
+    /// The target: true centre, hits, the fix the MAVs fly.
+    pub target: TargetState,
+    /// The target moves or its fix is not the truth: it is advanced every step.
+    dynamic: bool,
 }
 
 impl Progress {
-    pub fn new(team_size: usize) -> Self {
+    pub fn new(s: &ScenarioSettings, scenario: &Scenario) -> Self {
+        let team_size = scenario.starts.len();
         Progress {
             step: 0,
             success: false,
@@ -80,11 +89,14 @@ impl Progress {
             next_pair_check: 0,
             collided: vec![false; team_size],
             exhausted: Vec::new(),
+            target: TargetState::new(s, scenario.seed, scenario.target),
+            dynamic: TargetState::dynamic(s),
         }
     }
 
-    /// Back to the start of a test of the same team size, keeping the allocations.
-    pub fn reset(&mut self) {
+    /// Back to the start of another test of the same team size, keeping the allocations.
+    pub fn reset(&mut self, s: &ScenarioSettings, scenario: &Scenario) {
+        self.target = TargetState::new(s, scenario.seed, scenario.target);
         let n = self.flying.len();
         self.step = 0;
         self.success = false;
@@ -119,11 +131,17 @@ impl Progress {
         }
         let step = self.step + 1;
         // Most steps of most tests: no event, no pair due for a collision test, not the last step.
-        if events.is_empty() && self.next_pair_check > step && step < s.max_steps {
+        let ended = if events.is_empty() && self.next_pair_check > step && step < s.max_steps {
             self.step = step;
-            return false;
+            false
+        } else {
+            self.resolve_step(s, events, team, step)
+        };
+        if !ended && self.dynamic {
+            let flying = &self.flying;
+            self.target.advance(s, step, (0..flying.len()).filter(|&m| flying[m]).map(|m| team.segment(m).1));
         }
-        self.resolve_step(s, events, team, step)
+        ended
     }
 
     fn resolve_step<T: Team>(&mut self, s: &ScenarioSettings, events: &[(usize, Event)], team: &mut T, step: u32) -> bool {
@@ -131,7 +149,10 @@ impl Progress {
         for &(m, event) in events {
             match event {
                 Event::Detonated(d) => {
-                    self.success |= d.distance_gu <= s.success_radius_gu;
+                    if d.distance_gu <= s.success_radius_gu {
+                        self.target.hit(&s.target, step);
+                        self.success = self.target.neutralised;
+                    }
                     let better = match &self.closest {
                         None => true,
                         Some(b) => d.distance_gu < b.distance_gu || (d.distance_gu == b.distance_gu && (d.step, d.mav) < (b.step, b.mav)),

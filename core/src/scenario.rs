@@ -9,6 +9,7 @@ use crate::flight::level_attitude;
 use crate::rng::ModelRng;
 use crate::sensors::GrayCode;
 use crate::sonar::{SonarSettings, Surroundings};
+use crate::target::{FixSettings, TargetSettings};
 use crate::worldmap::{Layout, WorldSetting};
 use crate::ModelError;
 
@@ -77,6 +78,14 @@ pub struct ScenarioSettings {
     /// the `perceptron-sonar-9` architecture and published by the sim node. Defaults there.
     #[serde(skip_serializing_if = "is_default_sonar")]
     pub sonar: SonarSettings,
+    /// Beyond the paper (the 2D study's four tasks): what the target does and what neutralises it
+    /// ([`crate::target`]). Default: the paper's static target, one hit.
+    #[serde(skip_serializing_if = "TargetSettings::is_default")]
+    pub target: TargetSettings,
+    /// Beyond the paper: the satellite fix the MAVs fly ([`crate::target::Fix`]). Default: the truth,
+    /// every step.
+    #[serde(skip_serializing_if = "FixSettings::is_exact")]
+    pub fix: FixSettings,
 }
 
 fn is_default_sonar(s: &SonarSettings) -> bool {
@@ -120,6 +129,8 @@ impl Default for ScenarioSettings {
             world: WorldSetting::default(),
             target_clearance_gu: DEFAULT_TARGET_CLEARANCE_GU,
             sonar: SonarSettings::default(),
+            target: TargetSettings::default(),
+            fix: FixSettings::default(),
         }
     }
 }
@@ -203,6 +214,11 @@ impl ScenarioSettings {
             return Err(ModelError::setting("start_inset_gu", "expected start_noise_xy_gu < start_inset_gu < half the arena's smaller side".into()));
         }
         self.sonar.validate()?;
+        self.target.validate(self.speed_gu_per_step, self.team_size)?;
+        if self.target.behaviour.moves() && self.target_radius_gu * 2.0 >= self.arena_x_gu.min(self.arena_y_gu) {
+            return Err(ModelError::setting("target_radius_gu", "a moving target must fit the arena".into()));
+        }
+        self.fix.validate()?;
         self.validate_world()
     }
 

@@ -11,6 +11,7 @@ use mavteam_core::batch::{self, EpisodeEnd, Isa, Job};
 use mavteam_core::episode::run_episode;
 use mavteam_core::rng::ModelRng;
 use mavteam_core::sensors::GrayCode;
+use mavteam_core::target::{Behaviour, FixSettings, TargetSettings};
 use mavteam_core::worldmap::{Building, WorldFile, WorldMap, WorldSetting};
 use mavteam_core::{Architecture, GenomeFile, Network, ScenarioSettings};
 
@@ -191,4 +192,59 @@ fn every_end_cause_is_covered_by_the_comparison() {
         }
     }
     assert!(seen.iter().all(|&n| n > 0), "causes seen (detonated, exited, out_of_energy, collided, crashed, survived): {seen:?}");
+}
+
+/// Every target behaviour, with the exact fix and with a late, noisy, lossy one.
+fn task_settings(base: &ScenarioSettings) -> Vec<ScenarioSettings> {
+    let mut all = Vec::new();
+    for behaviour in Behaviour::ALL {
+        for fix in [FixSettings::default(), FixSettings { period_steps: 3, latency_steps: 5, noise_std_gu: 10.0, dropout_probability: 0.2 }] {
+            let target = TargetSettings { behaviour, window_steps: 150, reaction_range_gu: 200.0, ..Default::default() };
+            let s = ScenarioSettings { target, fix, ..base.clone() };
+            s.validate().unwrap();
+            all.push(s);
+        }
+    }
+    all
+}
+
+#[test]
+fn every_target_behaviour_and_fix_every_lane_width_and_batch_size() {
+    let genomes = genomes();
+    for settings in task_settings(&ScenarioSettings::default()).iter().chain(&task_settings(&built_up(2))) {
+        check(settings, &jobs(&genomes, 3));
+    }
+    let sonar = sonar_genomes();
+    for settings in task_settings(&built_up(4)).iter().step_by(3) {
+        check(settings, &jobs(&sonar, 2));
+    }
+}
+
+/// The comparison above sees what each behaviour is for: a robust target hit once and standing, one
+/// neutralised by two hits, an escaping target that moved and was hit anyway.
+#[test]
+fn the_behaviours_show_their_outcomes() {
+    let genomes = shipped_genomes();
+    let jobs = jobs(&genomes, 60);
+    let run_with = |behaviour, window_steps| {
+        let s = ScenarioSettings { target: TargetSettings { behaviour, window_steps, ..Default::default() }, ..Default::default() };
+        batch::run(&s, &jobs)
+    };
+    let run = |behaviour| run_with(behaviour, 200);
+    let robust = run(Behaviour::Robust);
+    assert!(robust.iter().any(|e| e.hits >= 2 && e.success), "two hits neutralise it");
+    assert!(robust.iter().all(|e| !e.success || e.hits >= 2), "never one hit");
+    let tight = run_with(Behaviour::Robust, 3);
+    assert!(
+        tight.iter().any(|e| e.hits >= 1 && !e.success),
+        "hits more than 3 steps apart do not neutralise it: {:?}",
+        tight.iter().map(|e| e.hits).collect::<Vec<_>>()
+    );
+    let escaping = run(Behaviour::Escaping);
+    let start = |seed| ScenarioSettings::default().scenario(seed).target;
+    assert!(escaping.iter().any(|e| e.target != start(e.seed)), "an escaping target moves");
+    assert!(escaping.iter().all(|e| e.target.z == 15.0), "on the ground");
+    assert!(escaping.iter().any(|e| e.success && e.target != start(e.seed)), "and can still be hit");
+    let statics = run(Behaviour::Static);
+    assert!(statics.iter().all(|e| e.target == start(e.seed) && e.success == (e.hits >= 1)));
 }

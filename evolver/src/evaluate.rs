@@ -25,6 +25,8 @@ pub struct HeldOut {
     pub mean_closest_detonation_gu: Option<f64>,
     /// Mean episode length, steps.
     pub mean_steps: f64,
+    /// Mean hits on the target per episode (a robust or cooperative target needs several).
+    pub mean_hits: f64,
 }
 
 /// Wilson score interval for `k` successes in `n` trials at z = 1.96 (95%).
@@ -68,6 +70,7 @@ pub fn evaluate(settings: &ScenarioSettings, network: &Network, first_seed: u64,
         causes,
         mean_closest_detonation_gu: if closest.is_empty() { None } else { Some(closest.iter().sum::<f64>() / closest.len() as f64) },
         mean_steps: results.iter().map(|(_, s)| *s as f64).sum::<f64>() / episodes.max(1) as f64,
+        mean_hits: results.iter().map(|(t, _)| t.hits as f64).sum::<f64>() / episodes.max(1) as f64,
     }
 }
 

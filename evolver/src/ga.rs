@@ -151,6 +151,9 @@ pub struct GenerationStats {
     pub success_pct_mean: f64,
     /// Share of the tests of the best-fitness team that succeeded, %.
     pub success_pct_best: f64,
+    /// Hits on the target per test of the average team (a robust or cooperative target needs
+    /// several before it is neutralised).
+    pub hits: f64,
     /// Fig. 8: MAVs per test of the average team ending each way.
     pub detonated: f64,
     pub exited: f64,
@@ -165,7 +168,7 @@ pub struct GenerationStats {
 }
 
 /// Column order of stats.csv and summary.csv.
-pub const STATS_COLUMNS: [&str; 18] = [
+pub const STATS_COLUMNS: [&str; 19] = [
     "replication",
     "generation",
     "fitness_max",
@@ -176,6 +179,7 @@ pub const STATS_COLUMNS: [&str; 18] = [
     "energy_mean",
     "success_pct_mean",
     "success_pct_best",
+    "hits",
     "detonated",
     "exited",
     "out_of_energy",
@@ -204,6 +208,7 @@ impl GenerationStats {
             energy_mean: mean(&|e| e.beta),
             success_pct_mean: 100.0 * mean(&|e| e.success_rate()),
             success_pct_best: 100.0 * best.success_rate(),
+            hits: evaluations.iter().map(|e| e.hits as f64).sum::<f64>() / tests,
             detonated: per_test(Cause::Detonated),
             exited: per_test(Cause::Exited),
             out_of_energy: per_test(Cause::OutOfEnergy),
@@ -228,6 +233,7 @@ impl GenerationStats {
             self.energy_mean,
             self.success_pct_mean,
             self.success_pct_best,
+            self.hits,
             self.detonated,
             self.exited,
             self.out_of_energy,

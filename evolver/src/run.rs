@@ -94,27 +94,30 @@ fn parse_stats_row(line: &str, path: &Path) -> Result<GenerationStats> {
     if f.len() != STATS_COLUMNS.len() {
         bail!("{}: row {line:?}: expected {} columns", path.display(), STATS_COLUMNS.len());
     }
-    let num =
-        |i: usize| -> Result<f64> { f[i].parse::<f64>().with_context(|| format!("{}: column {}: not a number: {:?}", path.display(), STATS_COLUMNS[i], f[i])) };
+    let num = |name: &str| -> Result<f64> {
+        let i = STATS_COLUMNS.iter().position(|c| *c == name).with_context(|| format!("no stats column {name}"))?;
+        f[i].parse::<f64>().with_context(|| format!("{}: column {name}: not a number: {:?}", path.display(), f[i]))
+    };
     Ok(GenerationStats {
-        replication: num(0)? as u32,
-        generation: num(1)? as u32,
-        fitness_max: num(2)?,
-        fitness_mean: num(3)?,
-        fitness_min: num(4)?,
-        distance_mean: num(5)?,
-        distance_min: num(6)?,
-        energy_mean: num(7)?,
-        success_pct_mean: num(8)?,
-        success_pct_best: num(9)?,
-        detonated: num(10)?,
-        exited: num(11)?,
-        out_of_energy: num(12)?,
-        collided: num(13)?,
-        crashed: num(14)?,
-        survived: num(15)?,
-        mav_steps: num(16)? as u64,
-        wall_s: num(17)?,
+        replication: num("replication")? as u32,
+        generation: num("generation")? as u32,
+        fitness_max: num("fitness_max")?,
+        fitness_mean: num("fitness_mean")?,
+        fitness_min: num("fitness_min")?,
+        distance_mean: num("distance_mean")?,
+        distance_min: num("distance_min")?,
+        energy_mean: num("energy_mean")?,
+        success_pct_mean: num("success_pct_mean")?,
+        success_pct_best: num("success_pct_best")?,
+        hits: num("hits")?,
+        detonated: num("detonated")?,
+        exited: num("exited")?,
+        out_of_energy: num("out_of_energy")?,
+        collided: num("collided")?,
+        crashed: num("crashed")?,
+        survived: num("survived")?,
+        mav_steps: num("mav_steps")? as u64,
+        wall_s: num("wall_s")?,
     })
 }
 

@@ -145,7 +145,7 @@ fn stats_have_the_documented_columns_and_rows() {
     let header = stats.lines().next().unwrap();
     assert_eq!(
         header,
-        "replication,generation,fitness_max,fitness_mean,fitness_min,distance_mean,distance_min,energy_mean,success_pct_mean,success_pct_best,detonated,exited,out_of_energy,collided,crashed,survived,mav_steps,wall_s"
+        "replication,generation,fitness_max,fitness_mean,fitness_min,distance_mean,distance_min,energy_mean,success_pct_mean,success_pct_best,hits,detonated,exited,out_of_energy,collided,crashed,survived,mav_steps,wall_s"
     );
     let names: Vec<&str> = header.split(',').collect();
     let rows: Vec<std::collections::HashMap<&str, f64>> =
@@ -158,6 +158,8 @@ fn stats_have_the_documented_columns_and_rows() {
         assert!((causes - 4.0).abs() < 1e-9, "causes sum to the team size: {r:?}");
         assert_eq!(r["crashed"], 0.0, "no buildings, no crashes");
         assert!(r["mav_steps"] > 0.0);
+        // The paper's target: a hit is a success, and a test has at most one.
+        assert!((r["hits"] * 100.0 - r["success_pct_mean"]).abs() < 1e-6, "hits per test = success share: {r:?}");
     }
     assert!(rows.iter().any(|r| r["wall_s"] > 0.0), "wall clock recorded without --no-timing");
     let summary = fs::read_to_string(out.join("summary.csv")).unwrap();

@@ -87,3 +87,15 @@ fn every_shipped_genome_is_rederived_from_its_provenance() {
         let _ = fs::remove_dir_all(&dir);
     }
 }
+
+/// `mav-evolve evolve --config params/evolution-NAME.yaml` is the run a shipped NAME genome came
+/// from (the urban world and the four tasks): its provenance records that file's config.
+#[test]
+fn shipped_task_genomes_come_from_their_evolution_config() {
+    for name in ["urban", "static", "robust", "escaping", "cooperative"] {
+        let genome = GenomeFile::load(&params().join(format!("genomes/{name}.genome.json"))).unwrap();
+        let config = EvolutionConfig::load(&params().join(format!("evolution-{name}.yaml"))).unwrap();
+        let recorded: EvolutionConfig = serde_json::from_value(genome.provenance.settings.clone().unwrap()).unwrap();
+        assert_eq!(recorded, config, "{name}: provenance vs params/evolution-{name}.yaml");
+    }
+}

@@ -12,6 +12,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/MavResult.msg"
   "msg/EpisodeResult.msg"
   "msg/GenomeInfo.msg"
+  "msg/TargetState.msg"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

@@ -451,6 +451,28 @@ pub mod mav_team_msgs {
         pub mavs: Vec<MavResult>,
         /// Lockstep: default commands flown for controllers that did not answer (0: the model's).
         pub substituted_commands: u32,
+        /// Detonations within the success radius.
+        pub hits: u32,
+        /// The target's true centre at the end, map frame, GU.
+        pub target: Point,
+    }
+
+    /// mav_team_msgs/msg/TargetState: the target's truth and hits, with every state.
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct TargetState {
+        pub header: Header,
+        pub episode: u32,
+        /// The episode's seed (the satellite fix derives its draws from it).
+        pub seed: u64,
+        /// Steps completed in the episode.
+        pub step: u32,
+        /// static | robust | escaping | cooperative
+        pub behaviour: String,
+        /// True centre, map frame, GU.
+        pub position: Point,
+        pub hits: u32,
+        pub hits_required: u32,
+        pub neutralised: bool,
     }
 
     /// mav_team_msgs/msg/GenomeInfo: which genome a controller flies (latched).
@@ -466,5 +488,5 @@ pub mod mav_team_msgs {
         pub provenance_json: String,
     }
 
-    ros_message!("mav_team_msgs", MavCommand, MavStatus, MavResult, EpisodeResult, GenomeInfo);
+    ros_message!("mav_team_msgs", MavCommand, MavStatus, MavResult, EpisodeResult, GenomeInfo, TargetState);
 }

@@ -255,10 +255,32 @@ fn episode_result_layout() {
         energy_retained_fu: 856,
         mavs: vec![MavResult { id: 0, cause: "detonated".into(), steps: 145, energy_fu: 856, position: Point { x: 1.0, y: 2.0, z: 3.0 } }],
         substituted_commands: 7,
+        hits: 2,
+        target: Point { x: 500.5, y: 300.0, z: 15.0 },
     };
     let mut e = Cdr::default();
     e = e.header(9, 500, "map").u32(1).u64(5).u8(1).u32(145).u8(1).f64(14.25).u32(856);
     e = e.u32(1).u32(0).string("detonated").u32(145).u32(856).f64(1.0).f64(2.0).f64(3.0).u32(7);
+    e = e.u32(2).f64(500.5).f64(300.0).f64(15.0);
+    assert_eq!(encode(&m), e.0);
+    round_trip(&m);
+}
+
+#[test]
+fn target_state_layout() {
+    let m = TargetState {
+        header: header(3, "map"),
+        episode: 2,
+        seed: 1 << 33,
+        step: 40,
+        behaviour: "cooperative".into(),
+        position: Point { x: 1.5, y: 2.0, z: 15.0 },
+        hits: 1,
+        hits_required: 2,
+        neutralised: false,
+    };
+    let mut e = Cdr::default().header(3, 500, "map").u32(2).u64(1 << 33).u32(40).string("cooperative");
+    e = e.f64(1.5).f64(2.0).f64(15.0).u32(1).u32(2).u8(0);
     assert_eq!(encode(&m), e.0);
     round_trip(&m);
 }
@@ -309,6 +331,7 @@ fn msg_files_match_the_structs() {
             "MavStatus" => serde_names::<MavStatus>(),
             "MavResult" => serde_names::<MavResult>(),
             "EpisodeResult" => serde_names::<EpisodeResult>(),
+            "TargetState" => serde_names::<TargetState>(),
             _ => serde_names::<GenomeInfo>(),
         };
         check(name, rust, serde)
@@ -318,8 +341,22 @@ fn msg_files_match_the_structs() {
     expect("MavResult", &["id", "cause", "steps", "energy_fu", "position"]);
     expect(
         "EpisodeResult",
-        &["header", "episode", "seed", "success", "steps", "has_detonation", "closest_detonation_gu", "energy_retained_fu", "mavs", "substituted_commands"],
+        &[
+            "header",
+            "episode",
+            "seed",
+            "success",
+            "steps",
+            "has_detonation",
+            "closest_detonation_gu",
+            "energy_retained_fu",
+            "mavs",
+            "substituted_commands",
+            "hits",
+            "target",
+        ],
     );
+    expect("TargetState", &["header", "episode", "seed", "step", "behaviour", "position", "hits", "hits_required", "neutralised"]);
     expect("GenomeInfo", &["header", "genome_file", "architecture", "genes", "sha256", "provenance_json"]);
     assert_eq!(MavCommand::ros_type(), "mav_team_msgs/msg/MavCommand");
     assert_eq!(Odometry::ros_type(), "nav_msgs/msg/Odometry");

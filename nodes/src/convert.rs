@@ -9,7 +9,7 @@ use mavteam_core::worldmap::WorldMap;
 use mavteam_core::{Cause, Command};
 use mavteam_msgs::builtin_interfaces::{Duration, Time};
 use mavteam_msgs::geometry_msgs::{Point, PointStamped, Pose, Quaternion, Transform, TransformStamped, Vector3};
-use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavResult, MavStatus};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavResult, MavStatus, TargetState};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::sensor_msgs::{BatteryState, Range};
 use mavteam_msgs::std_msgs::{ColorRGBA, Header};
@@ -164,6 +164,23 @@ pub fn target(world: &World, stamp: Time) -> PointStamped {
     PointStamped { header: header(stamp, MAP_FRAME), point: point(world.target) }
 }
 
+/// The target's truth and hits (`/sim/target_state`), what the tracker derives its fix from.
+pub fn target_state(world: &World, episode: u32, stamp: Time) -> TargetState {
+    let t = &world.progress.target;
+    let s = &world.settings.target;
+    TargetState {
+        header: header(stamp, MAP_FRAME),
+        episode,
+        seed: world.seed,
+        step: world.steps(),
+        behaviour: s.behaviour.as_str().into(),
+        position: point(world.target),
+        hits: t.hits,
+        hits_required: s.hits_required(),
+        neutralised: t.neutralised,
+    }
+}
+
 /// `map -> mav_N/base_link` for every MAV still flying.
 pub fn transforms(world: &World, stamp: Time) -> TFMessage {
     TFMessage {
@@ -280,6 +297,8 @@ pub fn episode_result(world: &World, episode: u32, stamp: Time) -> EpisodeResult
             .collect(),
         // The sim fills it in: the world does not know who commanded it.
         substituted_commands: 0,
+        hits: o.hits,
+        target: Point { x: o.target[0], y: o.target[1], z: o.target[2] },
     }
 }
 
@@ -295,6 +314,8 @@ pub fn outcome_of(r: &EpisodeResult) -> EpisodeOutcome {
         steps: r.steps,
         closest_detonation_gu: r.has_detonation.then_some(r.closest_detonation_gu),
         energy_retained: r.has_detonation.then_some(r.energy_retained_fu),
+        hits: r.hits,
+        target: [r.target.x, r.target.y, r.target.z],
         mavs: r
             .mavs
             .iter()

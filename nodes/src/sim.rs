@@ -12,7 +12,7 @@ use futures::FutureExt;
 use mavteam_core::{Command, ScenarioSettings, World};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
-use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus, TargetState};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::rosgraph_msgs::Clock;
 use mavteam_msgs::sensor_msgs::{BatteryState, Range};
@@ -158,6 +158,7 @@ struct MavIo {
 struct Io {
     clock: Publisher<Clock>,
     target: Publisher<PointStamped>,
+    target_state: Publisher<TargetState>,
     tf: Publisher<TFMessage>,
     markers: Publisher<MarkerArray>,
     episode: Publisher<EpisodeResult>,
@@ -197,6 +198,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
     let io = Io {
         clock: node.publisher("/clock", qos_state())?,
         target: node.publisher("/sim/target", qos_state())?,
+        target_state: node.publisher("/sim/target_state", qos_state())?,
         tf: node.publisher("/tf", qos_state())?,
         markers: node.publisher("/sim/markers", qos_state())?,
         episode: node.publisher("/sim/episode", qos_latched(100))?,
@@ -302,12 +304,18 @@ impl Sim {
         warn_publish(&self.node, "status", io.status.publish(convert::status(world, i, episode, stamp)));
     }
 
+    /// The target's truth (`/sim/target`) and state (`/sim/target_state`, the tracker's input).
+    fn publish_target(&self, world: &World, episode: u32, stamp: Time) {
+        warn_publish(&self.node, "/sim/target", self.io.target.publish(convert::target(world, stamp)));
+        warn_publish(&self.node, "/sim/target_state", self.io.target_state.publish(convert::target_state(world, episode, stamp)));
+    }
+
     /// Everything about the current state, in the order a controller needs it: clock, target, then
     /// each MAV (odometry last, so a controller has the target before the pose it answers).
     fn publish_state(&self, world: &World, episode: u32) {
         let stamp = self.stamp();
         warn_publish(&self.node, "/clock", self.io.clock.publish(Clock { clock: stamp }));
-        warn_publish(&self.node, "/sim/target", self.io.target.publish(convert::target(world, stamp)));
+        self.publish_target(world, episode, stamp);
         warn_publish(&self.node, "/tf", self.io.tf.publish(convert::transforms(world, stamp)));
         for i in 0..world.mavs.len() {
             self.publish_mav(world, i, episode, stamp);
@@ -352,7 +360,7 @@ impl Sim {
         self.node.logger.info(&format!(
             "episode {episode} (seed {seed}) ended after {} steps: {}",
             world.steps(),
-            if world.progress.success { "target hit" } else { "no hit" }
+            if world.progress.success { "target neutralised" } else { "not neutralised" }
         ));
         if ticker.missed > 0 {
             self.node.logger.warn(&format!("episode {episode}: {} real-time ticks missed (the sim was late and skipped them)", ticker.missed));
@@ -383,7 +391,7 @@ impl Sim {
             if !resend.is_empty() {
                 // Someone is late: ask DDS who is still there, then re-send to the rest.
                 self.gate.on_presence(&self.node.publishers_present(&self.cmd_topics));
-                warn_publish(&self.node, "/sim/target", self.io.target.publish(convert::target(world, stamp)));
+                self.publish_target(world, episode, stamp);
                 for i in self.gate.waiting() {
                     self.publish_mav(world, i, episode, stamp);
                 }

@@ -1,42 +1,41 @@
-//! `target_tracker`: the paper's satellite-like tracking system. Reads the ground truth on
-//! `/sim/target` and broadcasts `/target/position` to every MAV. Rate, noise, latency and dropout are
-//! parameters, all off by default: then each broadcast equals the truth, with the truth's stamp.
-//!
-//! A broadcast is stamped with the sim time of the truth message that triggered it (the step it is
-//! meant for); with `latency_s > 0` it carries the truth of `latency_s` earlier.
+//! `target_tracker`: the paper's satellite-like tracking system. Reads the sim's truth on
+//! `/sim/target_state` and broadcasts `/target/position` to every MAV, once per state, stamped with
+//! the state's step: the position is the satellite fix of core's [`Fix`], with the sim's `fix`
+//! settings (from `/sim/settings`), the same function the offline path flies, so that a lockstep
+//! team equals offline with any fix. Parameters can override each fix setting (then offline runs of
+//! the sim's settings fly another fix, which the start-up line says).
 
-use std::collections::VecDeque;
 use std::sync::{Arc, Mutex};
 
 use anyhow::Result;
 use futures::StreamExt;
-use mavteam_msgs::geometry_msgs::PointStamped;
-use rand::SeedableRng;
-use rand_chacha::ChaCha8Rng;
-use rand_distr::{Distribution, Normal};
+use glam::DVec3;
+use mavteam_core::target::{Fix, FixSettings};
+use mavteam_msgs::geometry_msgs::{Point, PointStamped};
+use mavteam_msgs::mav_team_msgs::TargetState;
+use mavteam_msgs::std_msgs::String as RosString;
 use ros2_client::ParameterValue;
 
-use crate::ros::{qos_state, NodeSpec, ParamCallback, RosNode};
+use crate::ros::{qos_latched, qos_state, NodeSpec, ParamCallback, RosNode};
 
-pub const ABOUT: &str =
-    "target_tracker: the satellite-like tracker. Broadcasts /target/position from the sim's truth, with optional rate, noise, latency and dropout.";
+pub const ABOUT: &str = "target_tracker: the satellite-like tracker. Broadcasts /target/position from the sim's /sim/target_state with the satellite fix of the sim's settings (period, latency, noise, dropout; parameters may override them).";
 
 pub fn spec() -> NodeSpec {
     NodeSpec {
         name: "target_tracker",
         namespace: "/",
         parameters: vec![
-            ("rate_hz", ParameterValue::Double(0.0)),
-            ("noise_std_gu", ParameterValue::Double(0.0)),
-            ("latency_s", ParameterValue::Double(0.0)),
-            ("dropout_probability", ParameterValue::Double(0.0)),
-            ("seed", ParameterValue::Integer(0)),
+            ("period_steps", ParameterValue::Integer(0)),
+            ("latency_steps", ParameterValue::Integer(-1)),
+            ("noise_std_gu", ParameterValue::Double(-1.0)),
+            ("dropout_probability", ParameterValue::Double(-1.0)),
         ],
         read_only: vec![],
     }
 }
 
-/// Range checks for every parameter, at start-up and on `ros2 param set`.
+/// Range checks for every parameter, at start-up and on `ros2 param set`. The "follow the sim"
+/// values: period 0, the others -1.
 pub fn validator() -> ParamCallback {
     Box::new(|name, value| {
         let v = match value {
@@ -44,122 +43,180 @@ pub fn validator() -> ParamCallback {
             ParameterValue::Integer(i) => *i as f64,
             _ => return Ok(()),
         };
-        let ok = match name {
-            "rate_hz" | "noise_std_gu" | "latency_s" => v.is_finite() && v >= 0.0,
-            "dropout_probability" => (0.0..=1.0).contains(&v),
-            _ => true,
+        let (ok, expected) = match name {
+            "period_steps" => ((0.0..=mavteam_core::target::MAX_LATENCY_STEPS as f64).contains(&v), "0 (the sim's) or 1..=100000 steps"),
+            "latency_steps" => (v == -1.0 || (0.0..=mavteam_core::target::MAX_LATENCY_STEPS as f64).contains(&v), "-1 (the sim's) or 0..=100000 steps"),
+            "noise_std_gu" => (v == -1.0 || (v.is_finite() && (0.0..=1e9).contains(&v)), "-1 (the sim's) or 0..=1e9 GU"),
+            "dropout_probability" => (v == -1.0 || (0.0..=1.0).contains(&v), "-1 (the sim's) or 0..=1"),
+            _ => (true, ""),
         };
         if ok {
             Ok(())
         } else {
-            Err(format!("{name}: {v} is out of range ({})", if name == "dropout_probability" { "0..=1" } else { ">= 0" }))
+            Err(format!("{name}: {v} is out of range (expected {expected})"))
         }
     })
 }
 
-/// The broadcast model, pure: feed it each truth, get what goes out (if anything).
+/// The parameters' overrides of the sim's fix settings (None: the sim's).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    pub period_steps: Option<u32>,
+    pub latency_steps: Option<u32>,
+    pub noise_std_gu: Option<f64>,
+    pub dropout_probability: Option<f64>,
+}
+
+impl Overrides {
+    pub fn from_node(node: &RosNode) -> Self {
+        let int = |name: &str, unset: i64| Some(node.param_i64(name)).filter(|v| *v != unset).map(|v| v as u32);
+        let real = |name: &str| Some(node.param_f64(name)).filter(|v| *v != -1.0);
+        Overrides {
+            period_steps: int("period_steps", 0),
+            latency_steps: int("latency_steps", -1),
+            noise_std_gu: real("noise_std_gu"),
+            dropout_probability: real("dropout_probability"),
+        }
+    }
+
+    pub fn apply(&self, sim: &FixSettings) -> FixSettings {
+        FixSettings {
+            period_steps: self.period_steps.unwrap_or(sim.period_steps),
+            latency_steps: self.latency_steps.unwrap_or(sim.latency_steps),
+            noise_std_gu: self.noise_std_gu.unwrap_or(sim.noise_std_gu),
+            dropout_probability: self.dropout_probability.unwrap_or(sim.dropout_probability),
+        }
+    }
+
+    pub fn any(&self) -> bool {
+        *self != Overrides::default()
+    }
+}
+
+/// The `fix` section of the sim's settings JSON (absent: the exact fix).
+pub fn fix_of_settings(json: &str) -> Result<FixSettings, String> {
+    let value: serde_json::Value = serde_json::from_str(json).map_err(|e| format!("/sim/settings: not JSON: {e}"))?;
+    match value.get("fix") {
+        None => Ok(FixSettings::default()),
+        Some(f) => {
+            let fix: FixSettings = serde_json::from_value(f.clone()).map_err(|e| format!("/sim/settings: fix: {e}"))?;
+            fix.validate().map_err(|e| format!("/sim/settings: {e}"))?;
+            Ok(fix)
+        }
+    }
+}
+
+/// The broadcast model, pure: give it the sim's fix settings, then each target state; it answers
+/// with what goes out (nothing until the sim's settings are known).
 pub struct Tracker {
-    pub rate_hz: f64,
-    pub noise_std_gu: f64,
-    pub latency_s: f64,
-    pub dropout_probability: f64,
-    rng: ChaCha8Rng,
-    history: VecDeque<PointStamped>,
-    last_broadcast_ns: Option<i64>,
+    pub overrides: Overrides,
+    sim: Option<FixSettings>,
+    /// The fix of the current episode: (episode, seed) and its state.
+    fix: Option<((u32, u64), Fix)>,
 }
 
 impl Tracker {
-    pub fn new(rate_hz: f64, noise_std_gu: f64, latency_s: f64, dropout_probability: f64, seed: u64) -> Self {
-        Tracker {
-            rate_hz,
-            noise_std_gu,
-            latency_s,
-            dropout_probability,
-            rng: ChaCha8Rng::seed_from_u64(seed),
-            history: VecDeque::new(),
-            last_broadcast_ns: None,
-        }
+    pub fn new(overrides: Overrides) -> Self {
+        Tracker { overrides, sim: None, fix: None }
     }
 
-    pub fn on_truth(&mut self, truth: PointStamped) -> Option<PointStamped> {
-        let now = truth.header.stamp.to_nanos();
-        if self.last_broadcast_ns.is_some_and(|l| now < l) {
-            // Sim time went backwards (a restarted sim): start afresh.
-            self.history.clear();
-            self.last_broadcast_ns = None;
-        }
-        self.history.push_back(truth.clone());
-        let latency_ns = (self.latency_s * 1e9) as i64;
-        while self.history.len() > 1 && self.history[1].header.stamp.to_nanos() <= now - latency_ns {
-            self.history.pop_front();
-        }
-        if self.rate_hz > 0.0 {
-            if let Some(last) = self.last_broadcast_ns {
-                if ((now - last) as f64) < 1e9 / self.rate_hz {
-                    return None;
-                }
-            }
-        }
-        let measured = self.history.front().filter(|m| m.header.stamp.to_nanos() <= now - latency_ns)?.clone();
-        self.last_broadcast_ns = Some(now);
-        if self.dropout_probability > 0.0 && rand::Rng::random::<f64>(&mut self.rng) < self.dropout_probability {
-            return None;
-        }
-        let mut out = PointStamped { header: truth.header, point: measured.point };
-        if self.noise_std_gu > 0.0 {
-            if let Ok(normal) = Normal::new(0.0, self.noise_std_gu) {
-                out.point.x += normal.sample(&mut self.rng);
-                out.point.y += normal.sample(&mut self.rng);
-                out.point.z += normal.sample(&mut self.rng);
-            }
-        }
-        Some(out)
+    /// The sim's settings arrived (or changed): later states use them.
+    pub fn on_settings(&mut self, sim: FixSettings) -> FixSettings {
+        self.sim = Some(sim);
+        self.fix = None;
+        self.effective().unwrap_or_default()
+    }
+
+    /// The fix flown: the sim's settings with the overrides.
+    pub fn effective(&self) -> Option<FixSettings> {
+        self.sim.as_ref().map(|s| self.overrides.apply(s))
+    }
+
+    pub fn on_state(&mut self, state: &TargetState) -> Option<PointStamped> {
+        let settings = self.effective()?;
+        let id = (state.episode, state.seed);
+        let fix = match &mut self.fix {
+            Some((current, fix)) if *current == id => fix,
+            slot => &mut slot.insert((id, Fix::new(&settings, state.seed))).1,
+        };
+        let p = state.position;
+        let b = fix.observe(state.step, DVec3::new(p.x, p.y, p.z));
+        Some(PointStamped { header: state.header.clone(), point: Point { x: b.x, y: b.y, z: b.z } })
     }
 }
 
+fn describe(f: &FixSettings) -> String {
+    format!("period {} steps, latency {} steps, noise {} GU, dropout {}", f.period_steps, f.latency_steps, f.noise_std_gu, f.dropout_probability)
+}
+
 pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, changed: Arc<Mutex<bool>>) -> Result<()> {
-    for p in ["rate_hz", "noise_std_gu", "latency_s", "dropout_probability"] {
+    for p in ["period_steps", "latency_steps", "noise_std_gu", "dropout_probability"] {
         validator()(p, &node.param(p)).map_err(|e| anyhow::anyhow!("parameter {e}"))?;
     }
     node.spawn_background(&executor)?;
     let publisher = node.publisher::<PointStamped>("/target/position", qos_state())?;
-    let sub = node.subscribe::<PointStamped>("/sim/target", qos_state())?;
-    let make = |node: &RosNode| {
-        Tracker::new(
-            node.param_f64("rate_hz"),
-            node.param_f64("noise_std_gu"),
-            node.param_f64("latency_s"),
-            node.param_f64("dropout_probability"),
-            node.param_i64("seed") as u64,
-        )
-    };
-    let mut tracker = make(&node);
+    let states = node.subscribe::<TargetState>("/sim/target_state", qos_state())?;
+    let settings = node.subscribe::<RosString>("/sim/settings", qos_latched(1))?;
+    let mut tracker = Tracker::new(Overrides::from_node(&node));
     // Declaring the parameters at start-up ran the set action; nothing has changed since.
     *changed.lock().unwrap_or_else(|e| e.into_inner()) = false;
+    let o = &tracker.overrides;
+    let show = |v: Option<String>| v.unwrap_or_else(|| "the sim's".into());
     node.logger.info(&format!(
-        "broadcasting /target/position: rate {} Hz (0 = every truth), noise {} GU, latency {} s, dropout {}",
-        tracker.rate_hz, tracker.noise_std_gu, tracker.latency_s, tracker.dropout_probability
+        "broadcasting /target/position with the sim's fix; overrides: period {} steps, latency {} steps, noise {} GU, dropout {}",
+        show(o.period_steps.map(|v| v.to_string())),
+        show(o.latency_steps.map(|v| v.to_string())),
+        show(o.noise_std_gu.map(|v| v.to_string())),
+        show(o.dropout_probability.map(|v| v.to_string())),
     ));
-    let mut stream = Box::pin(sub.async_stream());
-    while let Some(m) = stream.next().await {
+    let mut states = Box::pin(states.async_stream()).fuse();
+    let mut settings = Box::pin(settings.async_stream()).fuse();
+    let mut warned_waiting = false;
+    loop {
         if std::mem::take(&mut *changed.lock().unwrap_or_else(|e| e.into_inner())) {
-            tracker = make(&node);
-            node.logger.info("parameters changed; tracker restarted with the new settings");
+            tracker.overrides = Overrides::from_node(&node);
+            let sim = tracker.sim.clone();
+            if let Some(sim) = sim {
+                let f = tracker.on_settings(sim);
+                node.logger.info(&format!("parameters changed; the fix restarts with {}", describe(&f)));
+            }
         }
-        match m {
-            Ok((truth, _)) => {
-                let p = truth.point;
-                if ![p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
-                    node.logger.warn("/sim/target: non-finite position dropped");
-                    continue;
-                }
-                if let Some(out) = tracker.on_truth(truth) {
-                    if let Err(e) = publisher.publish(out) {
-                        node.logger.warn(&format!("publishing /target/position failed: {e:?}"));
+        futures::select! {
+            m = settings.next() => match m {
+                Some(Ok((json, _))) => match fix_of_settings(&json.data) {
+                    Ok(sim) => {
+                        let f = tracker.on_settings(sim);
+                        let note = if tracker.overrides.any() { " (parameters override the sim's: offline runs of its settings fly another fix)" } else { "" };
+                        node.logger.info(&format!("the sim's settings: fix {}{note}", describe(&f)));
+                    }
+                    Err(e) => node.logger.warn(&format!("{e}; kept the previous fix")),
+                },
+                Some(Err(e)) => node.logger.warn(&format!("/sim/settings: malformed message dropped: {e:?}")),
+                None => break,
+            },
+            m = states.next() => match m {
+                Some(Ok((state, _))) => {
+                    let p = state.position;
+                    if ![p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
+                        node.logger.warn("/sim/target_state: non-finite position dropped");
+                        continue;
+                    }
+                    match tracker.on_state(&state) {
+                        Some(out) => {
+                            if let Err(e) = publisher.publish(out) {
+                                node.logger.warn(&format!("publishing /target/position failed: {e:?}"));
+                            }
+                        }
+                        None if !warned_waiting => {
+                            node.logger.warn("a target state before the sim's /sim/settings: not broadcasting until they arrive");
+                            warned_waiting = true;
+                        }
+                        None => {}
                     }
                 }
-            }
-            Err(e) => node.logger.warn(&format!("/sim/target: malformed message dropped: {e:?}")),
+                Some(Err(e)) => node.logger.warn(&format!("/sim/target_state: malformed message dropped: {e:?}")),
+                None => break,
+            },
         }
     }
     Ok(())
@@ -169,49 +226,62 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, chan
 mod tests {
     use super::*;
     use mavteam_msgs::builtin_interfaces::Time;
-    use mavteam_msgs::geometry_msgs::Point;
     use mavteam_msgs::std_msgs::Header;
 
-    fn truth(step: i64, x: f64) -> PointStamped {
-        PointStamped { header: Header { stamp: Time::from_nanos(step * 20_000_000), frame_id: "map".into() }, point: Point { x, y: 1.0, z: 15.0 } }
-    }
-
-    #[test]
-    fn defaults_relay_the_truth_exactly() {
-        let mut t = Tracker::new(0.0, 0.0, 0.0, 0.0, 0);
-        for k in 0..10 {
-            assert_eq!(t.on_truth(truth(k, k as f64 * 1.5)), Some(truth(k, k as f64 * 1.5)));
+    fn state(episode: u32, step: u32, x: f64) -> TargetState {
+        TargetState {
+            header: Header { stamp: Time::from_nanos(step as i64 * 20_000_000), frame_id: "map".into() },
+            episode,
+            seed: 7 + episode as u64,
+            step,
+            position: Point { x, y: 1.0, z: 15.0 },
+            ..Default::default()
         }
     }
 
     #[test]
-    fn latency_rate_dropout_and_noise() {
-        let mut t = Tracker::new(0.0, 0.0, 0.04, 0.0, 0);
-        assert_eq!(t.on_truth(truth(0, 0.0)), None, "nothing is 40 ms old yet");
-        assert_eq!(t.on_truth(truth(1, 1.0)), None);
-        let out = t.on_truth(truth(2, 2.0)).unwrap();
-        assert_eq!((out.point.x, out.header.stamp), (0.0, truth(2, 0.0).header.stamp), "truth of step 0, stamped step 2");
-        assert_eq!(t.on_truth(truth(3, 3.0)).unwrap().point.x, 1.0);
+    fn nothing_goes_out_before_the_sims_settings_then_the_exact_fix_relays_the_truth() {
+        let mut t = Tracker::new(Overrides::default());
+        assert_eq!(t.on_state(&state(0, 0, 1.0)), None);
+        t.on_settings(fix_of_settings("{\"team_size\": 4}").unwrap());
+        for k in 0..10 {
+            let out = t.on_state(&state(0, k, k as f64 * 1.5)).unwrap();
+            assert_eq!((out.point.x, out.header.stamp), (k as f64 * 1.5, state(0, k, 0.0).header.stamp));
+        }
+    }
 
-        let mut r = Tracker::new(10.0, 0.0, 0.0, 0.0, 0);
-        let sent = (0..50).filter(|&k| r.on_truth(truth(k, 0.0)).is_some()).count();
-        assert_eq!(sent, 10, "50 steps of 20 ms at 10 Hz");
+    #[test]
+    fn the_broadcast_is_cores_fix_of_the_episode() {
+        let sim = fix_of_settings(r#"{"fix": {"period_steps": 2, "latency_steps": 3, "noise_std_gu": 4.0, "dropout_probability": 0.25}}"#).unwrap();
+        let mut t = Tracker::new(Overrides::default());
+        t.on_settings(sim.clone());
+        for episode in 0..2 {
+            let mut offline = Fix::new(&sim, 7 + episode as u64);
+            for k in 0..50 {
+                let want = offline.observe(k, DVec3::new(k as f64, 1.0, 15.0));
+                let got = t.on_state(&state(episode, k, k as f64)).unwrap().point;
+                assert_eq!((got.x, got.y, got.z), (want.x, want.y, want.z), "episode {episode} step {k}");
+            }
+        }
+    }
 
-        let mut d = Tracker::new(0.0, 0.0, 0.0, 0.5, 7);
-        let sent = (0..1000).filter(|&k| d.on_truth(truth(k, 0.0)).is_some()).count();
-        assert!((400..600).contains(&sent), "{sent}");
-
-        let mut n = Tracker::new(0.0, 2.0, 0.0, 0.0, 7);
-        let xs: Vec<f64> = (0..2000).map(|k| n.on_truth(truth(k, 100.0)).unwrap().point.x - 100.0).collect();
-        let sd = (xs.iter().map(|x| x * x).sum::<f64>() / xs.len() as f64).sqrt();
-        assert!((sd - 2.0).abs() < 0.2, "{sd}");
+    #[test]
+    fn overrides_replace_single_fields_and_bad_settings_are_refused() {
+        let o = Overrides { noise_std_gu: Some(9.0), ..Default::default() };
+        let f = o.apply(&FixSettings { latency_steps: 5, ..Default::default() });
+        assert_eq!((f.noise_std_gu, f.latency_steps, f.period_steps), (9.0, 5, 1));
+        assert!(fix_of_settings(r#"{"fix": {"period_steps": 0}}"#).unwrap_err().contains("fix.period_steps"));
+        assert!(fix_of_settings(r#"{"fix": {"loud": 1}}"#).unwrap_err().contains("loud"));
+        assert!(fix_of_settings("[").unwrap_err().contains("not JSON"));
     }
 
     #[test]
     fn validator_refuses_out_of_range() {
         let v = validator();
         assert!(v("dropout_probability", &ParameterValue::Double(1.5)).unwrap_err().contains("dropout_probability"));
-        assert!(v("noise_std_gu", &ParameterValue::Double(-1.0)).is_err());
-        assert!(v("rate_hz", &ParameterValue::Double(5.0)).is_ok());
+        assert!(v("noise_std_gu", &ParameterValue::Double(-2.0)).is_err());
+        assert!(v("noise_std_gu", &ParameterValue::Double(-1.0)).is_ok());
+        assert!(v("latency_steps", &ParameterValue::Integer(-2)).is_err());
+        assert!(v("period_steps", &ParameterValue::Integer(5)).is_ok());
     }
 }

@@ -147,6 +147,8 @@ class EpisodeResult(IdlStruct, typename=ros_type("mav_team_msgs", "EpisodeResult
     energy_retained_fu: t.uint32
     mavs: t.sequence[MavResult]
     substituted_commands: t.uint32
+    hits: t.uint32
+    target: Point
 
 
 @dataclass
@@ -195,6 +197,7 @@ def as_outcome(r):
         "seed": r.seed, "success": r.success, "steps": r.steps,
         "closest_detonation_gu": r.closest_detonation_gu if r.has_detonation else None,
         "energy_retained": r.energy_retained_fu if r.has_detonation else None,
+        "hits": r.hits, "target": [r.target.x, r.target.y, r.target.z],
         "mavs": [{"id": m.id, "cause": m.cause, "steps": m.steps, "energy": m.energy_fu, "position": [m.position.x, m.position.y, m.position.z]} for m in r.mavs],
     }
 

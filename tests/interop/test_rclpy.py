@@ -21,7 +21,7 @@ from conftest import BIN, DEFAULT_GENOME, REPO
 
 SIM_PARAMS = ["mode", "rate_hz", "lockstep_timeout_ms", "resend_ms", "dropout_steps", "episodes", "seed", "team_size",
               "settings_file", "markers_every", "startup_wait_s", "world_file", "publish_sonar"]
-TRACKER_PARAMS = ["rate_hz", "noise_std_gu", "latency_s", "dropout_probability", "seed"]
+TRACKER_PARAMS = ["period_steps", "latency_steps", "noise_std_gu", "dropout_probability"]
 CONTROLLER_PARAMS = ["genome_file", "mav_id", "settings_file", "wait_for_target", "target_timeout_ms"]
 
 

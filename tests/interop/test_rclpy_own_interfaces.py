@@ -27,6 +27,7 @@ def test_rclpy_echoes_our_interfaces_and_sees_the_genome_swap(ros, procs):
     got = {"seed": r.seed, "success": r.success, "steps": r.steps,
            "closest_detonation_gu": r.closest_detonation_gu if r.has_detonation else None,
            "energy_retained": r.energy_retained_fu if r.has_detonation else None,
+           "hits": r.hits, "target": [r.target.x, r.target.y, r.target.z],
            "mavs": [{"id": m.id, "cause": m.cause, "steps": m.steps, "energy": m.energy_fu,
                      "position": [m.position.x, m.position.y, m.position.z]} for m in r.mavs]}
     assert got == want

@@ -2,7 +2,7 @@
 std_msgs/Header header
 uint32 episode
 uint64 seed
-# A detonation within 15 GU of the target centre.
+# The target was neutralised (the paper's target: a detonation within 15 GU of its centre).
 bool success
 uint32 steps
 # False when nothing detonated; closest_detonation_gu and energy_retained_fu are then 0.
@@ -16,3 +16,7 @@ MavResult[] mavs
 # answer in time (summed over MAVs). 0 means the episode is the model's, equal to offline; more
 # means it is not, and the launcher exits non-zero. Real time: always 0 (not the model's anyway).
 uint32 substituted_commands
+# Detonations within the success radius of the target (a robust or cooperative target needs several).
+uint32 hits
+# The target's true centre at the end, map frame, GU (an escaping target moves).
+geometry_msgs/Point target

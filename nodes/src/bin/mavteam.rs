@@ -53,9 +53,14 @@ enum Cmd {
 
 #[derive(clap::Args, Clone)]
 struct RunArgs {
-    /// Genome every controller flies.
-    #[arg(long, default_value = "params/genomes/default.genome.json")]
-    genome: PathBuf,
+    /// One of the 2D study's four tasks in the urban world (static, robust, escaping,
+    /// cooperative): the shipped `params/genomes/TASK.genome.json` in `params/evolution-TASK.yaml`,
+    /// unless --genome or --settings say otherwise.
+    #[arg(long, value_parser = ["static", "robust", "escaping", "cooperative"])]
+    task: Option<String>,
+    /// Genome every controller flies [default: the task's, else params/genomes/default.genome.json].
+    #[arg(long)]
+    genome: Option<PathBuf>,
     /// MAVs (default: the settings' team size, 4 in the paper's scenario).
     #[arg(long)]
     team_size: Option<usize>,
@@ -81,16 +86,23 @@ struct RunArgs {
 
 impl Default for RunArgs {
     fn default() -> Self {
-        RunArgs {
-            genome: "params/genomes/default.genome.json".into(),
-            team_size: None,
-            settings: None,
-            episodes: 1,
-            seed: 1,
-            mode: Mode::Lockstep,
-            params_file: None,
-            verbose: false,
+        RunArgs { task: None, genome: None, team_size: None, settings: None, episodes: 1, seed: 1, mode: Mode::Lockstep, params_file: None, verbose: false }
+    }
+}
+
+impl RunArgs {
+    /// The genome flown: --genome, else the task's, else the default genome.
+    fn genome(&self) -> PathBuf {
+        match (&self.genome, &self.task) {
+            (Some(g), _) => g.clone(),
+            (None, Some(task)) => format!("params/genomes/{task}.genome.json").into(),
+            (None, None) => "params/genomes/default.genome.json".into(),
         }
+    }
+
+    /// The settings file: --settings, else the task's evolution config.
+    fn settings(&self) -> Option<PathBuf> {
+        self.settings.clone().or_else(|| self.task.as_ref().map(|task| format!("params/evolution-{task}.yaml").into()))
     }
 }
 
@@ -195,7 +207,8 @@ struct Suite {
 
 fn launch(a: &RunArgs) -> Result<Suite> {
     // Fail early, with the file and field, rather than in every node.
-    let settings = match &a.settings {
+    let settings_path = a.settings();
+    let settings = match &settings_path {
         Some(p) => mavteam_core::load_settings(p).map_err(|e| anyhow::anyhow!("--settings: {e}"))?,
         None => mavteam_core::ScenarioSettings::default(),
     };
@@ -206,11 +219,11 @@ fn launch(a: &RunArgs) -> Result<Suite> {
     if a.episodes == 0 {
         bail!("--episodes: expected at least 1");
     }
-    let genome = mavteam_nodes::controller::load_genome(&a.genome.to_string_lossy()).map_err(|e| anyhow::anyhow!("--genome: {e}"))?;
+    let genome = mavteam_nodes::controller::load_genome(&a.genome().to_string_lossy()).map_err(|e| anyhow::anyhow!("--genome: {e}"))?;
     // Sonar ranges cost 9 messages per MAV and step: published where a genome reads them or a
     // world has buildings to see.
     let publish_sonar = genome.file.architecture().uses_sonar() || !settings.world.map().is_empty();
-    let settings_file = a.settings.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
+    let settings_file = settings_path.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
     if let Some(p) = &a.params_file {
         if !p.exists() {
             bail!("--params-file {}: no such file", p.display());
@@ -255,7 +268,7 @@ fn launch(a: &RunArgs) -> Result<Suite> {
             "-p".into(),
             format!("settings_file:={settings_file}"),
             "-p".into(),
-            format!("genome_file:={}", a.genome.display()),
+            format!("genome_file:={}", a.genome().display()),
             "-p".into(),
             format!("wait_for_target:={}", a.mode == Mode::Lockstep),
         ]);
@@ -367,7 +380,7 @@ fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
     }
     out(&format!("lockstep over DDS, genome {}, {episodes} episodes per team size (first untimed):", genome.display()))?;
     for team_size in [1usize, 4, 16] {
-        let a = RunArgs { genome: genome.clone(), team_size: Some(team_size), episodes, ..RunArgs::default() };
+        let a = RunArgs { genome: Some(genome.clone()), team_size: Some(team_size), episodes, ..RunArgs::default() };
         let suite = launch(&a)?;
         let lines = collect_episodes(&suite, episodes, &stop)?;
         drop(suite);
@@ -381,7 +394,7 @@ fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
     }
     // Real time at 50 Hz: arrival times of /clock at a subscriber in this process.
     let probe = ClockProbe::start()?;
-    let a = RunArgs { genome, team_size: Some(4), episodes: 2, mode: Mode::Realtime, ..RunArgs::default() };
+    let a = RunArgs { genome: Some(genome), team_size: Some(4), episodes: 2, mode: Mode::Realtime, ..RunArgs::default() };
     let suite = launch(&a)?;
     collect_episodes(&suite, 2, &stop)?;
     drop(suite);
@@ -486,7 +499,7 @@ fn rss_kb(pid: u32) -> Option<u64> {
 fn soak(seconds: f64, team_size: usize, genome: PathBuf) -> Result<ExitCode> {
     let stop = install_stop_flag()?;
     let probe = ClockProbe::start()?;
-    let a = RunArgs { genome, team_size: Some(team_size), episodes: u32::MAX, mode: Mode::Realtime, ..RunArgs::default() };
+    let a = RunArgs { genome: Some(genome), team_size: Some(team_size), episodes: u32::MAX, mode: Mode::Realtime, ..RunArgs::default() };
     let suite = launch(&a)?;
     let wait = |d: Duration| -> Result<()> {
         let end = std::time::Instant::now() + d;
