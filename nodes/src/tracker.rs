@@ -113,11 +113,14 @@ pub struct Tracker {
     sim: Option<FixSettings>,
     /// The fix of the current episode: (episode, seed) and its state.
     fix: Option<((u32, u64), Fix)>,
+    /// Set when a fix other than the exact one started after its episode's step 0 (a tracker
+    /// started or restarted mid-episode): (episode, step). Its broadcasts are then not offline's.
+    pub joined_late: Option<(u32, u32)>,
 }
 
 impl Tracker {
     pub fn new(overrides: Overrides) -> Self {
-        Tracker { overrides, sim: None, fix: None }
+        Tracker { overrides, sim: None, fix: None, joined_late: None }
     }
 
     /// The sim's settings arrived (or changed): later states use them.
@@ -135,10 +138,13 @@ impl Tracker {
     pub fn on_state(&mut self, state: &TargetState) -> Option<PointStamped> {
         let settings = self.effective()?;
         let id = (state.episode, state.seed);
-        let fix = match &mut self.fix {
-            Some((current, fix)) if *current == id => fix,
-            slot => &mut slot.insert((id, Fix::new(&settings, state.seed))).1,
-        };
+        if self.fix.as_ref().is_none_or(|(current, _)| *current != id) {
+            if state.step > 0 && !settings.is_exact() {
+                self.joined_late = Some((state.episode, state.step));
+            }
+            self.fix = Some((id, Fix::new(&settings, state.seed)));
+        }
+        let Some((_, fix)) = &mut self.fix else { return None };
         let p = state.position;
         let b = fix.observe(state.step, DVec3::new(p.x, p.y, p.z));
         Some(PointStamped { header: state.header.clone(), point: Point { x: b.x, y: b.y, z: b.z } })
@@ -201,7 +207,13 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, chan
                         node.logger.warn("/sim/target_state: non-finite position dropped");
                         continue;
                     }
-                    match tracker.on_state(&state) {
+                    let out = tracker.on_state(&state);
+                    if let Some((episode, step)) = tracker.joined_late.take() {
+                        node.logger.warn(&format!(
+                            "joined episode {episode} at step {step} with a late, noisy or lossy fix: its fix starts here, so this episode's broadcasts are not the offline ones"
+                        ));
+                    }
+                    match out {
                         Some(out) => {
                             if let Err(e) = publisher.publish(out) {
                                 node.logger.warn(&format!("publishing /target/position failed: {e:?}"));
@@ -256,6 +268,7 @@ mod tests {
         let mut t = Tracker::new(Overrides::default());
         t.on_settings(sim.clone());
         for episode in 0..2 {
+            assert_eq!(t.joined_late, None);
             let mut offline = Fix::new(&sim, 7 + episode as u64);
             for k in 0..50 {
                 let want = offline.observe(k, DVec3::new(k as f64, 1.0, 15.0));
@@ -263,6 +276,11 @@ mod tests {
                 assert_eq!((got.x, got.y, got.z), (want.x, want.y, want.z), "episode {episode} step {k}");
             }
         }
+        // A tracker (re)started mid-episode says that its fix is not offline's.
+        let mut late = Tracker::new(Overrides::default());
+        late.on_settings(sim);
+        late.on_state(&state(5, 17, 1.0)).unwrap();
+        assert_eq!(late.joined_late, Some((5, 17)));
     }
 
     #[test]

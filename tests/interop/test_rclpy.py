@@ -35,6 +35,7 @@ def test_graph_lists_every_node_and_topic_with_its_type(ros, procs):
     expected_topics = {
         "/clock": "rosgraph_msgs/msg/Clock",
         "/sim/target": "geometry_msgs/msg/PointStamped",
+        "/sim/target_state": "mav_team_msgs/msg/TargetState",
         "/target/position": "geometry_msgs/msg/PointStamped",
         "/sim/markers": "visualization_msgs/msg/MarkerArray",
         "/sim/episode": "mav_team_msgs/msg/EpisodeResult",

@@ -4,7 +4,7 @@ the latched GenomeInfo topic."""
 
 import json
 
-from mav_team_msgs.msg import EpisodeResult, GenomeInfo, MavCommand, MavStatus
+from mav_team_msgs.msg import EpisodeResult, GenomeInfo, MavCommand, MavStatus, TargetState
 from rclpy.parameter import Parameter as RclpyParameter
 from rclpy.parameter_client import AsyncParameterClient
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -18,6 +18,7 @@ LATCHED = QoSProfile(depth=100, durability=DurabilityPolicy.TRANSIENT_LOCAL, rel
 def test_rclpy_echoes_our_interfaces_and_sees_the_genome_swap(ros, procs):
     cmds = ros.collect(MavCommand, "/mav_0/cmd")
     status = ros.collect(MavStatus, "/mav_0/status")
+    targets = ros.collect(TargetState, "/sim/target_state")
     episodes = ros.collect(EpisodeResult, "/sim/episode", LATCHED)
     genomes = ros.collect(GenomeInfo, "/mav_0/genome", QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
                                                                     reliability=ReliabilityPolicy.RELIABLE))
@@ -32,6 +33,9 @@ def test_rclpy_echoes_our_interfaces_and_sees_the_genome_swap(ros, procs):
                      "position": [m.position.x, m.position.y, m.position.z]} for m in r.mavs]}
     assert got == want
     assert r.substituted_commands == 0
+    # The target's state each step, as the tracker reads it: the paper's static target of this episode.
+    t = ros.wait_for(lambda: next((s for s in targets if s.seed >= 60 and s.step > 0), None), 30, "a TargetState in rclpy")
+    assert t.behaviour == "static" and t.hits_required == 1 and t.position.z == 15.0 and t.header.frame_id == "map"
     # The episodes go on (episodes:=0): commands and status keep coming even if rclpy matched late.
     ros.wait_for(lambda: len(cmds) > 10, 30, "MavCommand messages on /mav_0/cmd in rclpy")
     assert all(-1.0 <= c.yaw <= 1.0 and c.header.frame_id == "mav_0/base_link" for c in cmds)
