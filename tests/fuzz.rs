@@ -117,6 +117,10 @@ fn sim_settings_from_arbitrary_bytes() {
     runner()
         .run(&texts(valid.data), |text| {
             let _ = mavteam_nodes::controller::settings_difference(&text, &ours);
+            // The tracker reads the same message for its fix.
+            if let Ok(fix) = mavteam_nodes::tracker::fix_of_settings(&text) {
+                prop_assert!(fix.validate().is_ok());
+            }
             Ok(())
         })
         .unwrap();
@@ -127,6 +131,26 @@ fn sim_settings_from_arbitrary_bytes() {
 fn episode_result_and_genome_info_from_arbitrary_bytes() {
     fuzz_message(EpisodeResult { header: header(), seed: 3, steps: 140, mavs: vec![Default::default(); 2], ..Default::default() });
     fuzz_message(GenomeInfo { header: header(), genome_file: "g.json".into(), genes: vec![1.0; 29], ..Default::default() });
+}
+
+/// `/sim/target_state`, the tracker's input, and what the tracker makes of any that decodes.
+#[test]
+fn target_state_from_arbitrary_bytes() {
+    use mavteam_msgs::mav_team_msgs::TargetState;
+    let valid = TargetState { header: header(), seed: 9, step: 12, behaviour: "escaping".into(), hits_required: 1, ..Default::default() };
+    fuzz_message(valid.clone());
+    let fix = mavteam_core::target::FixSettings { period_steps: 3, latency_steps: 4, noise_std_gu: 5.0, dropout_probability: 0.3 };
+    // One tracker across cases: any order of episodes, seeds and steps.
+    let tracker = std::cell::RefCell::new(mavteam_nodes::tracker::Tracker::new(Default::default()));
+    tracker.borrow_mut().on_settings(fix);
+    runner()
+        .run(&payloads(encode(&valid)), |b| {
+            if let Ok(state) = decode_sample::<TargetState>(&b) {
+                let _ = tracker.borrow_mut().on_state(&state);
+            }
+            Ok(())
+        })
+        .unwrap();
 }
 
 /// Text: a valid file with a piece replaced by something arbitrary (JSON/YAML punctuation,
@@ -177,7 +201,8 @@ fn settings_files_from_arbitrary_text() {
     // The urban world inline in a settings file: its buildings are fuzzed too.
     let world: String = std::fs::read_to_string(repo().join("params/worlds/urban.yaml")).unwrap().lines().map(|l| format!("    {l}\n")).collect();
     let inline = format!("scenario:\n  world:\n{world}");
-    for (file, text) in [("params/evolution-urban.yaml", None), ("params/evolution.yaml", None), ("params/inline-urban.yaml", Some(inline))] {
+    let tasks = [("params/tasks/evolution-escaping-noisy-fix.yaml", None), ("params/evolution-cooperative.yaml", None)];
+    for (file, text) in [("params/evolution-urban.yaml", None), ("params/evolution.yaml", None), ("params/inline-urban.yaml", Some(inline))].into_iter().chain(tasks) {
         let path = repo().join(file);
         let valid = text.unwrap_or_else(|| std::fs::read_to_string(&path).unwrap());
         assert!(mavteam_core::scenario::settings_from_text(&valid, &path).is_ok(), "{file} is valid to start with");

@@ -248,3 +248,28 @@ fn the_behaviours_show_their_outcomes() {
     let statics = run(Behaviour::Static);
     assert!(statics.iter().all(|e| e.target == start(e.seed) && e.success == (e.hits >= 1)));
 }
+
+/// Any valid target and fix settings: the batched path equals the scalar one (short tests in a
+/// crowded arena, so that every rule meets every behaviour), and nothing panics.
+#[test]
+fn arbitrary_target_and_fix_settings_agree_on_both_paths() {
+    use proptest::prelude::*;
+    let genomes = genomes();
+    let cases = std::env::var("FUZZ_CASES").ok().and_then(|v| v.parse().ok()).unwrap_or(64u32);
+    let mut runner = proptest::test_runner::TestRunner::new(proptest::test_runner::Config { cases, ..Default::default() });
+    let behaviour = prop_oneof![Just(Behaviour::Static), Just(Behaviour::Robust), Just(Behaviour::Escaping), Just(Behaviour::Cooperative)];
+    let target = (behaviour, 1u32..4, 1u32..300, 0.0f64..2.99, 0.0f64..400.0);
+    let fix = (1u32..20, 0u32..30, 0.0f64..40.0, 0.0f64..=1.0);
+    runner
+        .run(&(target, fix, 0u64..1000), |((behaviour, k, window_steps, speed, range), (period, latency, noise, dropout), seed)| {
+            let hits_required = behaviour.needs_several_hits().then_some(k.max(2));
+            let target = TargetSettings { behaviour, hits_required, window_steps, speed_gu_per_step: speed, reaction_range_gu: range };
+            let fix = FixSettings { period_steps: period, latency_steps: latency, noise_std_gu: noise, dropout_probability: dropout };
+            let s = ScenarioSettings { target, fix, max_steps: 150, ..crowded_city() };
+            prop_assert!(s.validate().is_ok());
+            let jobs: Vec<Job> = genomes.iter().map(|network| Job { network, seed }).collect();
+            prop_assert_eq!(bytes(&batch::run(&s, &jobs)), scalar(&s, &jobs));
+            Ok(())
+        })
+        .unwrap();
+}
