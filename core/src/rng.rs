@@ -65,6 +65,9 @@ mod tests {
         // ChaCha8 seeded with 42: these values must never change, or every stored result changes.
         let mut r = ModelRng::from_seed(42);
         let first: Vec<f64> = (0..3).map(|_| r.unit()).collect();
+        // Test vector (bits of the first three uniforms), recorded when the stream was fixed: a
+        // rand_chacha release that changed the stream fails here before it changes any result.
+        assert_eq!(first.iter().map(|u| u.to_bits()).collect::<Vec<_>>(), [4604317194420431787, 4606734539489062706, 4601373070768303508]);
         let mut again = ModelRng::from_seed(42);
         assert_eq!(first, (0..3).map(|_| again.unit()).collect::<Vec<_>>());
         assert!(first.iter().all(|u| (0.0..1.0).contains(u)));
@@ -79,5 +82,7 @@ mod tests {
         assert_ne!(base, derive_seed(1, "epoch", &[0, 7, 3]));
         assert_ne!(base, derive_seed(1, "epoch", &[0, 3, 7, 0]));
         assert_eq!(base, derive_seed(1, "epoch", &[0, 3, 7]));
+        // Test vector: seed derivation is part of every stored result too.
+        assert_eq!(base, 5288438340089523037);
     }
 }
