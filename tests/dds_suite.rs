@@ -1,5 +1,5 @@
 //! The node suite over real DDS between real processes (issue: node suite). Each test has its own ROS
-//! domain id (110..=149) and kills its processes on drop.
+//! domain id (110..=150) and kills its processes on drop.
 
 mod common;
 
@@ -813,4 +813,33 @@ fn launcher_runs_a_task_with_its_shipped_genome_and_settings() {
     let genome = repo().join("params/genomes/cooperative.genome.json");
     assert_eq!(lines, vec![offline_json_in(&settings, &genome, 4, 71), offline_json_in(&settings, &genome, 4, 72)]);
     assert!(lines.iter().any(|l| l.contains("\"hits\":1") || l.contains("\"hits\":2")), "the episodes hit: {lines:?}");
+}
+
+// ---- Memory (issue: Jordan context units and teammate signals). ----
+
+/// A Jordan genome (the urban genome with context weights) in the city, over DDS: each controller
+/// feeds its own previous outputs back, found by the MAV's status of the step, and the episodes
+/// equal offline. The seeds are ones the context weights change (a controller ignoring its context
+/// fails the test).
+#[test]
+fn lockstep_jordan_genome_team_of_four_equals_offline() {
+    use mavteam_core::architecture::{Architecture, GeneLayout};
+    use mavteam_core::{Network, Provenance};
+    let dir = TempDir::new("jordan");
+    let urban = GenomeFile::load(&urban_genome()).unwrap().network().widened(Architecture::JordanSonar9).unwrap();
+    let layout = GeneLayout::of(Architecture::JordanSonar9.inputs());
+    let mut genes = urban.genes().to_vec();
+    for (block, w) in [(layout.yaw, 0.8), (layout.pitch, -0.6), (layout.roll, 0.5)] {
+        for k in 17..20 {
+            genes[block + k] = w * (k as f64 - 17.5);
+        }
+    }
+    let jordan = Network::with_architecture(Architecture::JordanSonar9, genes).unwrap();
+    let path = dir.0.join("jordan.genome.json");
+    GenomeFile::of_network(&jordan, Provenance::default()).save(&path).unwrap();
+    let settings = mavteam_core::load_settings(&urban_settings()).unwrap();
+    let first = (81..200)
+        .find(|&seed| run_episode(&settings, &jordan, seed, None).outcome() != run_episode(&settings, &urban, seed, None).outcome())
+        .expect("a seed the context changes");
+    lockstep_matches_offline_in(Some(&urban_settings()), 150, 4, &path, first, 2);
 }

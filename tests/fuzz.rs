@@ -202,7 +202,9 @@ fn settings_files_from_arbitrary_text() {
     let world: String = std::fs::read_to_string(repo().join("params/worlds/urban.yaml")).unwrap().lines().map(|l| format!("    {l}\n")).collect();
     let inline = format!("scenario:\n  world:\n{world}");
     let tasks = [("params/tasks/evolution-escaping-noisy-fix.yaml", None), ("params/evolution-cooperative.yaml", None)];
-    for (file, text) in [("params/evolution-urban.yaml", None), ("params/evolution.yaml", None), ("params/inline-urban.yaml", Some(inline))].into_iter().chain(tasks) {
+    for (file, text) in
+        [("params/evolution-urban.yaml", None), ("params/evolution.yaml", None), ("params/inline-urban.yaml", Some(inline))].into_iter().chain(tasks)
+    {
         let path = repo().join(file);
         let valid = text.unwrap_or_else(|| std::fs::read_to_string(&path).unwrap());
         assert!(mavteam_core::scenario::settings_from_text(&valid, &path).is_ok(), "{file} is valid to start with");

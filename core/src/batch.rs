@@ -17,8 +17,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::{DQuat, DVec3};
 
-use crate::architecture::{Architecture, PAPER_INPUTS};
-use crate::controller::{Network, GENE_COUNT, SONAR_GENE_COUNT, SONAR_INPUTS};
+use crate::architecture::{Architecture, CONTEXT_INPUTS, PAPER_INPUTS};
+use crate::controller::{Network, GENE_COUNT, JORDAN_GENE_COUNT, JORDAN_INPUTS, SONAR_GENE_COUNT, SONAR_INPUTS};
 use crate::episode::{Cause, Detonation, Mav, World};
 use crate::fitness::TestSummary;
 use crate::kernel::{self, Axes, Quat, V3};
@@ -176,6 +176,7 @@ fn run_lanes_claiming<const N: usize>(settings: &ScenarioSettings, jobs: &[Job],
     match architecture {
         Architecture::Paper => run_pool::<N, GENE_COUNT, PAPER_INPUTS>(settings, jobs, next),
         Architecture::Sonar9 => run_pool::<N, SONAR_GENE_COUNT, SONAR_INPUTS>(settings, jobs, next),
+        Architecture::JordanSonar9 => run_pool::<N, JORDAN_GENE_COUNT, JORDAN_INPUTS>(settings, jobs, next),
     }
 }
 
@@ -227,6 +228,8 @@ struct Vector<const N: usize, const G: usize, const I: usize> {
     /// where some lane's inputs changed. `remembered` is false until a lane's first step.
     last_inputs: [Lanes<N>; I],
     remembered: LaneMask<N>,
+    /// A Jordan network's context units: the lane's outputs of the previous step (0 at the start).
+    context: [Lanes<N>; CONTEXT_INPUTS],
     detonate: LaneMask<N>,
     turn: [Quat<Lanes<N>>; 3],
 }
@@ -326,6 +329,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             target: V3::splat(0.0, 0.0, 0.0),
             last_inputs: [Lanes::splat(0.0); I],
             remembered: LaneMask::splat(false),
+            context: [Lanes::splat(0.0); CONTEXT_INPUTS],
             detonate: LaneMask::splat(false),
             turn: [Quat { x: Lanes::splat(0.0), y: Lanes::splat(0.0), z: Lanes::splat(0.0), w: Lanes::splat(1.0) }; 3],
         };
@@ -375,6 +379,9 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             }
             set_v3(&mut v.target, l, progress.target.broadcast);
             set_mask(&mut v.remembered, l, false);
+            for c in &mut v.context {
+                set(c, l, 0.0);
+            }
             self.owner[lane] = (episode, m);
             lanes.push(Some(lane));
         }
@@ -429,11 +436,14 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             let mut x = [Lanes::splat(0.0); I];
             x[..PAPER_INPUTS].copy_from_slice(&paper);
             if I > PAPER_INPUTS {
-                for (k, input) in x[PAPER_INPUTS..].iter_mut().enumerate() {
+                for (k, input) in x[PAPER_INPUTS..SONAR_INPUTS].iter_mut().enumerate() {
                     for l in 0..N {
                         input.0[l] = self.sonar[(index * N + l) * SONAR_COUNT + k];
                     }
                 }
+            }
+            if I == JORDAN_INPUTS {
+                x[SONAR_INPUTS..].copy_from_slice(&v.context);
             }
             let mut unchanged = v.remembered;
             for (now, before) in x.iter().zip(&v.last_inputs) {
@@ -442,6 +452,13 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             let changed = !unchanged;
             if (changed & flying).any() {
                 let out = kernel::act(&v.genes, &x);
+                if I == JORDAN_INPUTS {
+                    // What these outputs leave for the next step (unchanged lanes keep theirs: the
+                    // same inputs gave the same outputs).
+                    for (kept, new) in v.context.iter_mut().zip([out.yaw, out.pitch, out.roll]) {
+                        *kept = Lanes::select(changed, new, *kept);
+                    }
+                }
                 let (about_x, about_y, about_z) = kernel::flu_rotation(&out, s.max_turn_deg);
                 let turn = kernel::turn(about_x, about_y, about_z);
                 for (kept, new) in v.turn.iter_mut().zip(turn) {

@@ -14,9 +14,11 @@
 //!
 //! `perceptron-sonar-9` has the same units on 17 inputs (the 8 above, then the nine sonar levels of
 //! [`crate::sonar`]): 56 genes, yaw weights 0..=16, pitch 17..=33, roll 34..=50, detonation weight 51
-//! (from the distance input), biases 52..=55 ([`crate::architecture`]).
+//! (from the distance input), biases 52..=55 ([`crate::architecture`]). `jordan-sonar-9` adds the
+//! three context units (the previous yaw, pitch, roll outputs) as inputs 17..=19: 65 genes, yaw
+//! weights 0..=19, pitch 20..=39, roll 40..=59, detonation weight 60, biases 61..=64.
 
-use crate::architecture::{Architecture, GeneLayout, PAPER_INPUTS};
+use crate::architecture::{Architecture, GeneLayout, CONTEXT_INPUTS, PAPER_INPUTS};
 use crate::flight::PaperRotation;
 use crate::kernel;
 use crate::sensors::Inputs;
@@ -29,6 +31,9 @@ pub const GENE_COUNT: usize = GeneLayout::of(PAPER_INPUTS).count;
 /// Genes and inputs of `perceptron-sonar-9`.
 pub const SONAR_GENE_COUNT: usize = GeneLayout::of(SONAR_INPUTS).count;
 pub const SONAR_INPUTS: usize = PAPER_INPUTS + SONAR_COUNT;
+/// Inputs and genes of `jordan-sonar-9`.
+pub const JORDAN_INPUTS: usize = SONAR_INPUTS + CONTEXT_INPUTS;
+pub const JORDAN_GENE_COUNT: usize = GeneLayout::of(JORDAN_INPUTS).count;
 
 /// One step's motor output: rotations in [-1, 1] (paper signs, degrees at the default scale) and the
 /// detonation decision.
@@ -75,13 +80,14 @@ impl Network {
         self.architecture
     }
 
-    /// This network as `to`: the same, or a paper network with zero weights for `to`'s extra inputs
-    /// (so it flies as before until evolution uses them). Other conversions are refused.
+    /// This network as `to`: the same, or a network whose inputs are `to`'s first ones with zero
+    /// weights for `to`'s extra inputs (so it flies as before until evolution uses them). Other
+    /// conversions are refused.
     pub fn widened(&self, to: Architecture) -> Result<Network, String> {
         if self.architecture == to {
             return Ok(self.clone());
         }
-        if self.architecture != Architecture::Paper {
+        if !self.architecture.is_prefix_of(to) {
             return Err(format!("a {} genome cannot seed {to}", self.architecture));
         }
         let (old, new) = (self.architecture.inputs(), to.inputs());
@@ -101,14 +107,9 @@ impl Network {
     /// Forward pass of the paper's network (or of any architecture whose extra inputs are all 0).
     pub fn act(&self, inputs: &Inputs) -> Command {
         let x = inputs.as_array();
-        match self.architecture {
-            Architecture::Paper => self.act_on(&x),
-            Architecture::Sonar9 => {
-                let mut all = [0.0; SONAR_INPUTS];
-                all[..PAPER_INPUTS].copy_from_slice(&x);
-                self.act_on(&all)
-            }
-        }
+        let mut all = [0.0; JORDAN_INPUTS];
+        all[..PAPER_INPUTS].copy_from_slice(&x);
+        self.act_on(&all[..self.architecture.inputs()])
     }
 
     /// Forward pass on the architecture's whole input vector (the paper's 8, then its extra inputs);
@@ -117,6 +118,7 @@ impl Network {
         let out = match self.architecture {
             Architecture::Paper => kernel::act::<f64, GENE_COUNT, PAPER_INPUTS>(fixed(&self.genes), fixed(x)),
             Architecture::Sonar9 => kernel::act::<f64, SONAR_GENE_COUNT, SONAR_INPUTS>(fixed(&self.genes), fixed(x)),
+            Architecture::JordanSonar9 => kernel::act::<f64, JORDAN_GENE_COUNT, JORDAN_INPUTS>(fixed(&self.genes), fixed(x)),
         };
         Command { yaw: out.yaw, pitch: out.pitch, roll: out.roll, detonate: out.detonate }
     }

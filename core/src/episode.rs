@@ -11,8 +11,8 @@ use std::fmt;
 use glam::{DQuat, DVec3};
 use serde::Serialize;
 
-use crate::architecture::PAPER_INPUTS;
-use crate::controller::{Command, Network, SONAR_INPUTS};
+use crate::architecture::{CONTEXT_INPUTS, PAPER_INPUTS};
+use crate::controller::{Command, Network, JORDAN_INPUTS, SONAR_INPUTS};
 use crate::flight::{body_axes, horizontal_angle_deg, pitch_deg, roll_deg};
 use crate::kernel::{self, V3};
 use crate::rules::{Event, Progress, Team};
@@ -110,14 +110,32 @@ pub fn inputs(position: DVec3, attitude: DQuat, target: DVec3, code: GrayCode) -
     Inputs::from_vector(&x)
 }
 
-/// A network's command from the paper's inputs and, for an architecture that reads them, the sonar
-/// readings (asked for only then): the one function offline and the DDS controller use.
-pub fn command_of(network: &Network, inputs: &Inputs, readings: impl FnOnce() -> [f32; SONAR_COUNT], sonar: &SonarSettings) -> Command {
-    if network.architecture().uses_sonar() {
-        network.act_on(&sonar_inputs(inputs, &readings(), sonar))
-    } else {
-        network.act(inputs)
+/// A network's command from the paper's inputs, the sonar readings (asked for only where the
+/// architecture reads them) and its context units (the previous step's outputs, [`context_of`];
+/// read only by a Jordan network): the one function offline and the DDS controller use.
+pub fn command_of(
+    network: &Network,
+    inputs: &Inputs,
+    readings: impl FnOnce() -> [f32; SONAR_COUNT],
+    sonar: &SonarSettings,
+    context: [f64; CONTEXT_INPUTS],
+) -> Command {
+    let a = network.architecture();
+    if !a.uses_sonar() {
+        return network.act(inputs);
     }
+    let mut x = [0.0; JORDAN_INPUTS];
+    x[..SONAR_INPUTS].copy_from_slice(&sonar_inputs(inputs, &readings(), sonar));
+    if a.uses_context() {
+        x[SONAR_INPUTS..].copy_from_slice(&context);
+    }
+    network.act_on(&x[..a.inputs()])
+}
+
+/// The context units a command leaves for the next step: its yaw, pitch and roll outputs (0 at the
+/// start of a test).
+pub fn context_of(c: &Command) -> [f64; CONTEXT_INPUTS] {
+    [c.yaw, c.pitch, c.roll]
 }
 
 /// The input vector of `perceptron-sonar-9`: the paper's 8 inputs, then the sonar levels. The DDS
@@ -143,6 +161,8 @@ pub struct World {
     pub detonations: Vec<Detonation>,
     /// Steps completed, hit, end, closest detonation ([`crate::rules`]).
     pub progress: Progress,
+    /// Each MAV's context units: its previous step's outputs ([`context_of`]).
+    pub context: Vec<[f64; CONTEXT_INPUTS]>,
     /// Scratch of the step: each MAV's position at its start, the motion pass's events.
     before: Vec<DVec3>,
     events: Vec<(usize, Event)>,
@@ -173,6 +193,7 @@ impl World {
             target: scenario.target,
             progress: Progress::new(settings, scenario),
             before: mavs.iter().map(|m| m.position).collect(),
+            context: vec![[0.0; CONTEXT_INPUTS]; mavs.len()],
             mavs,
             detonations: Vec::new(),
             events: Vec::new(),
@@ -216,7 +237,7 @@ impl World {
 
     /// Command of MAV `i` from `network` at the current state.
     pub fn command(&self, i: usize, network: &Network) -> Command {
-        command_of(network, &self.inputs(i), || self.sonar_readings(i), &self.settings.sonar)
+        command_of(network, &self.inputs(i), || self.sonar_readings(i), &self.settings.sonar, self.context[i])
     }
 
     /// Advance one step. `commands[i]` is MAV i's command for this step (ignored for MAVs no longer
@@ -237,6 +258,7 @@ impl World {
             }
             mav.steps = step_index;
             let command = commands.get(i).copied().unwrap_or_default();
+            self.context[i] = context_of(&command);
             if command.detonate {
                 let distance_gu = kernel::distance(mav.position.into(), self.target.into());
                 let d = Detonation { mav: i, step: step_index, position: mav.position, distance_gu, energy_fu: mav.energy };

@@ -273,3 +273,56 @@ fn arbitrary_target_and_fix_settings_agree_on_both_paths() {
         })
         .unwrap();
 }
+
+/// Jordan networks: the shipped genomes widened (zero context weights) and random ones, whose
+/// context units feed the previous outputs back.
+fn jordan_genomes() -> Vec<Network> {
+    let mut all: Vec<Network> = shipped_genomes().iter().map(|n| n.widened(Architecture::JordanSonar9).unwrap()).collect();
+    all.extend(random_networks(Architecture::JordanSonar9, 97));
+    // The shipped urban genome with strong context weights: long flights that the memory steers.
+    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/urban.genome.json")).unwrap().network();
+    let mut genes = urban.widened(Architecture::JordanSonar9).unwrap().genes().to_vec();
+    let layout = mavteam_core::architecture::GeneLayout::of(Architecture::JordanSonar9.inputs());
+    for (block, w) in [(layout.yaw, 0.8), (layout.pitch, -0.6), (layout.roll, 0.5)] {
+        for k in 17..20 {
+            genes[block + k] = w * (k as f64 - 17.5);
+        }
+    }
+    all.push(Network::with_architecture(Architecture::JordanSonar9, genes).unwrap());
+    all
+}
+
+#[test]
+fn jordan_networks_every_lane_width_and_batch_size() {
+    let genomes = jordan_genomes();
+    check(&built_up(5), &jobs(&genomes, 3));
+    check(&ScenarioSettings { target: TargetSettings { behaviour: Behaviour::Cooperative, ..Default::default() }, ..built_up(6) }, &jobs(&genomes, 2));
+    check(&crowded_city(), &jobs(&genomes, 4));
+}
+
+/// A widened genome (zero context weights) flies exactly as before; context weights change flights.
+#[test]
+fn context_units_feed_the_previous_outputs_back() {
+    let s = built_up(5);
+    let sonar = sonar_genomes();
+    for (plain, jordan) in sonar.iter().zip(sonar.iter().map(|n| n.widened(Architecture::JordanSonar9).unwrap())) {
+        for seed in 0..3 {
+            let a = format!("{:?}", EpisodeEnd::of(&run_episode(&s, plain, seed, None)));
+            assert_eq!(a, format!("{:?}", EpisodeEnd::of(&run_episode(&s, &jordan, seed, None))));
+        }
+    }
+    let all = jordan_genomes();
+    let steered = all.last().unwrap();
+    let zeroed = {
+        let mut g = steered.genes().to_vec();
+        let layout = mavteam_core::architecture::GeneLayout::of(Architecture::JordanSonar9.inputs());
+        for block in [layout.yaw, layout.pitch, layout.roll] {
+            for k in 17..20 {
+                g[block + k] = 0.0;
+            }
+        }
+        Network::with_architecture(Architecture::JordanSonar9, g).unwrap()
+    };
+    let differs = (0..5).any(|seed| run_episode(&s, steered, seed, None).outcome() != run_episode(&s, &zeroed, seed, None).outcome());
+    assert!(differs, "context weights change the flights");
+}

@@ -10,11 +10,12 @@ use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context as _, Result};
 use futures::{FutureExt, StreamExt};
+use mavteam_core::architecture::CONTEXT_INPUTS;
 use mavteam_core::episode::{command_of, inputs};
 use mavteam_core::{GenomeFile, ScenarioSettings};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
-use mavteam_msgs::mav_team_msgs::{GenomeInfo, MavCommand};
+use mavteam_msgs::mav_team_msgs::{GenomeInfo, MavCommand, MavStatus};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::sensor_msgs::Range;
 use ros2_client::ParameterValue;
@@ -71,12 +72,44 @@ fn genome_info(g: &LoadedGenome, stamp: Time) -> GenomeInfo {
 
 /// The pure part: the command for one odometry message with its target position and sonar ranges
 /// (read only by a sonar architecture): [`command_of`], as offline.
-pub fn command_for(genome: &GenomeFile, settings: &ScenarioSettings, ready: &Ready, frame: &str) -> MavCommand {
+pub fn command_for(genome: &GenomeFile, settings: &ScenarioSettings, ready: &Ready, context: [f64; CONTEXT_INPUTS], frame: &str) -> MavCommand {
     let (position, attitude) = convert::pose_of(&ready.odom);
     let t = ready.target.point;
     let x = inputs(position, attitude, glam::DVec3::new(t.x, t.y, t.z), settings.gray_code);
-    let c = command_of(&genome.network(), &x, || ready.sonar, &settings.sonar);
+    let c = command_of(&genome.network(), &x, || ready.sonar, &settings.sonar, context);
     MavCommand { header: header(ready.odom.header.stamp, frame), yaw: c.yaw, pitch: c.pitch, roll: c.roll, detonate: c.detonate, inputs_stale: ready.stale }
+}
+
+/// A Jordan genome's context units over DDS: the outputs this controller sent for the previous step
+/// of the same episode, found by the MAV's status (seed, episode, step); 0 at step 0, as offline. A
+/// step whose predecessor this controller did not answer (it started or restarted mid-episode)
+/// starts from 0 and says so: that episode is then not the offline one.
+#[derive(Debug, Default, Clone, PartialEq)]
+pub struct Memory {
+    /// (seed, episode, step) of our last answer, and its yaw, pitch, roll.
+    last: Option<((u64, u32, u32), [f64; CONTEXT_INPUTS])>,
+}
+
+impl Memory {
+    /// The context units for the step of `status`: Err (with why) when they are unknown, and the
+    /// step flies on zeros.
+    pub fn context(&self, status: Option<&MavStatus>) -> Result<[f64; CONTEXT_INPUTS], String> {
+        let Some(s) = status else { return Err("no status of this step arrived in time".into()) };
+        if s.step == 0 {
+            return Ok([0.0; CONTEXT_INPUTS]);
+        }
+        match self.last {
+            Some(((seed, episode, step), c)) if (seed, episode, step + 1) == (s.seed, s.episode, s.step) => Ok(c),
+            _ => Err(format!("we did not answer step {} of episode {} (seed {})", s.step - 1, s.episode, s.seed)),
+        }
+    }
+
+    /// We answered the step of `status` with `cmd`.
+    pub fn answered(&mut self, status: Option<&MavStatus>, cmd: &MavCommand) {
+        if let Some(s) = status {
+            self.last = Some(((s.seed, s.episode, s.step), [cmd.yaw, cmd.pitch, cmd.roll]));
+        }
+    }
 }
 
 /// The settings fields a controller computes with (the others are the sim's business): the Gray
@@ -129,6 +162,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     let target_sub = node.subscribe::<PointStamped>("/target/position", qos_state())?;
     let sonar_subs = (0..mavteam_core::sonar::SONAR_COUNT).map(|k| node.subscribe::<Range>(&format!("sonar_{k}"), qos_state())).collect::<Result<Vec<_>>>()?;
     let settings_sub = node.subscribe::<mavteam_msgs::std_msgs::String>("/sim/settings", qos_latched(1))?;
+    let status_sub = node.subscribe::<MavStatus>("status", qos_state())?;
     let publish_genome = |g: &LoadedGenome| {
         if let Err(e) = genome_pub.publish(genome_info(g, node.clock.now())) {
             node.logger.warn(&format!("publishing genome info failed: {e:?}"));
@@ -141,6 +175,8 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     let mut targets = Box::pin(target_sub.async_stream());
     let mut sonars = futures::stream::select_all(sonar_subs.iter().enumerate().map(|(k, sub)| Box::pin(sub.async_stream().map(move |m| (k, m)))));
     let mut sim_settings = Box::pin(settings_sub.async_stream());
+    let mut statuses = Box::pin(status_sub.async_stream());
+    let mut memory = Memory::default();
     // Set while the sim's settings differ from ours where they matter: we do not fly then.
     let mut mismatch: Option<String> = None;
     let mut inbox = Inbox::default();
@@ -158,6 +194,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
         }
         let wait_for_target = node.param_bool("wait_for_target");
         let needs_sonar = genome.file.architecture().uses_sonar();
+        inbox.needs_status = genome.file.architecture().uses_context();
         let timeout = Duration::from_millis(node.param_i64("target_timeout_ms").max(0) as u64);
         let wake = inbox.deadline().unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
         let mut ready: Option<Ready> = None;
@@ -194,6 +231,15 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
             m = sonars.next().fuse() => match m {
                 Some((k, Ok((r, _)))) => ready = inbox.on_sonar(k, r, wait_for_target, needs_sonar),
                 Some((k, Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e:?}", node.topic_name(&format!("sonar_{k}")))),
+                None => break,
+            },
+            m = statuses.next().fuse() => match m {
+                Some(Ok((s, _))) => {
+                    if inbox.needs_status {
+                        ready = inbox.on_status(s, wait_for_target, needs_sonar);
+                    }
+                }
+                Some(Err(e)) => node.logger.warn(&format!("{}: malformed message dropped: {e:?}", node.topic_name("status"))),
                 None => break,
             },
             m = sim_settings.next().fuse() => match m {
@@ -240,7 +286,22 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
         // A re-sent odometry gets the same answer.
         let cmd = match &last {
             Some(c) if c.header.stamp == ready.odom.header.stamp => c.clone(),
-            _ => command_for(&genome.file, &settings, &ready, &frame),
+            _ => {
+                let context = if inbox.needs_status {
+                    memory.context(ready.status.as_ref()).unwrap_or_else(|why| {
+                        node.logger.warn(&format!(
+                            "context units for step {:?} unknown ({why}): they start from 0, so this episode is not the offline one",
+                            ready.odom.header.stamp
+                        ));
+                        [0.0; CONTEXT_INPUTS]
+                    })
+                } else {
+                    [0.0; CONTEXT_INPUTS]
+                };
+                let cmd = command_for(&genome.file, &settings, &ready, context, &frame);
+                memory.answered(ready.status.as_ref(), &cmd);
+                cmd
+            }
         };
         if let Err(e) = cmd_pub.publish(cmd.clone()) {
             node.logger.warn(&format!("publishing the command failed: {e:?}"));
@@ -273,6 +334,22 @@ pub fn on_set(pending: Arc<Mutex<Option<LoadedGenome>>>) -> crate::ros::ParamCal
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn context_units_follow_our_answers_within_an_episode() {
+        let status = |seed: u64, episode: u32, step: u32| MavStatus { seed, episode, step, ..Default::default() };
+        let cmd = |yaw: f64| MavCommand { yaw, pitch: -yaw, roll: 0.5, ..Default::default() };
+        let mut m = Memory::default();
+        assert_eq!(m.context(Some(&status(1, 0, 0))), Ok([0.0; 3]), "a test starts from 0");
+        m.answered(Some(&status(1, 0, 0)), &cmd(0.25));
+        assert_eq!(m.context(Some(&status(1, 0, 1))), Ok([0.25, -0.25, 0.5]));
+        m.answered(Some(&status(1, 0, 1)), &cmd(0.75));
+        assert_eq!(m.context(Some(&status(1, 0, 2))), Ok([0.75, -0.75, 0.5]));
+        assert!(m.context(Some(&status(1, 0, 5))).unwrap_err().contains("step 4"), "a step we did not answer");
+        assert!(m.context(Some(&status(2, 1, 3))).is_err(), "another episode");
+        assert_eq!(m.context(Some(&status(2, 1, 0))), Ok([0.0; 3]), "the next episode starts from 0");
+        assert!(m.context(None).is_err());
+    }
 
     #[test]
     fn the_settings_a_controller_uses_must_agree_with_the_sims() {

@@ -1,7 +1,9 @@
 //! The controller's inputs between messages, as a pure state machine: the latest target broadcast,
 //! the latest reading of each sonar, and the odometry waiting for them. An odometry message is ready
 //! to answer when the target broadcast is at least as new as it (unless `wait_for_target` is off)
-//! and, for a genome that reads sonars, every sonar reading carries its stamp. An odometry that is
+//! and, for a genome that reads sonars, every sonar reading carries its stamp (and, for a Jordan
+//! genome, `needs_status`, the MAV's status too: its episode and step tell where the context units
+//! start). An odometry that is
 //! not ready waits until `timeout` after its first arrival (a re-sent copy of the same step, or a
 //! newer step arriving while it waits, keeps that deadline), then is answered with the latest of
 //! everything, flagged stale.
@@ -20,6 +22,7 @@ use std::time::{Duration, Instant};
 use mavteam_core::sonar::SONAR_COUNT;
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
+use mavteam_msgs::mav_team_msgs::MavStatus;
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::sensor_msgs::Range;
 
@@ -29,6 +32,9 @@ pub struct Ready {
     pub odom: Odometry,
     pub target: PointStamped,
     pub sonar: [f32; SONAR_COUNT],
+    /// The MAV's status of the same step, when one has arrived (always, unless stale, with
+    /// `needs_status`).
+    pub status: Option<MavStatus>,
     /// Answered after the timeout with an older target or sonar reading (or none: +inf).
     pub stale: bool,
 }
@@ -38,6 +44,7 @@ pub struct Ready {
 pub enum Missing {
     Target,
     Sonar(Vec<usize>),
+    Status,
 }
 
 /// Something the controller logs.
@@ -55,6 +62,9 @@ pub enum Event {
 pub struct Inbox {
     target: Option<PointStamped>,
     sonar: [Option<Range>; SONAR_COUNT],
+    status: Option<MavStatus>,
+    /// Wait for the MAV's status of each step too (a Jordan genome).
+    pub needs_status: bool,
     waiting: Option<(Odometry, Instant)>,
     /// The tracker missed a step's deadline and has not caught up since.
     tracker_silent: bool,
@@ -94,6 +104,9 @@ impl Inbox {
         if needs_sonar && !late.is_empty() {
             return Some(Missing::Sonar(late));
         }
+        if self.needs_status && self.status.as_ref().is_none_or(|s| s.header.stamp != stamp) {
+            return Some(Missing::Status);
+        }
         None
     }
 
@@ -101,7 +114,8 @@ impl Inbox {
         let target = self.target.clone()?;
         let stale = stale || self.tracker_silent && target.header.stamp < odom.header.stamp;
         let sonar = std::array::from_fn(|k| self.sonar[k].as_ref().map_or(f32::INFINITY, |r| r.range));
-        Some(Ready { odom, target, sonar, stale })
+        let status = self.status.clone().filter(|s| s.header.stamp == odom.header.stamp);
+        Some(Ready { odom, target, sonar, status, stale })
     }
 
     /// An odometry message arrived at `now`.
@@ -112,6 +126,7 @@ impl Inbox {
                 self.events.push(Event::NewRun { from: newest, to: stamp });
                 self.target = self.target.take().filter(|t| t.header.stamp <= stamp);
                 self.sonar.iter_mut().for_each(|r| *r = r.take().filter(|r| r.header.stamp <= stamp));
+                self.status = self.status.take().filter(|s| s.header.stamp <= stamp);
                 self.waiting = None;
                 self.tracker_silent = false;
                 self.newest_odom = Some(stamp);
@@ -164,6 +179,12 @@ impl Inbox {
         self.recheck(wait_for_target, needs_sonar)
     }
 
+    /// The MAV's status arrived.
+    pub fn on_status(&mut self, status: MavStatus, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
+        self.status = Some(status);
+        self.recheck(wait_for_target, needs_sonar)
+    }
+
     /// The clock passed `now`: a timed-out odometry is answered with the latest inputs (none
     /// without any target broadcast yet: it is dropped).
     pub fn on_deadline(&mut self, now: Instant) -> Option<Ready> {
@@ -200,6 +221,24 @@ mod tests {
         Range { header: Header { stamp: t(sec), frame_id: String::new() }, range: r, ..Default::default() }
     }
     const TIMEOUT: Duration = Duration::from_millis(500);
+
+    #[test]
+    fn a_jordan_genome_waits_for_the_status_of_its_step() {
+        let status = |sec: i32, step: u32| MavStatus { header: Header { stamp: t(sec), frame_id: "map".into() }, step, ..Default::default() };
+        let mut inbox = Inbox { needs_status: true, ..Default::default() };
+        let now = Instant::now();
+        inbox.on_target(target(1), true, false);
+        inbox.on_status(status(0, 0), true, false);
+        assert!(inbox.on_odom(odom(1), now, TIMEOUT, true, false).is_none(), "the status of step 1 is missing");
+        assert_eq!(inbox.missing(t(1), true, false), Some(Missing::Status));
+        let r = inbox.on_status(status(1, 7), true, false).unwrap();
+        assert_eq!(r.status.map(|s| s.step), Some(7));
+        // Timed out without it: answered stale, with no status.
+        inbox.on_target(target(2), true, false);
+        assert!(inbox.on_odom(odom(2), now, TIMEOUT, true, false).is_none());
+        let late = inbox.on_deadline(now + TIMEOUT).unwrap();
+        assert!(late.stale && late.status.is_none());
+    }
 
     #[test]
     fn answers_at_once_when_the_target_is_fresh() {
