@@ -58,6 +58,34 @@ struct Figure<'a> {
     series: Vec<(&'a str, &'a str, RGBColor)>,
 }
 
+/// Where the legend hides the fewest points: the corner (or side middle) whose box, about a third of
+/// the width and a fifth of the height, holds the fewest of them (lower right on ties).
+fn legend_corner(data: &[Vec<(f64, f64)>], x_max: f64, y_lo: f64, y_hi: f64) -> SeriesLabelPosition {
+    let candidates = [
+        (SeriesLabelPosition::LowerRight, (0.65, 1.0), (0.0, 0.2)),
+        (SeriesLabelPosition::MiddleRight, (0.65, 1.0), (0.4, 0.6)),
+        (SeriesLabelPosition::UpperRight, (0.65, 1.0), (0.8, 1.0)),
+        (SeriesLabelPosition::LowerLeft, (0.0, 0.35), (0.0, 0.2)),
+        (SeriesLabelPosition::MiddleLeft, (0.0, 0.35), (0.4, 0.6)),
+        (SeriesLabelPosition::UpperLeft, (0.0, 0.35), (0.8, 1.0)),
+    ];
+    let hidden = |(x0, x1): (f64, f64), (y0, y1): (f64, f64)| {
+        let inside = |&(x, y): &(f64, f64)| {
+            let (u, v) = (x / x_max, (y - y_lo) / (y_hi - y_lo));
+            (x0..=x1).contains(&u) && (y0..=y1).contains(&v)
+        };
+        data.iter().flatten().filter(|p| inside(p)).count()
+    };
+    let mut best = (usize::MAX, SeriesLabelPosition::LowerRight);
+    for (position, xs, ys) in candidates {
+        let n = hidden(xs, ys);
+        if n < best.0 {
+            best = (n, position);
+        }
+    }
+    best.1
+}
+
 fn draw<DB: DrawingBackend>(area: DrawingArea<DB, Shift>, fig: &Figure, data: &[Vec<(f64, f64)>]) -> Result<()>
 where
     DB::ErrorType: 'static,
@@ -92,7 +120,7 @@ where
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 15))
-        .position(SeriesLabelPosition::LowerRight)
+        .position(legend_corner(data, x_max, y_min - pad, y_max + pad))
         .draw()
         .map_err(|e| anyhow::anyhow!("{e:?}"))?;
     area.present().map_err(|e| anyhow::anyhow!("{e:?}"))?;
