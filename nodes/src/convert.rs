@@ -198,6 +198,16 @@ pub fn transforms(world: &World, stamp: Time) -> TFMessage {
     }
 }
 
+/// The target sphere's colour: orange standing, yellow hit but standing, grey neutralised.
+fn target_color(world: &World) -> ColorRGBA {
+    let t = &world.progress.target;
+    match (t.neutralised, t.hits) {
+        (true, _) => ColorRGBA { r: 0.5, g: 0.5, b: 0.5, a: 0.8 },
+        (false, 0) => ColorRGBA { r: 1.0, g: 0.6, b: 0.0, a: 0.8 },
+        (false, _) => ColorRGBA { r: 1.0, g: 1.0, b: 0.0, a: 0.8 },
+    }
+}
+
 fn marker(stamp: Time, ns: &str, id: i32, kind: i32, pose: Pose, scale: Vector3, color: ColorRGBA) -> Marker {
     Marker {
         header: header(stamp, MAP_FRAME),
@@ -213,8 +223,10 @@ fn marker(stamp: Time, ns: &str, id: i32, kind: i32, pose: Pose, scale: Vector3,
     }
 }
 
-/// RViz markers: the arena's edges, the target sphere, one arrow per flying MAV (5 GU long, 3.5 GU
-/// wide) and a sphere per detonation (red: miss, green: hit).
+/// RViz markers: the arena's edges, the target sphere (orange; yellow once hit but standing, grey
+/// when neutralised), the satellite fix the MAVs fly (a small magenta sphere, when the fix is not
+/// the truth), one arrow per flying MAV (5 GU long, 3.5 GU wide) and a sphere per detonation (red:
+/// miss, green: hit).
 pub fn markers(world: &World, stamp: Time) -> MarkerArray {
     let s = &world.settings;
     let (x, y, z) = (s.arena_x_gu, s.arena_y_gu, s.arena_z_gu);
@@ -243,9 +255,20 @@ pub fn markers(world: &World, stamp: Time) -> MarkerArray {
             Marker::SPHERE,
             Pose { position: point(world.target), orientation: Quaternion::default() },
             Vector3 { x: d, y: d, z: d },
-            ColorRGBA { r: 1.0, g: 0.6, b: 0.0, a: 0.8 },
+            target_color(world),
         ),
     ];
+    if !s.fix.is_exact() {
+        out.push(marker(
+            stamp,
+            "fix",
+            0,
+            Marker::SPHERE,
+            Pose { position: point(world.broadcast()), orientation: Quaternion::default() },
+            Vector3 { x: 6.0, y: 6.0, z: 6.0 },
+            ColorRGBA { r: 1.0, g: 0.0, b: 1.0, a: 0.9 },
+        ));
+    }
     for (i, m) in world.mavs.iter().enumerate().filter(|(_, m)| m.flying()) {
         out.push(marker(
             stamp,
@@ -339,6 +362,32 @@ pub fn sim_time(global_step: u64, step_period_ns: u64) -> Time {
 mod tests {
     use super::*;
     use mavteam_core::{run_episode, Network, ScenarioSettings, GENE_COUNT};
+
+    /// A robust target hit once turns yellow, neutralised grey; a noisy fix shows as its own marker.
+    #[test]
+    fn markers_show_the_target_state_and_the_fix() {
+        use mavteam_core::target::{Behaviour, FixSettings, TargetSettings};
+        let genome = mavteam_core::GenomeFile::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/default.genome.json")).unwrap();
+        let s = ScenarioSettings {
+            target: TargetSettings { behaviour: Behaviour::Robust, ..Default::default() },
+            fix: FixSettings { noise_std_gu: 5.0, ..Default::default() },
+            ..Default::default()
+        };
+        let network = genome.network();
+        let mut colours = Vec::new();
+        let observe = &mut |w: &World, _: Option<&[mavteam_core::Command]>| {
+            let m = markers(w, Time::default());
+            let target = m.markers.iter().find(|k| k.ns == "target").unwrap();
+            colours.push((target.color.r, target.color.g, target.color.b));
+            let fix = m.markers.iter().find(|k| k.ns == "fix").expect("a fix marker with a noisy fix");
+            assert_eq!((fix.pose.position.x, fix.pose.position.y), (w.broadcast().x, w.broadcast().y));
+        };
+        let end = (0..20).map(|seed| run_episode(&s, &network, seed, Some(observe))).find(|w| w.progress.success).expect("a neutralised target");
+        assert!(end.progress.target.hits >= 2);
+        assert!(colours.contains(&(1.0, 0.6, 0.0)) && colours.contains(&(1.0, 1.0, 0.0)) && colours.contains(&(0.5, 0.5, 0.5)), "{colours:?}");
+        let exact = markers(&World::from_seed(&ScenarioSettings::default(), 1), Time::default());
+        assert!(exact.markers.iter().all(|k| k.ns != "fix"), "no fix marker when the fix is the truth");
+    }
 
     #[test]
     fn episode_result_round_trips_to_the_offline_json() {
