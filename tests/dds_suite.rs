@@ -796,7 +796,7 @@ fn every_target_behaviour_with_a_late_noisy_fix_equals_offline_in_lockstep() {
         let first = (base..base + 200)
             .find(|&seed| {
                 let with_fix = run_episode(&settings, &network, seed, None);
-                let moved = with_fix.target != settings.scenario(seed).target;
+                let moved = with_fix.target() != settings.scenario(seed).target;
                 with_fix.outcome() != run_episode(&exact, &network, seed, None).outcome() && (moved || !settings.target.behaviour.moves())
             })
             .expect("a seed whose outcome the fix changes within 200");

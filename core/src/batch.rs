@@ -63,7 +63,7 @@ impl EpisodeEnd {
             steps: world.progress.step,
             closest: world.closest_detonation().copied(),
             hits: world.progress.target.hits,
-            target: world.target,
+            target: world.target(),
             mavs: world.mavs.clone(),
         }
     }

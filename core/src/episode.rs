@@ -154,8 +154,6 @@ pub fn sonar_inputs(inputs: &Inputs, readings: &[f32; SONAR_COUNT], settings: &S
 pub struct World {
     pub settings: ScenarioSettings,
     pub seed: u64,
-    /// The target's true centre now (it moves with an `escaping` or `cooperative` behaviour).
-    pub target: DVec3,
     pub mavs: Vec<Mav>,
     /// Every detonation, in step and MAV order.
     pub detonations: Vec<Detonation>,
@@ -190,7 +188,6 @@ impl World {
         World {
             settings: settings.clone(),
             seed: scenario.seed,
-            target: scenario.target,
             progress: Progress::new(settings, scenario),
             before: mavs.iter().map(|m| m.position).collect(),
             context: vec![[0.0; CONTEXT_INPUTS]; mavs.len()],
@@ -213,6 +210,11 @@ impl World {
     /// Steps completed.
     pub fn steps(&self) -> u32 {
         self.progress.step
+    }
+
+    /// The target's true centre now (it moves with an `escaping` or `cooperative` behaviour).
+    pub fn target(&self) -> DVec3 {
+        self.progress.target.position
     }
 
     /// The satellite fix the MAVs fly at the current step (the truth unless `fix` says otherwise).
@@ -260,7 +262,7 @@ impl World {
             let command = commands.get(i).copied().unwrap_or_default();
             self.context[i] = context_of(&command);
             if command.detonate {
-                let distance_gu = kernel::distance(mav.position.into(), self.target.into());
+                let distance_gu = kernel::distance(mav.position.into(), self.progress.target.position.into());
                 let d = Detonation { mav: i, step: step_index, position: mav.position, distance_gu, energy_fu: mav.energy };
                 self.detonations.push(d);
                 self.events.push((i, Event::Detonated(d)));
@@ -288,7 +290,6 @@ impl World {
         }
         let mut team = Movers { mavs: &mut self.mavs, before: &self.before };
         self.progress.resolve(s, &self.events, &mut team);
-        self.target = self.progress.target.position;
     }
 
     /// The closest detonation to the target, if any (the earlier one on ties).
@@ -306,7 +307,7 @@ impl World {
             closest_detonation_gu: closest.map(|d| d.distance_gu),
             energy_retained: closest.map(|d| d.energy_fu),
             hits: self.progress.target.hits,
-            target: self.target.to_array(),
+            target: self.target().to_array(),
             mavs: self
                 .mavs
                 .iter()

@@ -161,7 +161,7 @@ pub fn status(world: &World, i: usize, episode: u32, stamp: Time) -> MavStatus {
 }
 
 pub fn target(world: &World, stamp: Time) -> PointStamped {
-    PointStamped { header: header(stamp, MAP_FRAME), point: point(world.target) }
+    PointStamped { header: header(stamp, MAP_FRAME), point: point(world.target()) }
 }
 
 /// The target's truth and hits (`/sim/target_state`), what the tracker derives its fix from.
@@ -174,7 +174,7 @@ pub fn target_state(world: &World, episode: u32, stamp: Time) -> TargetState {
         seed: world.seed,
         step: world.steps(),
         behaviour: s.behaviour.as_str().into(),
-        position: point(world.target),
+        position: point(world.target()),
         hits: t.hits,
         hits_required: s.hits_required(),
         neutralised: t.neutralised,
@@ -253,7 +253,7 @@ pub fn markers(world: &World, stamp: Time) -> MarkerArray {
             "target",
             0,
             Marker::SPHERE,
-            Pose { position: point(world.target), orientation: Quaternion::default() },
+            Pose { position: point(world.target()), orientation: Quaternion::default() },
             Vector3 { x: d, y: d, z: d },
             target_color(world),
         ),
