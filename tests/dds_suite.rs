@@ -1,9 +1,10 @@
 //! The node suite over real DDS between real processes (issue: node suite). Each test has its own ROS
-//! domain id (110..=150) and kills its processes on drop.
+//! domain id (110..=151) and kills its processes on drop.
 
 mod common;
 
 use std::process::Stdio;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::*;
@@ -842,4 +843,63 @@ fn lockstep_jordan_genome_team_of_four_equals_offline() {
         .find(|&seed| run_episode(&settings, &jordan, seed, None).outcome() != run_episode(&settings, &urban, seed, None).outcome())
         .expect("a seed the context changes");
     lockstep_matches_offline_in(Some(&urban_settings()), 150, 4, &path, first, 2);
+}
+
+// ---- The DDS layer itself. ----
+
+/// Creating many writers and readers on one topic while other participants come and go must not
+/// deadlock (it did, about once in ten suite runs, as a sim that never logged its first line: the
+/// discovery thread sent a notification on a full channel while holding the discovery database's
+/// read lock; the participant's event loop, which drains that channel, waited to read the database
+/// behind our thread's pending write; vendor/README.md). Every endpoint here brings one
+/// notification per endpoint already on the topic, so the channel (32) fills at once.
+#[test]
+fn endpoint_creation_beside_discovery_never_deadlocks() {
+    use mavteam_msgs::std_msgs::String as Text;
+    const ROUNDS: u32 = 8;
+    let domain = 151;
+    let (done_tx, done_rx) = std::sync::mpsc::channel();
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    // Participants joining: each one's announcements make the event loop read the database.
+    let comers = {
+        let stop = stop.clone();
+        std::thread::spawn(move || {
+            let mut peers = Vec::new();
+            while !stop.load(std::sync::atomic::Ordering::Relaxed) && peers.len() < 12 {
+                peers.push(Peer::new(domain));
+                std::thread::sleep(Duration::from_millis(150));
+            }
+            peers
+        })
+    };
+    std::thread::spawn(move || {
+        let mut maker = Peer::new(domain);
+        let mut keep = Vec::new();
+        for _ in 0..40 {
+            keep.push(maker.subscribe::<Text>("/stress"));
+        }
+        let mut writers = Vec::new();
+        // Spread over the seconds in which the others join.
+        for round in 0..ROUNDS {
+            for _ in 0..25 {
+                writers.push(maker.publisher::<Text>("/stress"));
+                std::thread::sleep(Duration::from_millis(15));
+            }
+            let _ = done_tx.send(round);
+        }
+        let _ = done_tx.send(u32::MAX);
+        // Dropped after the verdict.
+        drop((writers, keep, maker));
+    });
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let mut last = None;
+    loop {
+        match done_rx.recv_timeout(deadline.saturating_duration_since(Instant::now())) {
+            Ok(u32::MAX) => break,
+            Ok(round) => last = Some(round),
+            Err(_) => panic!("endpoint creation hung after round {last:?} of {ROUNDS} (a deadlock in the DDS layer)"),
+        }
+    }
+    stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    drop(comers.join());
 }

@@ -152,19 +152,46 @@ impl Procs {
         let _ = child.wait();
     }
 
-    pub fn logs(&self) -> String {
+    /// The last lines of every process's log, with its exit status, or (when it still runs and gdb
+    /// is installed) its threads' stacks: a node that hangs or dies silently says where.
+    pub fn logs(&mut self) -> String {
         let mut out = String::new();
-        for (tag, _) in &self.children {
+        for (tag, child) in &mut self.children {
             let text = std::fs::read_to_string(self.logs.join(format!("{tag}.log"))).unwrap_or_default();
             let tail: Vec<&str> = text.lines().rev().take(15).collect();
-            out.push_str(&format!("--- {tag} (last lines)\n{}\n", tail.into_iter().rev().collect::<Vec<_>>().join("\n")));
+            let state = match child.try_wait() {
+                Ok(Some(status)) => format!("exited: {status}"),
+                Ok(None) => "running".to_string(),
+                Err(e) => format!("unknown: {e}"),
+            };
+            out.push_str(&format!("--- {tag} ({state}; last lines)\n{}\n", tail.into_iter().rev().collect::<Vec<_>>().join("\n")));
+            if state == "running" && text.trim().is_empty() {
+                out.push_str(&stacks(child.id()));
+            }
         }
         out
     }
 }
 
+/// The stacks of every thread of process `pid` (gdb in batch mode), or why not.
+fn stacks(pid: u32) -> String {
+    let out = Command::new("gdb").args(["-p", &pid.to_string(), "-batch", "-nx", "-ex", "thread apply all bt 40"]).stdin(Stdio::null()).output();
+    match out {
+        Ok(o) => {
+            let text = String::from_utf8_lossy(&o.stdout);
+            let frames: Vec<&str> = text.lines().filter(|l| l.starts_with('#') || l.starts_with("Thread")).collect();
+            format!("    stacks of the silent process {pid}:\n{}\n", frames.join("\n"))
+        }
+        Err(e) => format!("    (no stacks of process {pid}: gdb: {e})\n"),
+    }
+}
+
 impl Drop for Procs {
     fn drop(&mut self) {
+        if std::thread::panicking() {
+            // Before the processes are stopped: a hung one can still be looked at.
+            eprintln!("{}", self.logs());
+        }
         for (_, c) in &mut self.children {
             unsafe {
                 libc::kill(c.id() as i32, libc::SIGTERM);
@@ -177,9 +204,6 @@ impl Drop for Procs {
             }
             let _ = c.kill();
             let _ = c.wait();
-        }
-        if std::thread::panicking() {
-            eprintln!("{}", self.logs());
         }
         let _ = std::fs::remove_dir_all(&self.logs);
     }
