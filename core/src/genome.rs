@@ -127,6 +127,13 @@ impl GenomeFile {
         if let Some(i) = file.genes.iter().position(|g| !g.is_finite()) {
             return Err(invalid(&format!("genes[{i}]"), format!("expected a finite number, found {}", file.genes[i])));
         }
+        if let Some(settings) = &file.provenance.settings {
+            // The run's evolution config, as `mav-evolve evolve --config` would read it: unknown
+            // fields refused at any depth, every value in range.
+            let config: crate::EvolutionConfig = serde_path_to_error::deserialize(settings.clone())
+                .map_err(|e| invalid(&format!("provenance.settings.{}", e.path()), e.into_inner().to_string()))?;
+            config.validate().map_err(|e| invalid("provenance.settings", e.to_string()))?;
+        }
         Ok(file)
     }
 
@@ -214,6 +221,35 @@ mod tests {
             assert!(msg.starts_with("bad.genome.json: "), "{msg}");
             assert!(msg.contains(expected), "expected {expected:?} in {msg:?}");
         }
+    }
+
+    /// `provenance.settings` is read as the evolution config it is: a shipped genome's loads, a
+    /// misspelt field at any depth or an invalid value is refused with its path.
+    #[test]
+    fn provenance_settings_are_an_evolution_config() {
+        let with = |settings: serde_json::Value| {
+            let mut g = valid();
+            g.provenance.settings = Some(settings);
+            g.to_json()
+        };
+        let config = crate::EvolutionConfig::default().to_value();
+        assert!(GenomeFile::from_json(&with(config.clone()), Path::new("x")).is_ok());
+        let shipped = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/urban.genome.json");
+        assert!(GenomeFile::load(&shipped).unwrap().provenance.settings.is_some());
+        let mut typo = config.clone();
+        typo["ga"]["populaton"] = serde_json::json!(100);
+        let msg = reject(&with(typo));
+        assert!(msg.contains("provenance.settings.ga.populaton: unknown field `populaton`"), "{msg}");
+        let mut deep = config.clone();
+        deep["scenario"]["target"] = serde_json::json!({ "behaviour": "static", "colour": 1 });
+        assert!(reject(&with(deep)).contains("provenance.settings.scenario.target.colour: unknown field `colour`"));
+        let mut bad = config.clone();
+        bad["ga"]["population"] = serde_json::json!(100_000_000);
+        let msg = reject(&with(bad));
+        assert!(msg.contains("provenance.settings") && msg.contains("ga.population"), "{msg}");
+        let mut not_a_config = config;
+        not_a_config["ga"] = serde_json::json!("fast");
+        assert!(reject(&with(not_a_config)).contains("provenance.settings.ga"));
     }
 
     #[test]

@@ -10,6 +10,7 @@
 //! - [`target`]: the 2D study's target behaviours and the satellite fix.
 //! - [`episode`]: world state and the scalar step (the evolver's reference path and the sim node).
 //! - [`fitness`]: equation (1).
+//! - [`evolution`]: the evolution config file (scenario, fitness, GA), for every reader.
 //! - [`genome`]: genome files.
 //! - [`rng`]: seeded ChaCha8 and seed derivation.
 //! - [`kernel`]: the model's arithmetic, written once over [`lanes::Real`] (one `f64` or N lanes).
@@ -19,6 +20,7 @@ pub mod architecture;
 pub mod batch;
 pub mod controller;
 pub mod episode;
+pub mod evolution;
 pub mod fitness;
 pub mod flight;
 pub mod genome;
@@ -37,6 +39,7 @@ use std::path::Path;
 pub use architecture::Architecture;
 pub use controller::{Command, Network, ARCHITECTURE, GENE_COUNT, SONAR_GENE_COUNT};
 pub use episode::{run_episode, Cause, EpisodeOutcome, World};
+pub use evolution::{Curriculum, EvolutionConfig, GaSettings};
 pub use fitness::{evaluate_team, FitnessSettings, NoDetonation, TeamEvaluation};
 pub use genome::{GenomeError, GenomeFile, Provenance};
 pub use scenario::{load_settings, ScenarioSettings};

@@ -378,29 +378,19 @@ pub fn is_evolution_config(text: &str, path: &std::path::Path) -> Result<bool, M
 
 /// The scenario settings of a file that is either a scenario settings file or a whole evolution
 /// config (its `scenario` section), for every binary: parsed (unknown fields refused, at the top
-/// level too), its world read relative to the file's folder, validated. Errors name the file and the
-/// field. The evolver validates a config's other sections itself.
+/// level too), its world read relative to the file's folder, validated. An evolution config is
+/// validated whole ([`crate::EvolutionConfig::load`]: its `fitness` and `ga` sections too), so that
+/// no binary flies a config `mav-evolve evolve` refuses. Errors name the file and the field.
 pub fn load_settings(path: &std::path::Path) -> Result<ScenarioSettings, ModelError> {
     settings_from_text(&crate::read_text(path)?, path)
 }
 
 /// [`load_settings`] of a file's text; `path` names it in errors and locates a world file.
 pub fn settings_from_text(text: &str, path: &std::path::Path) -> Result<ScenarioSettings, ModelError> {
-    let mut settings: ScenarioSettings = if is_evolution_config(text, path)? {
-        #[derive(Deserialize)]
-        #[serde(deny_unknown_fields)]
-        struct Sections {
-            #[serde(default)]
-            scenario: ScenarioSettings,
-            #[serde(default, rename = "fitness")]
-            _fitness: serde_yaml::Value,
-            #[serde(default, rename = "ga")]
-            _ga: serde_yaml::Value,
-        }
-        crate::parse_yaml::<Sections>(text, path)?.scenario
-    } else {
-        crate::parse_yaml(text, path)?
-    };
+    if is_evolution_config(text, path)? {
+        return Ok(crate::EvolutionConfig::from_text(text, path)?.scenario);
+    }
+    let mut settings: ScenarioSettings = crate::parse_yaml(text, path)?;
     let in_file = |e: ModelError| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() };
     settings.resolve_world(path.parent().unwrap_or(std::path::Path::new("."))).map_err(in_file)?;
     settings.validate().map_err(in_file)?;

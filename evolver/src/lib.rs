@@ -2,7 +2,8 @@
 
 pub mod ablate;
 pub mod bench;
-pub mod config;
+/// The evolution config, shared with the nodes and the genome loader (it lives in core).
+pub use mavteam_core::evolution as config;
 pub mod evaluate;
 pub mod ga;
 pub mod plot;

@@ -13,7 +13,7 @@ use mavteam_core::episode::{raw_inputs, run_episode, CsvTrace};
 use mavteam_core::flight::{deg_to_rad, level_attitude, paper_to_flu, rotate_body, PaperRotation};
 use mavteam_core::sensors::Inputs;
 use mavteam_core::{GenomeFile, ScenarioSettings};
-use mavteam_evolver::config::{load_scenario, EvolutionConfig};
+use mavteam_evolver::config::EvolutionConfig;
 use mavteam_evolver::ga::EvalPath;
 use mavteam_evolver::run::{evolve, RunOptions};
 use mavteam_evolver::{bench, evaluate, plot};
@@ -166,7 +166,7 @@ fn parse_vec3(s: &str) -> Result<DVec3, String> {
 
 fn scenario(settings: Option<&Path>, team_size: Option<usize>) -> Result<ScenarioSettings> {
     let mut s = match settings {
-        Some(p) => load_scenario(p)?,
+        Some(p) => mavteam_core::load_settings(p)?,
         None => ScenarioSettings::default(),
     };
     if let Some(k) = team_size {

@@ -59,6 +59,30 @@ pub fn load_genome(path: &str) -> Result<LoadedGenome, String> {
     Ok(LoadedGenome { path: path.to_string(), file, sha256 })
 }
 
+/// Longest a genome swap waits for its file. The parameter service answers on the node's
+/// executor, which also moves the commands: a file system that hangs (a dead network mount) must
+/// cost a refused swap, not the MAV.
+pub const GENOME_READ_LIMIT: Duration = Duration::from_secs(2);
+
+/// [`load_genome`] on a thread of its own, waited for at most `limit`; past it the swap is refused
+/// (the reader thread is left to finish or hang on its own).
+pub fn load_genome_within(path: &str, limit: Duration) -> Result<LoadedGenome, String> {
+    let owned = path.to_string();
+    within(limit, &mavteam_core::clip(path, 300), move || load_genome(&owned))
+}
+
+/// `work` on a thread of its own, its answer waited for at most `limit`.
+fn within<T: Send + 'static>(limit: Duration, shown: &str, work: impl FnOnce() -> Result<T, String> + Send + 'static) -> Result<T, String> {
+    let (tx, rx) = std::sync::mpsc::sync_channel(1);
+    std::thread::Builder::new()
+        .name("genome read".into())
+        .spawn(move || {
+            let _ = tx.send(work());
+        })
+        .map_err(|e| format!("{shown}: cannot start a reader thread: {e}"))?;
+    rx.recv_timeout(limit).map_err(|_| format!("{shown}: cannot read: no answer within {} ms (a hung file system?)", limit.as_millis()))?
+}
+
 fn genome_info(g: &LoadedGenome, stamp: Time) -> GenomeInfo {
     GenomeInfo {
         header: header(stamp, ""),
@@ -311,20 +335,33 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     Ok(())
 }
 
-/// The parameter validator: `genome_file` must load; the reason names the file and the field.
-pub fn validator() -> crate::ros::ParamCallback {
-    Box::new(|name, value| match (name, value) {
-        ("genome_file", ParameterValue::String(path)) => load_genome(path).map(|_| ()),
+/// A genome the validator loaded, for the set action that follows (the file is read once, and what
+/// was checked is what flies).
+pub type Validated = Arc<Mutex<Option<LoadedGenome>>>;
+
+/// The parameter validator: `genome_file` must load (within [`GENOME_READ_LIMIT`]); the reason
+/// names the file and the field.
+pub fn validator(validated: Validated) -> crate::ros::ParamCallback {
+    Box::new(move |name, value| match (name, value) {
+        ("genome_file", ParameterValue::String(path)) => {
+            let g = load_genome_within(path, GENOME_READ_LIMIT)?;
+            *validated.lock().map_err(|_| "internal lock poisoned".to_string())? = Some(g);
+            Ok(())
+        }
         ("target_timeout_ms", ParameterValue::Integer(v)) if *v < 0 => Err(format!("target_timeout_ms: expected >= 0, got {v}")),
         _ => Ok(()),
     })
 }
 
-/// The set action: a validated genome goes to the pending slot, taken up between two steps.
-pub fn on_set(pending: Arc<Mutex<Option<LoadedGenome>>>) -> crate::ros::ParamCallback {
+/// The set action: the validated genome goes to the pending slot, taken up between two steps.
+pub fn on_set(validated: Validated, pending: Arc<Mutex<Option<LoadedGenome>>>) -> crate::ros::ParamCallback {
     Box::new(move |name, value| {
         if let ("genome_file", ParameterValue::String(path)) = (name, value) {
-            let g = load_genome(path)?;
+            let checked = validated.lock().map_err(|_| "internal lock poisoned".to_string())?.take().filter(|g| &g.path == path);
+            let g = match checked {
+                Some(g) => g,
+                None => load_genome_within(path, GENOME_READ_LIMIT)?,
+            };
             *pending.lock().map_err(|_| "internal lock poisoned".to_string())? = Some(g);
         }
         Ok(())
@@ -373,6 +410,22 @@ mod tests {
         assert_eq!(mav_id(-1, "/mav_3").unwrap(), 3);
         assert_eq!(mav_id(2, "/whatever").unwrap(), 2);
         assert!(mav_id(-1, "/team").unwrap_err().to_string().contains("/team"));
+    }
+
+    /// A read that does not answer within the limit is a refusal naming the file, at the limit, not
+    /// a stalled parameter service; one that answers in time is used.
+    #[test]
+    fn a_read_that_hangs_is_refused_at_the_limit() {
+        let started = Instant::now();
+        let hung = within(Duration::from_millis(100), "slow.genome.json", || {
+            std::thread::sleep(Duration::from_secs(5));
+            Ok(())
+        });
+        assert!(started.elapsed() < Duration::from_secs(4), "waited for the hung read");
+        let e = hung.unwrap_err();
+        assert!(e.contains("slow.genome.json") && e.contains("no answer within 100 ms"), "{e}");
+        let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/../params/genomes/default.genome.json");
+        assert_eq!(load_genome_within(shipped, GENOME_READ_LIMIT).unwrap().sha256, load_genome(shipped).unwrap().sha256);
     }
 
     #[test]

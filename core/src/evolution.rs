@@ -1,9 +1,12 @@
 //! The evolution config (params/evolution.yaml): scenario, fitness and GA settings. Defaults are the
-//! paper's section IV; every field is documented with its unit in docs/evolution.md.
+//! paper's section IV; every field is documented with its unit in docs/evolution.md. It lives in
+//! core, beside the scenario it contains, because three readers must agree on it: `mav-evolve`, the
+//! nodes (a `settings_file` may be a whole evolution config) and the genome loader (a genome's
+//! `provenance.settings` is one).
 
 use std::path::Path;
 
-use mavteam_core::{Architecture, FitnessSettings, ModelError, ScenarioSettings};
+use crate::{Architecture, FitnessSettings, ModelError, ScenarioSettings};
 use serde::{Deserialize, Serialize};
 
 /// GA settings (paper section IV).
@@ -70,20 +73,20 @@ impl SeedGenome {
     pub fn resolve(&mut self, base: &Path) -> Result<(), ModelError> {
         if let SeedGenome::File(name) = self {
             let path = base.join(&*name);
-            let g = mavteam_core::GenomeFile::load(&path).map_err(|e| ModelError::setting("ga.seed_genome", e.to_string()))?;
+            let g = crate::GenomeFile::load(&path).map_err(|e| ModelError::setting("ga.seed_genome", e.to_string()))?;
             *self = SeedGenome::Genes { architecture: g.architecture(), genes: g.genes };
         }
         Ok(())
     }
 
-    /// The seed's genes in `architecture`'s layout ([`mavteam_core::Network::widened`]: a paper seed
+    /// The seed's genes in `architecture`'s layout ([`crate::Network::widened`]: a paper seed
     /// of a sonar network gets zero sonar weights).
     pub fn genes_for(&self, architecture: Architecture) -> Result<Vec<f64>, String> {
         let SeedGenome::Genes { architecture: from, genes } = self else { return Err("not read".into()) };
         if let Some(i) = genes.iter().position(|v| !v.is_finite()) {
             return Err(format!("genes[{i}]: expected a finite number"));
         }
-        let seed = mavteam_core::Network::with_architecture(*from, genes.clone())?;
+        let seed = crate::Network::with_architecture(*from, genes.clone())?;
         Ok(seed.widened(architecture)?.genes().to_vec())
     }
 }
@@ -136,13 +139,13 @@ pub struct EvolutionConfig {
 impl EvolutionConfig {
     /// Read and validate a config file; its world is read relative to the file's folder.
     pub fn load(path: &Path) -> Result<Self, ModelError> {
-        Self::from_text(&mavteam_core::read_text(path)?, path)
+        Self::from_text(&crate::read_text(path)?, path)
     }
 
     /// [`EvolutionConfig::load`] of a file's text; `path` names it in errors and locates the files
     /// it refers to.
     pub fn from_text(text: &str, path: &Path) -> Result<Self, ModelError> {
-        let mut config: EvolutionConfig = mavteam_core::parse_yaml(text, path)?;
+        let mut config: EvolutionConfig = crate::parse_yaml(text, path)?;
         let in_file = |e: ModelError| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() };
         let base = path.parent().unwrap_or(Path::new("."));
         config.scenario.resolve_world(base).map_err(in_file)?;
@@ -238,9 +241,6 @@ impl EvolutionConfig {
     }
 }
 
-/// Scenario settings from a file that is either a scenario settings file or a whole evolution config
-/// (then its `scenario` section is used, and its other sections must be valid too, so that no binary
-/// accepts a config that `mav-evolve evolve` refuses).
 /// Bounds of the GA's sizes (docs/evolution.md).
 pub const MAX_POPULATION: u64 = 100_000;
 pub const MAX_TESTS_PER_TEAM: u64 = 100_000;
@@ -253,11 +253,45 @@ pub const MAX_GENE_RANGE: f64 = 1e6;
 /// Fitness bonuses, penalties and distances, |value|.
 pub const MAX_FITNESS_TERM: f64 = 1e9;
 
-pub fn load_scenario(path: &Path) -> Result<ScenarioSettings, ModelError> {
-    let text = mavteam_core::read_text(path)?;
-    if mavteam_core::scenario::is_evolution_config(&text, path)? {
-        Ok(EvolutionConfig::load(path)?.scenario)
-    } else {
-        mavteam_core::load_settings(path)
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every binary reads a `settings_file` through [`crate::load_settings`]: an evolution config
+    /// whose `ga` or `fitness` section `mav-evolve evolve` refuses is refused there too, naming the
+    /// field; every shipped config loads.
+    #[test]
+    fn settings_loaders_refuse_what_the_evolver_refuses() {
+        let dir = std::env::temp_dir().join(format!("mavteam-evocfg-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for (text, field) in [
+            ("scenario: {team_size: 2}\nga: {populaton: 10}\n", "populaton"),
+            ("ga: {population: 100000000}\n", "ga.population"),
+            ("ga: {parents: 10, offspring_per_parent: 9}\n", "ga.offspring_per_parent"),
+            ("fitness: {success_bonus: 1.0e300}\n", "fitness.success_bonus"),
+            ("ga: {seed_genome: missing.genome.json}\n", "ga.seed_genome"),
+        ] {
+            let path = dir.join("config.yaml");
+            std::fs::write(&path, text).unwrap();
+            let from_loader = crate::load_settings(&path).unwrap_err().to_string();
+            let from_evolver = EvolutionConfig::load(&path).unwrap_err().to_string();
+            assert_eq!(from_loader, from_evolver);
+            assert!(from_loader.contains(field) && from_loader.contains("config.yaml"), "{text}: {from_loader}");
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+        let params = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params");
+        let mut configs = 0;
+        for folder in [params.clone(), params.join("tasks")] {
+            for entry in std::fs::read_dir(folder).unwrap() {
+                let path = entry.unwrap().path();
+                let name = path.file_name().unwrap().to_string_lossy().to_string();
+                if name.starts_with("evolution") && name.ends_with(".yaml") {
+                    let scenario = crate::load_settings(&path).unwrap_or_else(|e| panic!("{e}"));
+                    assert_eq!(scenario, EvolutionConfig::load(&path).unwrap().scenario, "{name}");
+                    configs += 1;
+                }
+            }
+        }
+        assert!(configs >= 10, "{configs} shipped evolution configs");
     }
 }
