@@ -6,6 +6,7 @@ pub mod bench;
 pub use mavteam_core::evolution as config;
 pub mod evaluate;
 pub mod ga;
+pub mod picture;
 pub mod plot;
 pub mod run;
 

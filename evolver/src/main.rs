@@ -9,12 +9,14 @@ use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use glam::DVec3;
 use mavteam_core::batch::Isa;
-use mavteam_core::episode::{raw_inputs, run_episode, CsvTrace};
+use mavteam_core::episode::{raw_inputs, run_episode, CsvTrace, StepObserver};
 use mavteam_core::flight::{deg_to_rad, level_attitude, paper_to_flu, rotate_body, PaperRotation};
 use mavteam_core::sensors::Inputs;
+use mavteam_core::World;
 use mavteam_core::{GenomeFile, ScenarioSettings};
 use mavteam_evolver::config::EvolutionConfig;
 use mavteam_evolver::ga::EvalPath;
+use mavteam_evolver::picture::{plot_episode, Tracks};
 use mavteam_evolver::run::{evolve, RunOptions};
 use mavteam_evolver::{bench, evaluate, plot};
 
@@ -63,6 +65,9 @@ enum Command {
         /// Write every MAV's state per step to this CSV file.
         #[arg(long)]
         trace: Option<PathBuf>,
+        /// Draw the episode (top and side views, to scale) to this .png or .svg file.
+        #[arg(long)]
+        plot: Option<PathBuf>,
     },
     /// Run the GA and write stats, genomes and checkpoints under --out.
     Evolve {
@@ -239,20 +244,38 @@ fn run(cli: Cli) -> Result<()> {
                 "distance": inputs.distance,
             }))
         }
-        Command::Episode { genome, seed, settings, team_size, trace } => {
+        Command::Episode { genome, seed, settings, team_size, trace, plot } => {
             let settings = scenario(settings.as_deref(), team_size)?;
             let network = GenomeFile::load(&genome)?.network();
-            let world = match trace {
-                Some(path) => {
-                    let file = File::create(&path).with_context(|| format!("--trace {}", path.display()))?;
-                    let mut tracer = CsvTrace::new(BufWriter::new(file));
-                    let world = run_episode(&settings, &network, seed, Some(&mut tracer));
-                    let mut out = tracer.into_inner().with_context(|| format!("writing {}", path.display()))?;
-                    std::io::Write::flush(&mut out).with_context(|| format!("writing {}", path.display()))?;
-                    world
-                }
-                None => run_episode(&settings, &network, seed, None),
+            let mut csv = match &trace {
+                Some(path) => Some(CsvTrace::new(BufWriter::new(File::create(path).with_context(|| format!("--trace {}", path.display()))?))),
+                None => None,
             };
+            if let Some(p) = &plot {
+                mavteam_evolver::picture::check_path(p)?;
+            }
+            let mut tracks = plot.as_ref().map(|_| Tracks::default());
+            let world = run_episode(
+                &settings,
+                &network,
+                seed,
+                Some(&mut |w: &World, c: Option<&[mavteam_core::Command]>| {
+                    if let Some(t) = csv.as_mut() {
+                        t.observe(w, c);
+                    }
+                    if let Some(t) = tracks.as_mut() {
+                        t.observe(w, c);
+                    }
+                }),
+            );
+            if let (Some(path), Some(tracer)) = (&trace, csv) {
+                let mut out = tracer.into_inner().with_context(|| format!("writing {}", path.display()))?;
+                std::io::Write::flush(&mut out).with_context(|| format!("writing {}", path.display()))?;
+            }
+            if let (Some(path), Some(tracks)) = (&plot, tracks) {
+                let name = genome.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                plot_episode(&world, &tracks, &name, path)?;
+            }
             print_json(&world.outcome())
         }
         Command::Evolve { config, out, generations, replications, seed, team_size, resume, quiet, no_timing, replication, stop_after } => {

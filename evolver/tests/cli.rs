@@ -257,6 +257,41 @@ fn episode_prints_the_schema_and_traces() {
     assert_eq!(run_ok(bin().args(["episode", "--seed", "3", "--genome"]).arg(&g)).stdout, out.stdout);
 }
 
+/// `episode --plot` draws the episode it prints (PNG and SVG, with a trace at the same time), and
+/// refuses any other extension before it flies.
+#[test]
+fn episode_plots_png_and_svg() {
+    let t = TempDir::new("episode-plot");
+    let g = repo().join("params/genomes/urban.genome.json");
+    let settings = repo().join("params/evolution-urban.yaml");
+    let (png, svg, trace) = (t.0.join("e.png"), t.0.join("e.svg"), t.0.join("e.csv"));
+    let args = |plot: &Path| {
+        let mut c = bin();
+        c.args(["episode", "--seed", "1000003", "--settings"]).arg(&settings).arg("--genome").arg(&g).arg("--plot").arg(plot);
+        c
+    };
+    let plain = run_ok(bin().args(["episode", "--seed", "1000003", "--settings"]).arg(&settings).arg("--genome").arg(&g));
+    assert_eq!(run_ok(args(&png).arg("--trace").arg(&trace)).stdout, plain.stdout, "plotting does not change the episode");
+    assert!(fs::read_to_string(&trace).unwrap().starts_with("step,mav,status,"));
+    let bytes = fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let (w, h) = (u32::from_be_bytes(bytes[16..20].try_into().unwrap()), u32::from_be_bytes(bytes[20..24].try_into().unwrap()));
+    assert_eq!(w, 1500);
+    assert!((500..900).contains(&h), "height {h}");
+    run_ok(&mut args(&svg));
+    let text = fs::read_to_string(&svg).unwrap();
+    assert!(text.starts_with("<svg") && text.trim_end().ends_with("</svg>"));
+    // One rectangle per building in each view (at least), and every MAV named with its end.
+    let buildings = mavteam_core::load_settings(&settings).unwrap().world.map().buildings().len();
+    assert!(text.matches("<rect").count() >= 2 * buildings, "{} rects for {buildings} buildings", text.matches("<rect").count());
+    for k in 0..4 {
+        assert!(text.contains(&format!("mav_{k}: ")), "mav_{k} in the key");
+    }
+    let bad = bin().args(["episode", "--seed", "1", "--genome"]).arg(&g).args(["--plot"]).arg(t.0.join("e.txt")).output().unwrap();
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("expected a file ending in .png or .svg"), "{}", String::from_utf8_lossy(&bad.stderr));
+}
+
 #[test]
 fn bad_genomes_are_refused_with_file_and_field() {
     let t = TempDir::new("badgenome");
