@@ -112,6 +112,10 @@ enum Command {
         /// Scenario settings or evolution config; default: the paper's scenario.
         #[arg(long)]
         settings: Option<PathBuf>,
+        /// Also write the JSON to this file; as RUN/evaluation.json, `mav-evolve plot RUN` draws it
+        /// on Fig. 7 (held-out success with its 95% interval).
+        #[arg(long)]
+        save: Option<PathBuf>,
     },
     /// Evolve each config, fly every replication's best on held-out episodes, print a Markdown table.
     Ablate {
@@ -296,13 +300,17 @@ fn run(cli: Cli) -> Result<()> {
             let opts = RunOptions { out, resume, progress: !quiet, timing: !no_timing, stop_after, only_replication: replication };
             print_json(&evolve(&cfg, &opts)?)
         }
-        Command::Evaluate { genome, episodes, seed, team_size, settings } => {
+        Command::Evaluate { genome, episodes, seed, team_size, settings, save } => {
             if episodes == 0 {
                 bail!("--episodes: expected at least 1");
             }
             let settings = scenario(settings.as_deref(), team_size)?;
             let network = GenomeFile::load(&genome)?.network();
-            print_json(&evaluate::evaluate(&settings, &network, seed, episodes))
+            let held_out = evaluate::evaluate(&settings, &network, seed, episodes);
+            if let Some(path) = save {
+                std::fs::write(&path, serde_json::to_string_pretty(&held_out)? + "\n").with_context(|| format!("--save {}", path.display()))?;
+            }
+            print_json(&held_out)
         }
         Command::Ablate { configs, out, episodes, seed, team_size, quiet } => {
             if configs.is_empty() || episodes == 0 {

@@ -1,5 +1,7 @@
 //! `mav-evolve plot DIR`: the paper's Figs. 4-8 (and 10 for one-MAV teams) from DIR/summary.csv,
-//! as PNG and SVG under DIR/plots/. The font is DejaVu Sans, embedded (no system font lookup).
+//! as PNG and SVG under DIR/plots/; Fig. 7 also shows DIR/evaluation.json (`mav-evolve evaluate
+//! --save`) as the held-out success with its 95% interval. The font is DejaVu Sans, embedded (no
+//! system font lookup).
 
 use std::fs;
 use std::path::{Path, PathBuf};
@@ -56,6 +58,29 @@ struct Figure<'a> {
     title: &'a str,
     y_label: &'a str,
     series: Vec<(&'a str, &'a str, RGBColor)>,
+    /// A level drawn across the whole figure with its interval: (label, value, low, high).
+    band: Option<(String, f64, f64, f64)>,
+}
+
+/// The part of `mav-evolve evaluate --save` output a figure draws (the file has more fields).
+#[derive(Debug, serde::Deserialize)]
+struct HeldOutBand {
+    episodes: u64,
+    first_seed: u64,
+    success_rate: f64,
+    ci95: [f64; 2],
+}
+
+/// RUN/evaluation.json, if the run has one: Fig. 7's held-out band, in percent.
+fn held_out_band(dir: &Path) -> Result<Option<(String, f64, f64, f64)>> {
+    let path = dir.join("evaluation.json");
+    if !path.exists() {
+        return Ok(None);
+    }
+    let text = mavteam_core::read_text(&path)?;
+    let e: HeldOutBand = serde_json::from_str(&text).with_context(|| format!("{}: expected the JSON of mav-evolve evaluate", path.display()))?;
+    let label = format!("held out ({} episodes from seed {}, 95% CI)", e.episodes, e.first_seed);
+    Ok(Some((label, 100.0 * e.success_rate, 100.0 * e.ci95[0], 100.0 * e.ci95[1])))
 }
 
 /// Where the legend hides the fewest points: the corner (or side middle) whose box, about a third of
@@ -93,6 +118,9 @@ where
     area.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
     let x_max = data.iter().flatten().map(|p| p.0).fold(1.0, f64::max);
     let (mut y_min, mut y_max) = data.iter().flatten().fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), p| (lo.min(p.1), hi.max(p.1)));
+    if let Some((_, _, lo, hi)) = &fig.band {
+        (y_min, y_max) = (y_min.min(*lo), y_max.max(*hi));
+    }
     // A flat (or NaN-free empty) series still needs a non-empty range.
     if y_max.partial_cmp(&y_min) != Some(std::cmp::Ordering::Greater) {
         y_min -= 1.0;
@@ -114,6 +142,16 @@ where
             .map_err(|e| anyhow::anyhow!("{e:?}"))?
             .label(*label)
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], colour.stroke_width(2)));
+    }
+    // Over the series: the held-out level is what the figure is read for.
+    if let Some((label, value, lo, hi)) = &fig.band {
+        let green = RGBColor(44, 160, 44);
+        chart.draw_series(std::iter::once(Rectangle::new([(0.0, *lo), (x_max, *hi)], green.mix(0.2).filled()))).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        chart
+            .draw_series(DashedLineSeries::new([(0.0, *value), (x_max, *value)], 8, 5, green.stroke_width(2)))
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?
+            .label(format!("{label}: {value:.1}% [{lo:.1}, {hi:.1}]"))
+            .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], green.mix(0.4).filled()));
     }
     chart
         .configure_series_labels()
@@ -147,24 +185,28 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
             title: "Fig. 4: fitness",
             y_label: "fitness (-alpha + beta)",
             series: vec![("mean", "fitness_mean", blue), ("max", "fitness_max", orange)],
+            band: None,
         },
         Figure {
             file: "fig5_distance",
             title: "Fig. 5: distance of the closest detonation",
             y_label: "alpha (GU)",
             series: vec![("population mean", "distance_mean", blue), ("best team", "distance_min", orange)],
+            band: None,
         },
         Figure {
             file: "fig6_energy",
             title: "Fig. 6: energy retained by the closest detonating MAV",
             y_label: "beta (FU)",
             series: vec![("population mean", "energy_mean", blue)],
+            band: None,
         },
         Figure {
             file: "fig7_success",
             title: "Fig. 7: tests concluded successfully",
             y_label: "success (%)",
             series: vec![("population mean", "success_pct_mean", blue), ("best team", "success_pct_best", orange)],
+            band: held_out_band(dir)?,
         },
         Figure {
             file: "fig8_causes",
@@ -177,6 +219,7 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
                 ("collided", "collided", red),
                 ("survived", "survived", purple),
             ],
+            band: None,
         },
     ];
     // Crashes exist only in worlds with buildings: drawn where any happened (older summaries lack
@@ -192,6 +235,7 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
             title: "Fig. 10: success of one-MAV teams",
             y_label: "success (%)",
             series: vec![("population mean", "success_pct_mean", blue), ("best team", "success_pct_best", grey)],
+            band: None,
         });
     }
     let out = dir.join("plots");

@@ -185,6 +185,27 @@ fn plot_writes_every_figure() {
         let svg = fs::read_to_string(out.join(format!("plots/{fig}.svg"))).unwrap();
         assert!(svg.contains("<svg") && svg.contains("generation"), "{fig}.svg has an axis label");
     }
+    // A held-out evaluation saved in the run goes onto Fig. 7, with its interval; the saved file is
+    // what evaluate printed.
+    let fig7 = || fs::read_to_string(out.join("plots/fig7_success.svg")).unwrap();
+    assert!(!fig7().contains("held out"));
+    let saved = out.join("evaluation.json");
+    let printed = json_of(&run_ok(
+        bin()
+            .args(["evaluate", "--episodes", "40", "--seed", "1000000", "--team-size", "1", "--genome"])
+            .arg(out.join("best.genome.json"))
+            .arg("--save")
+            .arg(&saved),
+    ));
+    assert_eq!(serde_json::from_str::<Value>(&fs::read_to_string(&saved).unwrap()).unwrap(), printed);
+    run_ok(bin().arg("plot").arg(&out));
+    let rate = 100.0 * printed["success_rate"].as_f64().unwrap();
+    let (lo, hi) = (100.0 * printed["ci95"][0].as_f64().unwrap(), 100.0 * printed["ci95"][1].as_f64().unwrap());
+    let label = format!("held out (40 episodes from seed 1000000, 95% CI): {rate:.1}% [{lo:.1}, {hi:.1}]");
+    assert!(fig7().contains(&label), "{label} not in Fig. 7");
+    fs::write(&saved, "{\"episodes\": 3}").unwrap();
+    let bad = bin().arg("plot").arg(&out).output().unwrap();
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("evaluation.json"), "{}", String::from_utf8_lossy(&bad.stderr));
 }
 
 #[test]
