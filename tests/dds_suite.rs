@@ -1,5 +1,5 @@
 //! The node suite over real DDS between real processes (issue: node suite). Each test has its own ROS
-//! domain id (110..=151) and kills its processes on drop.
+//! domain id (110..=153) and kills its processes on drop.
 
 mod common;
 
@@ -87,6 +87,12 @@ fn lockstep_urban_genome_single_mav_equals_offline() {
 /// `mavteam run ARGS`: it succeeds; its stdout lines.
 fn launcher_lines(domain: u16, args: &[&str]) -> Vec<String> {
     assert_private_network();
+    let _share = share();
+    launcher_lines_alone(domain, args)
+}
+
+/// [`launcher_lines`] for a caller that holds the machine (or a share of it) itself.
+fn launcher_lines_alone(domain: u16, args: &[&str]) -> Vec<String> {
     let out = command(&bin("mavteam"), domain).arg("run").args(args).stdout(Stdio::piped()).stderr(Stdio::piped()).output().unwrap();
     assert!(out.status.success(), "mavteam run failed: {}", String::from_utf8_lossy(&out.stderr));
     String::from_utf8(out.stdout).unwrap().lines().map(str::to_string).collect()
@@ -270,6 +276,7 @@ fn wait_exit(child: &mut std::process::Child, within: Duration) -> std::process:
 
 #[test]
 fn launcher_stops_every_child_on_sigterm() {
+    let _share = share();
     assert_private_network();
     let mut launcher = start_launcher(117);
     let kids = wait_for_children(launcher.id(), 4);
@@ -284,6 +291,7 @@ fn launcher_stops_every_child_on_sigterm() {
 
 #[test]
 fn launcher_reports_a_crashed_child() {
+    let _share = share();
     assert_private_network();
     let mut launcher = start_launcher(118);
     let kids = wait_for_children(launcher.id(), 4);
@@ -569,6 +577,7 @@ fn a_restarted_sim_starts_clean() {
 /// The launcher does not pass off an episode that is not the model's: exit code 3, with the seeds.
 #[test]
 fn launcher_exits_3_when_an_episode_is_not_the_models() {
+    let _share = share();
     use std::io::BufRead;
     assert_private_network();
     let dir = TempDir::new("launcher-not-model");
@@ -598,6 +607,7 @@ fn launcher_exits_3_when_an_episode_is_not_the_models() {
 /// not that a child ended early.
 #[test]
 fn group_ctrl_c_stops_the_launcher_with_130() {
+    let _share = share();
     assert_private_network();
     let mut cmd = command(&bin("mavteam"), 138);
     unsafe {
@@ -625,13 +635,19 @@ fn group_ctrl_c_stops_the_launcher_with_130() {
 /// DDS: a ROS_DOMAIN_ID that would make the node fail does not matter.
 #[test]
 fn help_never_touches_the_network() {
+    let _share = share();
     assert_private_network();
-    for (binary, parameter) in [("mav_sim", "lockstep_timeout_ms"), ("mav_controller", "genome_file"), ("target_tracker", "noise_std_gu")] {
+    for (binary, parameter, args) in [
+        ("mav_sim", "lockstep_timeout_ms", &[][..]),
+        ("mav_controller", "genome_file", &[]),
+        ("target_tracker", "noise_std_gu", &[]),
+        ("controller_container", "--mavs", &["--mavs", "0-1"]),
+    ] {
         let run = |args: &[&str]| command(&bin(binary), 139).env("ROS_DOMAIN_ID", "not-a-number").args(args).output().unwrap();
         let help = run(&["--help"]);
         let text = String::from_utf8_lossy(&help.stdout);
         assert!(help.status.success() && text.contains(parameter) && text.contains("Usage:"), "{binary} --help: {text}");
-        let node = run(&[]);
+        let node = run(args);
         assert!(!node.status.success() && String::from_utf8_lossy(&node.stderr).contains("ROS_DOMAIN_ID"), "{binary} without --help reads the environment");
     }
 }
@@ -855,6 +871,7 @@ fn lockstep_jordan_genome_team_of_four_equals_offline() {
 /// notification per endpoint already on the topic, so the channel (32) fills at once.
 #[test]
 fn endpoint_creation_beside_discovery_never_deadlocks() {
+    let _share = share();
     use mavteam_msgs::std_msgs::String as Text;
     const ROUNDS: u32 = 8;
     let domain = 151;
@@ -902,4 +919,56 @@ fn endpoint_creation_beside_discovery_never_deadlocks() {
     }
     stop.store(true, std::sync::atomic::Ordering::Relaxed);
     drop(comers.join());
+}
+
+// ---- Swarms: many controllers in one process. ----
+
+/// 64 MAVs in lockstep, their controllers in one `controller_container` (the launcher's choice above
+/// 8 MAVs): two episodes equal offline bit for bit.
+#[test]
+fn sixty_four_mavs_in_a_container_equal_offline() {
+    let _alone = alone();
+    let lines = launcher_lines_alone(152, &["--team-size", "64", "--episodes", "2", "--seed", "40"]);
+    assert_eq!(lines, vec![offline_json(&default_genome(), 64, 40), offline_json(&default_genome(), 64, 41)]);
+}
+
+/// In a container each controller is still its own node: its own parameter service, genome and
+/// GenomeInfo. A swap on one changes only that MAV (and a refused one changes nothing); a team of
+/// one process per MAV and a container fly the same episode.
+#[test]
+fn controllers_in_a_container_are_nodes_of_their_own() {
+    let domain = 153;
+    let dir = TempDir::new("container");
+    let yaw = dir.genome("yaw.genome.json", &[(25, 30.0)]);
+    let pitch = dir.genome("pitch.genome.json", &[(26, 30.0)]);
+    let mut peer = Peer::new(domain);
+    let cmds: Vec<_> = (0..2).map(|i| peer.subscribe::<MavCommand>(&format!("/mav_{i}/cmd"))).collect();
+    let infos: Vec<_> = (0..2).map(|i| peer.subscribe_qos::<GenomeInfo>(&format!("/mav_{i}/genome"), qos_latched(1))).collect();
+    let mut procs = Procs::new(domain);
+    procs.start("mav_sim", "mav_sim", &["-p", "team_size:=2", "-p", "episodes:=0"]);
+    procs.start("target_tracker", "target_tracker", &[]);
+    let genome = format!("genome_file:={}", yaw.display());
+    let mut cmd = command(&bin("controller_container"), domain);
+    cmd.args(["--mavs", "0-1"]);
+    procs.spawn_logged("controllers", cmd, &["-p", &genome]);
+    for (i, info) in infos.iter().enumerate() {
+        let g = info.next(Duration::from_secs(30), "the latched genome info of each member");
+        assert!(g.genome_file.ends_with("yaw.genome.json"), "mav_{i}: {}", g.genome_file);
+        cmds[i].until(Duration::from_secs(30), "a command with yaw = +1", |c| c.yaw == 1.0 && c.pitch == 0.0);
+    }
+    let (ok, reason) = peer.set_parameter("/mav_1/mav_controller", "genome_file", ParameterValue::String(pitch.display().to_string()));
+    assert!(ok, "{reason}");
+    cmds[1].until(Duration::from_secs(10), "mav_1 flies the new genome", |c| c.pitch == 1.0 && c.yaw == 0.0);
+    infos[1].until(Duration::from_secs(10), "mav_1's genome info names pitch.genome.json", |g| g.genome_file.ends_with("pitch.genome.json"));
+    for _ in 0..20 {
+        let c = cmds[0].next(Duration::from_secs(10), "mav_0's commands after mav_1's swap");
+        assert!(c.yaw == 1.0 && c.pitch == 0.0, "mav_0 keeps its genome: {c:?}");
+    }
+    assert!(infos[0].try_next(Duration::from_millis(300)).is_none(), "no new genome info for mav_0");
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "mav_id", ParameterValue::Integer(3));
+    assert!(!ok && reason.contains("start-up"), "each member refuses as a process would: {reason}");
+    drop(procs);
+    let lines = launcher_lines(153, &["--team-size", "4", "--episodes", "2", "--seed", "11", "--controllers", "container"]);
+    assert_eq!(lines, launcher_lines(153, &["--team-size", "4", "--episodes", "2", "--seed", "11", "--controllers", "process"]));
+    assert_eq!(lines[0], offline_json(&default_genome(), 4, 11));
 }

@@ -193,8 +193,8 @@ impl ScenarioSettings {
         if !(0.0..=1.0).contains(&self.target_area_fraction) {
             return Err(ModelError::setting("target_area_fraction", format!("expected 0..=1, got {}", self.target_area_fraction)));
         }
-        if self.team_size == 0 || self.team_size > 256 {
-            return Err(ModelError::setting("team_size", format!("expected 1..=256, got {}", self.team_size)));
+        if self.team_size == 0 || self.team_size > MAX_TEAM_SIZE {
+            return Err(ModelError::setting("team_size", format!("expected 1..={MAX_TEAM_SIZE}, got {}", self.team_size)));
         }
         if self.energy_fu == 0 || self.max_steps == 0 {
             return Err(ModelError::setting("energy_fu/max_steps", "expected both > 0".into()));
@@ -366,6 +366,9 @@ impl ScenarioSettings {
         Scenario { seed, target, starts }
     }
 }
+
+/// The largest team any path flies (settings, the sim node, a controller container).
+pub const MAX_TEAM_SIZE: usize = 256;
 
 /// Top-level keys of an evolution config (mav-evolve's file; its `scenario` section is the settings).
 pub const EVOLUTION_CONFIG_KEYS: [&str; 3] = ["scenario", "fitness", "ga"];

@@ -368,6 +368,60 @@ pub fn on_set(validated: Validated, pending: Arc<Mutex<Option<LoadedGenome>>>) -
     })
 }
 
+/// `controller_container`: many MAV controllers in one process (as rclcpp composes nodes in a
+/// container), on one DDS participant and one executor.
+pub const CONTAINER_ABOUT: &str = "controller_container: the controllers of many MAVs in one process, one DDS participant. Each is the node /mav_N/mav_controller with its own parameters and services, flying exactly as a mav_controller process would.\n\nUsage: controller_container --mavs LIST [--ros-args ...]   LIST: 0-63, 0,2,5 or a mix; the ROS arguments go to every controller (a --params-file may address one as /mav_N/mav_controller)";
+
+/// The MAVs of `--mavs LIST`: indices and inclusive ranges, comma-separated, each once.
+pub fn parse_mavs(list: &str) -> Result<Vec<usize>> {
+    let mut ids = Vec::new();
+    for part in list.split(',').map(str::trim) {
+        let number = |s: &str| s.trim().parse::<usize>().with_context(|| format!("--mavs {list:?}: {part:?} is not a MAV index or a range a-b"));
+        match part.split_once('-') {
+            Some((a, b)) => {
+                let (a, b) = (number(a)?, number(b)?);
+                if b < a || b - a >= mavteam_core::scenario::MAX_TEAM_SIZE {
+                    bail!("--mavs {list:?}: range {part:?} must go up, with at most {} MAVs", mavteam_core::scenario::MAX_TEAM_SIZE);
+                }
+                ids.extend(a..=b);
+            }
+            None => ids.push(number(part)?),
+        }
+    }
+    let mut sorted = ids.clone();
+    sorted.sort_unstable();
+    sorted.dedup();
+    if sorted.len() != ids.len() || ids.is_empty() || ids.len() > mavteam_core::scenario::MAX_TEAM_SIZE {
+        bail!("--mavs {list:?}: expected 1 to {} distinct MAV indices", mavteam_core::scenario::MAX_TEAM_SIZE);
+    }
+    Ok(ids)
+}
+
+/// One controller of a container: the node `/mav_{id}/mav_controller` on `dds`, with `argv`'s ROS
+/// arguments (the container's) and its own genome slots, ready for [`run`].
+pub fn member(dds: &crate::ros::Dds, argv: &[String], id: usize) -> Result<(RosNode, Arc<Mutex<Option<LoadedGenome>>>)> {
+    let pending = Arc::new(Mutex::new(None));
+    let validated: Validated = Arc::new(Mutex::new(None));
+    let mut args = argv.to_vec();
+    args.extend(["--ros-args".to_string(), "-r".to_string(), format!("__ns:=/mav_{id}")]);
+    let node =
+        RosNode::on(dds, spec(), args, Some(validator(validated.clone())), Some(on_set(validated, pending.clone()))).with_context(|| format!("mav_{id}"))?;
+    Ok((node, pending))
+}
+
+/// Run every member as its own task on the one executor, until one ends: an error names its MAV.
+pub async fn run_container(members: Vec<(RosNode, Arc<Mutex<Option<LoadedGenome>>>)>, executor: Arc<smol::Executor<'static>>) -> Result<()> {
+    let tasks: Vec<_> = members
+        .into_iter()
+        .map(|(node, pending)| {
+            let name = format!("{}/{}", node.namespace, node.name);
+            let ex = executor.clone();
+            executor.spawn(async move { run(node, ex, pending).await.with_context(|| name) })
+        })
+        .collect();
+    futures::future::select_all(tasks).await.0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -426,6 +480,15 @@ mod tests {
         assert!(e.contains("slow.genome.json") && e.contains("no answer within 100 ms"), "{e}");
         let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/../params/genomes/default.genome.json");
         assert_eq!(load_genome_within(shipped, GENOME_READ_LIMIT).unwrap().sha256, load_genome(shipped).unwrap().sha256);
+    }
+
+    #[test]
+    fn container_lists_of_mavs() {
+        assert_eq!(parse_mavs("0-3").unwrap(), vec![0, 1, 2, 3]);
+        assert_eq!(parse_mavs("5, 0-1,9").unwrap(), vec![5, 0, 1, 9]);
+        for bad in ["", "3-1", "1,1", "0-2,2", "x", "0-99999999", "-1"] {
+            assert!(parse_mavs(bad).unwrap_err().to_string().contains("--mavs"), "{bad:?}");
+        }
     }
 
     #[test]

@@ -168,6 +168,31 @@ impl SimClock {
     }
 }
 
+/// One DDS participant and its ROS context, shared by every node of a process (one node per
+/// process, or many in a container, as rclcpp composes nodes).
+#[derive(Clone)]
+pub struct Dds {
+    participant: rustdds::DomainParticipant,
+    context: Context,
+}
+
+impl Dds {
+    /// The participant of `ROS_DOMAIN_ID` and `ROS_AUTOMATIC_DISCOVERY_RANGE`/`ROS_LOCALHOST_ONLY`.
+    pub fn from_env() -> Result<Self> {
+        Self::new(domain_id_from_env()?, localhost_only_from_env())
+    }
+
+    pub fn new(domain: u16, localhost_only: bool) -> Result<Self> {
+        let mut builder = DomainParticipantBuilder::new(domain);
+        if localhost_only {
+            builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+        }
+        let participant = builder.build().with_context(|| format!("creating the DDS participant on domain {domain}"))?;
+        let context = Context::from_domain_participant(participant.clone()).context("creating the ROS context")?;
+        Ok(Dds { participant, context })
+    }
+}
+
 /// A running node: the ros2-client node plus what ros2-client does not do for us.
 pub struct RosNode {
     pub node: Node,
@@ -196,6 +221,12 @@ impl RosNode {
         validator: Option<ParamCallback>,
         on_set: Option<ParamCallback>,
     ) -> Result<Self> {
+        Self::on(&Dds::new(domain, localhost_only)?, spec, argv, validator, on_set)
+    }
+
+    /// A node on an existing participant (a container's): its own name, namespace, parameters and
+    /// services from `argv`'s ROS arguments, as a node of its own process would have.
+    pub fn on(dds: &Dds, spec: NodeSpec, argv: Vec<String>, validator: Option<ParamCallback>, on_set: Option<ParamCallback>) -> Result<Self> {
         // Non-ROS arguments are ignored, as rclcpp leaves them to the application; ours take none.
         let (_own_args, args) = split_args(argv)?;
         let namespace = args.namespace.clone().unwrap_or_else(|| spec.namespace.to_string());
@@ -271,12 +302,7 @@ impl RosNode {
             result
         }));
 
-        let mut builder = DomainParticipantBuilder::new(domain);
-        if localhost_only {
-            builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
-        }
-        let participant = builder.build().with_context(|| format!("creating the DDS participant on domain {domain}"))?;
-        let context = Context::from_domain_participant(participant.clone()).context("creating the ROS context")?;
+        let (participant, context) = (dds.participant.clone(), &dds.context);
         let node_name = NodeName::new(&namespace, &name).map_err(|e| anyhow::anyhow!("node name {namespace}/{name}: {e:?}"))?;
         let full_name = if namespace == "/" { format!("/{name}") } else { format!("{namespace}/{name}") };
         let node = context.new_node(node_name, options).with_context(|| format!("creating node {full_name}"))?;
@@ -458,14 +484,23 @@ pub fn node_main<Fut>(
 ) where
     Fut: std::future::Future<Output = Result<()>> + Send + 'static,
 {
+    let help = help_text(binary, about, &spec);
+    process_main(binary, &help, move |executor| Ok(body(build(spec)?, executor)));
+}
+
+/// [`node_main`] for a process that builds its own nodes (a container): `start` gets the executor
+/// and returns the process's main future.
+pub fn process_main<Fut>(binary: &str, help: &str, start: impl FnOnce(Arc<smol::Executor<'static>>) -> Result<Fut>)
+where
+    Fut: std::future::Future<Output = Result<()>> + Send + 'static,
+{
     if wants_help(&std::env::args().collect::<Vec<_>>()) {
-        print!("{}", help_text(binary, about, &spec));
+        print!("{help}");
         return;
     }
-    let result = build(spec).and_then(|node| {
-        let executor = Arc::new(smol::Executor::new());
+    let executor = Arc::new(smol::Executor::new());
+    let result = start(executor.clone()).and_then(|main| {
         let dds_threads = thread_names("self", DDS_THREAD_PREFIX);
-        let main = body(node, executor.clone());
         run_node(executor, async move {
             futures::select! {
                 r = Box::pin(main).fuse() => r,

@@ -115,8 +115,9 @@ impl SimParams {
         };
         let mut settings = load_settings(&node.param_str("settings_file"))?;
         let team_size = node.param_i64("team_size");
-        if !(1..=256).contains(&team_size) {
-            bail!("parameter team_size: expected 1..=256, got {team_size}");
+        let max = mavteam_core::scenario::MAX_TEAM_SIZE;
+        if !(1..=max as i64).contains(&team_size) {
+            bail!("parameter team_size: expected 1..={max}, got {team_size}");
         }
         settings.team_size = team_size as usize;
         // A world file given here replaces the settings' world (read relative to the working folder).

@@ -39,6 +39,7 @@ pub fn bin(name: &str) -> PathBuf {
         "target_tracker" => env!("CARGO_BIN_EXE_target_tracker"),
         "mav_controller" => env!("CARGO_BIN_EXE_mav_controller"),
         "mavteam" => env!("CARGO_BIN_EXE_mavteam"),
+        "controller_container" => env!("CARGO_BIN_EXE_controller_container"),
         other => panic!("unknown binary {other}"),
     };
     PathBuf::from(p)
@@ -77,6 +78,21 @@ pub struct Procs {
     pub domain: u16,
     pub children: Vec<(String, Child)>,
     logs: PathBuf,
+    _share: std::sync::RwLockReadGuard<'static, ()>,
+}
+
+/// Tests share the machine; a heavy one (a 64-MAV swarm) takes it [`alone`], so that its minutes of
+/// two busy cores do not stretch the others' deadlines, nor theirs its own.
+static MACHINE: std::sync::RwLock<()> = std::sync::RwLock::new(());
+
+/// A share of the machine, held by every test's processes (a panicking test leaves it usable).
+pub fn share() -> std::sync::RwLockReadGuard<'static, ()> {
+    MACHINE.read().unwrap_or_else(|e| e.into_inner())
+}
+
+/// The whole machine: waits until no other test runs processes, and keeps them out until dropped.
+pub fn alone() -> std::sync::RwLockWriteGuard<'static, ()> {
+    MACHINE.write().unwrap_or_else(|e| e.into_inner())
 }
 
 pub fn command(program: &Path, domain: u16) -> Command {
@@ -97,7 +113,7 @@ impl Procs {
         assert_private_network();
         let logs = std::env::temp_dir().join(format!("mavteam-dds-logs-{domain}-{}", std::process::id()));
         std::fs::create_dir_all(&logs).unwrap();
-        Procs { domain, children: Vec::new(), logs }
+        Procs { domain, children: Vec::new(), logs, _share: share() }
     }
 
     /// Start `bin` with `--ros-args ARGS`; stdout and stderr to `<tag>.log`.
@@ -107,7 +123,7 @@ impl Procs {
     }
 
     /// Spawn `cmd --ros-args ARGS` as process `tag`, stdout and stderr to `<tag>.log`.
-    fn spawn_logged(&mut self, tag: &str, mut cmd: Command, ros_args: &[&str]) -> u32 {
+    pub fn spawn_logged(&mut self, tag: &str, mut cmd: Command, ros_args: &[&str]) -> u32 {
         let log = File::create(self.logs.join(format!("{tag}.log"))).unwrap();
         cmd.arg("--ros-args").args(ros_args).stdout(log.try_clone().unwrap()).stderr(log);
         let child = cmd.spawn().unwrap_or_else(|e| panic!("starting {tag} ({cmd:?}): {e}"));

@@ -30,12 +30,25 @@ enum Mode {
     Realtime,
 }
 
+/// How the controllers run: one process per MAV, or all in one `controller_container`.
+#[derive(Clone, Copy, ValueEnum, PartialEq, Debug)]
+enum Controllers {
+    /// A container above 8 MAVs, one process each up to 8.
+    Auto,
+    Process,
+    Container,
+}
+
+/// Above this many MAVs `--controllers auto` uses a container: 66 processes for 64 MAVs spend the
+/// two cores on discovery (each process is a DDS participant).
+const CONTAINER_ABOVE: usize = 8;
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Fly a team (the default command).
     Run(RunArgs),
-    /// Measure lockstep steps per second over DDS for team sizes 1, 4 and 16, and the real-time tick
-    /// jitter at 50 Hz as seen by a /clock subscriber.
+    /// Measure lockstep steps per second over DDS for team sizes 1, 4, 16 and 64 (or --sizes), and
+    /// the real-time tick jitter at 50 Hz as seen by a /clock subscriber.
     Bench {
         /// Episodes per team size (the first one, with discovery, is not timed).
         #[arg(long, default_value_t = 6)]
@@ -48,6 +61,12 @@ enum Cmd {
         /// Team size of the soak.
         #[arg(long, default_value_t = 16)]
         team_size: usize,
+        /// Lockstep team sizes measured, comma-separated.
+        #[arg(long, value_delimiter = ',', default_values_t = [1usize, 4, 16, 64])]
+        sizes: Vec<usize>,
+        /// How the controllers run (see `run --controllers`).
+        #[arg(long, value_enum, default_value_t = Controllers::Auto)]
+        controllers: Controllers,
     },
 }
 
@@ -82,11 +101,26 @@ struct RunArgs {
     /// Print the children's log lines too (stderr, prefixed).
     #[arg(long)]
     verbose: bool,
+    /// One `mav_controller` process per MAV, or every controller in one `controller_container`
+    /// (the same nodes, topics and results); auto: a container above 8 MAVs.
+    #[arg(long, value_enum, default_value_t = Controllers::Auto)]
+    controllers: Controllers,
 }
 
 impl Default for RunArgs {
     fn default() -> Self {
-        RunArgs { task: None, genome: None, team_size: None, settings: None, episodes: 1, seed: 1, mode: Mode::Lockstep, params_file: None, verbose: false }
+        RunArgs {
+            task: None,
+            genome: None,
+            team_size: None,
+            settings: None,
+            episodes: 1,
+            seed: 1,
+            mode: Mode::Lockstep,
+            params_file: None,
+            verbose: false,
+            controllers: Controllers::Auto,
+        }
     }
 }
 
@@ -259,20 +293,30 @@ fn launch(a: &RunArgs) -> Result<Suite> {
         tx.clone(),
     )?);
     procs.push(spawn("target_tracker", &sibling("target_tracker")?, &with_args(vec!["--ros-args".into()]), a.verbose, tx.clone())?);
-    let controller = sibling("mav_controller")?;
-    for i in 0..team_size {
-        let args = with_args(vec![
-            "--ros-args".into(),
-            "-r".into(),
-            format!("__ns:=/mav_{i}"),
-            "-p".into(),
-            format!("settings_file:={settings_file}"),
-            "-p".into(),
-            format!("genome_file:={}", a.genome().display()),
-            "-p".into(),
-            format!("wait_for_target:={}", a.mode == Mode::Lockstep),
-        ]);
-        procs.push(spawn(&format!("mav_{i}"), &controller, &args, a.verbose, tx.clone())?);
+    let controller_params = vec![
+        "-p".into(),
+        format!("settings_file:={settings_file}"),
+        "-p".into(),
+        format!("genome_file:={}", a.genome().display()),
+        "-p".into(),
+        format!("wait_for_target:={}", a.mode == Mode::Lockstep),
+    ];
+    let container = match a.controllers {
+        Controllers::Auto => team_size > CONTAINER_ABOVE,
+        Controllers::Process => false,
+        Controllers::Container => true,
+    };
+    if container {
+        let mut args = vec!["--mavs".to_string(), format!("0-{}", team_size - 1), "--ros-args".into()];
+        args.extend(controller_params);
+        procs.push(spawn("controllers", &sibling("controller_container")?, &with_args(args), a.verbose, tx.clone())?);
+    } else {
+        let controller = sibling("mav_controller")?;
+        for i in 0..team_size {
+            let mut args = vec!["--ros-args".into(), "-r".into(), format!("__ns:=/mav_{i}")];
+            args.extend(controller_params.iter().cloned());
+            procs.push(spawn(&format!("mav_{i}"), &controller, &with_args(args), a.verbose, tx.clone())?);
+        }
     }
     // One watcher per child reports its exit.
     let mut waiters = Vec::new();
@@ -373,14 +417,14 @@ fn collect_episodes(suite: &Suite, n: u32, stop: &AtomicBool) -> Result<Vec<(std
     Ok(out)
 }
 
-fn bench(episodes: u32, genome: PathBuf) -> Result<ExitCode> {
+fn bench(episodes: u32, genome: PathBuf, sizes: &[usize], controllers: Controllers) -> Result<ExitCode> {
     let stop = install_stop_flag()?;
     if episodes < 2 {
         bail!("--episodes: expected at least 2 (the first is not timed)");
     }
-    out(&format!("lockstep over DDS, genome {}, {episodes} episodes per team size (first untimed):", genome.display()))?;
-    for team_size in [1usize, 4, 16] {
-        let a = RunArgs { genome: Some(genome.clone()), team_size: Some(team_size), episodes, ..RunArgs::default() };
+    out(&format!("lockstep over DDS, genome {}, {episodes} episodes per team size (first untimed), controllers {controllers:?}:", genome.display()))?;
+    for &team_size in sizes {
+        let a = RunArgs { genome: Some(genome.clone()), team_size: Some(team_size), episodes, controllers, ..RunArgs::default() };
         let suite = launch(&a)?;
         let lines = collect_episodes(&suite, episodes, &stop)?;
         drop(suite);
@@ -535,7 +579,7 @@ fn main() -> ExitCode {
         Some(Cmd::Run(a)) => run(a),
         None => run(RunArgs::default()),
         Some(Cmd::Bench { soak_s: Some(seconds), team_size, genome, .. }) => soak(seconds, team_size, genome),
-        Some(Cmd::Bench { episodes, genome, .. }) => bench(episodes, genome),
+        Some(Cmd::Bench { episodes, genome, sizes, controllers, .. }) => bench(episodes, genome, &sizes, controllers),
     };
     match result {
         Ok(code) => code,
