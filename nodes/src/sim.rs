@@ -163,6 +163,11 @@ struct Io {
     tf: Publisher<TFMessage>,
     markers: Publisher<MarkerArray>,
     episode: Publisher<EpisodeResult>,
+    /// `/sim/settings` (latched) and its JSON: published at start-up and again at every episode
+    /// start, so a reader that missed the latched copy still gets it (seen: a late-matched
+    /// transient-local reader that never received the start-up sample, docs/reliability.md).
+    settings: Publisher<mavteam_msgs::std_msgs::String>,
+    settings_json: String,
     mavs: Vec<MavIo>,
     commands: smol::channel::Receiver<(usize, MavCommand)>,
 }
@@ -196,7 +201,11 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         let logger = node.logger.clone();
         spawn_forward(&executor, sub, move |cmd| tx.try_send((i, cmd)).is_ok(), move |e| logger.warn(&format!("/mav_{i}/cmd: malformed message dropped: {e}")));
     }
+    // The scenario settings as JSON (the provenance schema), latched: controllers check theirs against it.
+    let settings_json = serde_json::to_string(&params.settings)?;
     let io = Io {
+        settings: node.publisher("/sim/settings", qos_latched(1))?,
+        settings_json,
         clock: node.publisher("/clock", qos_state())?,
         target: node.publisher("/sim/target", qos_state())?,
         target_state: node.publisher("/sim/target_state", qos_state())?,
@@ -209,10 +218,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
     // Latched, once: the sonar frames and the buildings (late joiners still get them).
     let tf_static: Publisher<TFMessage> = node.publisher("/tf_static", qos_latched(1))?;
     let obstacles: Publisher<MarkerArray> = node.publisher("/sim/obstacles", qos_latched(1))?;
-    // The scenario settings as JSON (the provenance schema), latched: controllers check theirs against it.
-    let settings_pub: Publisher<mavteam_msgs::std_msgs::String> = node.publisher("/sim/settings", qos_latched(1))?;
-    let settings_json = serde_json::to_string(&params.settings)?;
-    warn_publish(&node, "/sim/settings", settings_pub.publish(mavteam_msgs::std_msgs::String { data: settings_json }));
+    warn_publish(&node, "/sim/settings", io.settings.publish(mavteam_msgs::std_msgs::String { data: io.settings_json.clone() }));
     if params.publish_sonar {
         warn_publish(&node, "/tf_static", tf_static.publish(convert::sonar_transforms(n, Time::default())));
     }
@@ -334,6 +340,7 @@ impl Sim {
         self.last_commands = vec![None; n];
         self.episode_start = self.stamp();
         self.gate.begin_episode();
+        warn_publish(&self.node, "/sim/settings", self.io.settings.publish(mavteam_msgs::std_msgs::String { data: self.io.settings_json.clone() }));
         let mut ticker = Ticker::new(Duration::from_nanos(self.params.step_period_ns()), Instant::now());
         self.node.logger.info(&format!("episode {episode} (seed {seed}) starts"));
         while !world.ended() {

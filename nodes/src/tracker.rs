@@ -124,9 +124,13 @@ impl Tracker {
     }
 
     /// The sim's settings arrived (or changed): later states use them.
+    /// The sim's fix settings: new ones restart the fix; the same again (the sim re-publishes its
+    /// settings at every episode start) change nothing.
     pub fn on_settings(&mut self, sim: FixSettings) -> FixSettings {
-        self.sim = Some(sim);
-        self.fix = None;
+        if self.sim.as_ref() != Some(&sim) {
+            self.sim = Some(sim);
+            self.fix = None;
+        }
         self.effective().unwrap_or_default()
     }
 
@@ -191,9 +195,12 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, chan
             m = settings.next() => match m {
                 Some(Ok((json, _))) => match fix_of_settings(&json.data) {
                     Ok(sim) => {
+                        let news = tracker.sim.as_ref() != Some(&sim);
                         let f = tracker.on_settings(sim);
-                        let note = if tracker.overrides.any() { " (parameters override the sim's: offline runs of its settings fly another fix)" } else { "" };
-                        node.logger.info(&format!("the sim's settings: fix {}{note}", describe(&f)));
+                        if news {
+                            let note = if tracker.overrides.any() { " (parameters override the sim's: offline runs of its settings fly another fix)" } else { "" };
+                            node.logger.info(&format!("the sim's settings: fix {}{note}", describe(&f)));
+                        }
                     }
                     Err(e) => node.logger.warn(&format!("{e}; kept the previous fix")),
                 },
@@ -271,6 +278,10 @@ mod tests {
             assert_eq!(t.joined_late, None);
             let mut offline = Fix::new(&sim, 7 + episode as u64);
             for k in 0..50 {
+                if k == 20 {
+                    // The sim's settings again (it re-publishes them): the fix goes on.
+                    t.on_settings(sim.clone());
+                }
                 let want = offline.observe(k, DVec3::new(k as f64, 1.0, 15.0));
                 let got = t.on_state(&state(episode, k, k as f64)).unwrap().point;
                 assert_eq!((got.x, got.y, got.z), (want.x, want.y, want.z), "episode {episode} step {k}");
