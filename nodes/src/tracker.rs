@@ -124,14 +124,23 @@ impl Tracker {
     }
 
     /// The sim's settings arrived (or changed): later states use them.
-    /// The sim's fix settings: new ones restart the fix; the same again (the sim re-publishes its
-    /// settings at every episode start) change nothing.
-    pub fn on_settings(&mut self, sim: FixSettings) -> FixSettings {
-        if self.sim.as_ref() != Some(&sim) {
-            self.sim = Some(sim);
-            self.fix = None;
+    /// The sim's fix settings: new ones restart the fix and give the fix now flown; the same again
+    /// (the sim re-publishes its settings at every episode start) change nothing (`None`).
+    pub fn on_settings(&mut self, sim: FixSettings) -> Option<FixSettings> {
+        if self.sim.as_ref() == Some(&sim) {
+            return None;
         }
-        self.effective().unwrap_or_default()
+        self.sim = Some(sim);
+        self.fix = None;
+        self.effective()
+    }
+
+    /// New overrides (a parameter set): the fix restarts with them, once the sim's settings are
+    /// known (the fix then flown).
+    pub fn on_overrides(&mut self, overrides: Overrides) -> Option<FixSettings> {
+        self.overrides = overrides;
+        self.fix = None;
+        self.effective()
     }
 
     /// The fix flown: the sim's settings with the overrides.
@@ -184,10 +193,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, chan
     let mut warned_waiting = false;
     loop {
         if std::mem::take(&mut *changed.lock().unwrap_or_else(|e| e.into_inner())) {
-            tracker.overrides = Overrides::from_node(&node);
-            let sim = tracker.sim.clone();
-            if let Some(sim) = sim {
-                let f = tracker.on_settings(sim);
+            if let Some(f) = tracker.on_overrides(Overrides::from_node(&node)) {
                 node.logger.info(&format!("parameters changed; the fix restarts with {}", describe(&f)));
             }
         }
@@ -195,9 +201,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, chan
             m = settings.next() => match m {
                 Some(Ok((json, _))) => match fix_of_settings(&json.data) {
                     Ok(sim) => {
-                        let news = tracker.sim.as_ref() != Some(&sim);
-                        let f = tracker.on_settings(sim);
-                        if news {
+                        if let Some(f) = tracker.on_settings(sim) {
                             let note = if tracker.overrides.any() { " (parameters override the sim's: offline runs of its settings fly another fix)" } else { "" };
                             node.logger.info(&format!("the sim's settings: fix {}{note}", describe(&f)));
                         }
@@ -280,13 +284,21 @@ mod tests {
             for k in 0..50 {
                 if k == 20 {
                     // The sim's settings again (it re-publishes them): the fix goes on.
-                    t.on_settings(sim.clone());
+                    assert_eq!(t.on_settings(sim.clone()), None);
                 }
                 let want = offline.observe(k, DVec3::new(k as f64, 1.0, 15.0));
                 let got = t.on_state(&state(episode, k, k as f64)).unwrap().point;
                 assert_eq!((got.x, got.y, got.z), (want.x, want.y, want.z), "episode {episode} step {k}");
             }
         }
+        // New overrides mid-episode restart the fix with them (the sim's settings again did not).
+        let noisy = Overrides { noise_std_gu: Some(9.0), ..Default::default() };
+        assert_eq!(t.on_overrides(noisy.clone()), Some(noisy.apply(&sim)));
+        let mut restarted = Fix::new(&noisy.apply(&sim), 8);
+        let want = restarted.observe(30, DVec3::new(30.0, 1.0, 15.0));
+        let got = t.on_state(&state(1, 30, 30.0)).unwrap().point;
+        assert_eq!((got.x, got.y, got.z), (want.x, want.y, want.z));
+        assert_eq!(t.joined_late, Some((1, 30)));
         // A tracker (re)started mid-episode says that its fix is not offline's.
         let mut late = Tracker::new(Overrides::default());
         late.on_settings(sim);
