@@ -397,15 +397,21 @@ pub fn parse_mavs(list: &str) -> Result<Vec<usize>> {
     Ok(ids)
 }
 
+/// A controller node's parameter callbacks (validator, set action) and the slot where a swapped
+/// genome waits for [`run`]: one set per node, process or container member alike.
+pub fn genome_callbacks() -> (Option<crate::ros::ParamCallback>, Option<crate::ros::ParamCallback>, Arc<Mutex<Option<LoadedGenome>>>) {
+    let pending = Arc::new(Mutex::new(None));
+    let validated: Validated = Arc::new(Mutex::new(None));
+    (Some(validator(validated.clone())), Some(on_set(validated, pending.clone())), pending)
+}
+
 /// One controller of a container: the node `/mav_{id}/mav_controller` on `dds`, with `argv`'s ROS
 /// arguments (the container's) and its own genome slots, ready for [`run`].
 pub fn member(dds: &crate::ros::Dds, argv: &[String], id: usize) -> Result<(RosNode, Arc<Mutex<Option<LoadedGenome>>>)> {
-    let pending = Arc::new(Mutex::new(None));
-    let validated: Validated = Arc::new(Mutex::new(None));
+    let (validate, set, pending) = genome_callbacks();
     let mut args = argv.to_vec();
     args.extend(["--ros-args".to_string(), "-r".to_string(), format!("__ns:=/mav_{id}")]);
-    let node =
-        RosNode::on(dds, spec(), args, Some(validator(validated.clone())), Some(on_set(validated, pending.clone()))).with_context(|| format!("mav_{id}"))?;
+    let node = RosNode::on(dds, spec(), args, validate, set).with_context(|| format!("mav_{id}"))?;
     Ok((node, pending))
 }
 

@@ -172,6 +172,12 @@ struct Io {
     commands: smol::channel::Receiver<(usize, MavCommand)>,
 }
 
+impl Io {
+    fn publish_settings(&self, node: &RosNode) {
+        warn_publish(node, "/sim/settings", self.settings.publish(mavteam_msgs::std_msgs::String { data: self.settings_json.clone() }));
+    }
+}
+
 fn warn_publish<T, E: std::fmt::Debug>(node: &RosNode, what: &str, r: std::result::Result<T, E>) {
     if let Err(e) = r {
         node.logger.warn(&format!("publishing {what} failed: {e:?}"));
@@ -218,7 +224,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
     // Latched, once: the sonar frames and the buildings (late joiners still get them).
     let tf_static: Publisher<TFMessage> = node.publisher("/tf_static", qos_latched(1))?;
     let obstacles: Publisher<MarkerArray> = node.publisher("/sim/obstacles", qos_latched(1))?;
-    warn_publish(&node, "/sim/settings", io.settings.publish(mavteam_msgs::std_msgs::String { data: io.settings_json.clone() }));
+    io.publish_settings(&node);
     if params.publish_sonar {
         warn_publish(&node, "/tf_static", tf_static.publish(convert::sonar_transforms(n, Time::default())));
     }
@@ -340,7 +346,7 @@ impl Sim {
         self.last_commands = vec![None; n];
         self.episode_start = self.stamp();
         self.gate.begin_episode();
-        warn_publish(&self.node, "/sim/settings", self.io.settings.publish(mavteam_msgs::std_msgs::String { data: self.io.settings_json.clone() }));
+        self.io.publish_settings(&self.node);
         let mut ticker = Ticker::new(Duration::from_nanos(self.params.step_period_ns()), Instant::now());
         self.node.logger.info(&format!("episode {episode} (seed {seed}) starts"));
         while !world.ended() {
