@@ -15,3 +15,4 @@
     startup_wait_s: 10.0      # wait up to this long for every /mav_N/cmd publisher before episode 0
     world_file: ""            # world file (buildings) replacing the settings' world; "" = the settings' world
     publish_sonar: true       # publish /mav_N/sonar_0..8 (sensor_msgs/Range) every step and their frames on /tf_static
+    wait_for_readers: 0       # before episode 0, wait (up to startup_wait_s) until every topic of the sim has this many matched readers (mavteam run --record: 1)

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use glam::DVec3;
+use mavteam_convert::record::Recording;
+use mavteam_convert::topics::{Export, RunShape};
 use mavteam_core::batch::Isa;
 use mavteam_core::episode::{raw_inputs, run_episode, CsvTrace, StepObserver};
 use mavteam_core::flight::{deg_to_rad, level_attitude, paper_to_flu, rotate_body, PaperRotation};
@@ -68,6 +70,14 @@ enum Command {
         /// Draw the episode (top and side views, to scale) to this .png or .svg file.
         #[arg(long)]
         plot: Option<PathBuf>,
+        /// Write the run as a lockstep run over DDS publishes it (the same topics, types, payloads
+        /// and sim-time stamps, at the sim's default rate) to this MCAP file (rosbag2's layout).
+        #[arg(long)]
+        mcap: Option<PathBuf>,
+        /// Fly this many episodes, seeds SEED, SEED+1, ... (one JSON line each), as `mavteam run
+        /// --episodes N --seed SEED` does.
+        #[arg(long, default_value_t = 1)]
+        episodes: u32,
     },
     /// Run the GA and write stats, genomes and checkpoints under --out.
     Evolve {
@@ -248,9 +258,16 @@ fn run(cli: Cli) -> Result<()> {
                 "distance": inputs.distance,
             }))
         }
-        Command::Episode { genome, seed, settings, team_size, trace, plot } => {
+        Command::Episode { genome, seed, settings, team_size, trace, plot, mcap, episodes } => {
             let settings = scenario(settings.as_deref(), team_size)?;
-            let network = GenomeFile::load(&genome)?.network();
+            let file = GenomeFile::load(&genome)?;
+            let network = file.network();
+            if episodes == 0 {
+                bail!("--episodes: expected at least 1");
+            }
+            if episodes > 1 && (trace.is_some() || plot.is_some()) {
+                bail!("--trace and --plot draw one episode: use them with --episodes 1");
+            }
             let mut csv = match &trace {
                 Some(path) => Some(CsvTrace::new(BufWriter::new(File::create(path).with_context(|| format!("--trace {}", path.display()))?))),
                 None => None,
@@ -259,28 +276,47 @@ fn run(cli: Cli) -> Result<()> {
                 mavteam_evolver::picture::check_path(p)?;
             }
             let mut tracks = plot.as_ref().map(|_| Tracks::default());
-            let world = run_episode(
-                &settings,
-                &network,
-                seed,
-                Some(&mut |w: &World, c: Option<&[mavteam_core::Command]>| {
-                    if let Some(t) = csv.as_mut() {
-                        t.observe(w, c);
-                    }
-                    if let Some(t) = tracks.as_mut() {
-                        t.observe(w, c);
-                    }
-                }),
-            );
+            let mut export = match &mcap {
+                Some(path) => Some(
+                    Export::new(Recording::create(path)?, &settings, RunShape::of(&file, &settings)).with_context(|| format!("--mcap {}", path.display()))?,
+                ),
+                None => None,
+            };
+            for episode in 0..episodes {
+                if let Some(x) = export.as_mut() {
+                    x.begin_episode(episode, &settings)?;
+                }
+                let world = run_episode(
+                    &settings,
+                    &network,
+                    seed.wrapping_add(episode as u64),
+                    Some(&mut |w: &World, c: Option<&[mavteam_core::Command]>| {
+                        if let Some(t) = csv.as_mut() {
+                            t.observe(w, c);
+                        }
+                        if let Some(t) = tracks.as_mut() {
+                            t.observe(w, c);
+                        }
+                        if let Some(x) = export.as_mut() {
+                            x.observe(w, c);
+                        }
+                    }),
+                );
+                if let (Some(path), Some(tracks)) = (&plot, tracks.as_ref()) {
+                    let name = genome.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+                    plot_episode(&world, tracks, &name, path)?;
+                }
+                print_json(&world.outcome())?;
+            }
             if let (Some(path), Some(tracer)) = (&trace, csv) {
                 let mut out = tracer.into_inner().with_context(|| format!("writing {}", path.display()))?;
                 std::io::Write::flush(&mut out).with_context(|| format!("writing {}", path.display()))?;
             }
-            if let (Some(path), Some(tracks)) = (&plot, tracks) {
-                let name = genome.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-                plot_episode(&world, &tracks, &name, path)?;
+            if let (Some(path), Some(x)) = (&mcap, export) {
+                let mut out = x.finish().with_context(|| format!("writing {}", path.display()))?;
+                std::io::Write::flush(&mut out).with_context(|| format!("writing {}", path.display()))?;
             }
-            print_json(&world.outcome())
+            Ok(())
         }
         Command::Evolve { config, out, generations, replications, seed, team_size, resume, quiet, no_timing, replication, stop_after } => {
             let mut cfg = EvolutionConfig::load(&config)?;

@@ -8,6 +8,8 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod definitions;
+
 /// A ROS 2 message type: `PACKAGE/msg/NAME`.
 pub trait RosMessage: Serialize + for<'de> Deserialize<'de> + Clone + Send + Sync + 'static {
     const PACKAGE: &'static str;

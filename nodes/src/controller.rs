@@ -101,7 +101,7 @@ pub fn command_for(genome: &GenomeFile, settings: &ScenarioSettings, ready: &Rea
     let t = ready.target.point;
     let x = inputs(position, attitude, glam::DVec3::new(t.x, t.y, t.z), settings.gray_code);
     let c = command_of(&genome.network(), &x, || ready.sonar, &settings.sonar, context);
-    MavCommand { header: header(ready.odom.header.stamp, frame), yaw: c.yaw, pitch: c.pitch, roll: c.roll, detonate: c.detonate, inputs_stale: ready.stale }
+    convert::command(&c, ready.odom.header.stamp, frame, ready.stale)
 }
 
 /// A Jordan genome's context units over DDS: the outputs this controller sent for the previous step

@@ -6,9 +6,10 @@
 //! - [`sim`], [`tracker`], [`controller`]: the three nodes; each binary's `main()` only sets up I/O.
 
 pub mod controller;
-pub mod convert;
+pub use mavteam_convert as convert;
 pub mod gate;
 pub mod inbox;
+pub mod recorder;
 pub mod ros;
 pub mod ros_args;
 pub mod sim;

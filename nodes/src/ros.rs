@@ -33,6 +33,17 @@ pub fn qos_latched(depth: usize) -> QosProfile {
     qos_state().durability(Durability::TransientLocal).history(History::KeepLast { depth })
 }
 
+/// The profile of a run topic's QoS ([`mavteam_convert::record::Qos`], what recordings say was offered).
+pub fn qos_of(qos: mavteam_convert::record::Qos) -> QosProfile {
+    let profile = qos_state().history(History::KeepLast { depth: qos.depth as usize });
+    let profile = if qos.transient_local { profile.durability(Durability::TransientLocal) } else { profile };
+    if qos.reliable {
+        profile
+    } else {
+        profile.reliability(Reliability::BestEffort)
+    }
+}
+
 /// Longest refusal reason a parameter service replies with, bytes.
 pub const MAX_REASON_BYTES: usize = 1000;
 /// Longest log line, bytes (a message quoting a huge input is cut).
@@ -423,6 +434,115 @@ pub fn decode_sample<M: RosMessage>(payload: &[u8]) -> std::result::Result<M, St
     CDRDeserializerAdapter::<M>::from_bytes(&sample.value, *encoding).map_err(|e| e.to_string())
 }
 
+/// A sample as it came off the wire: its CDR payload with the 4-byte encapsulation header (the
+/// representation the writer used, options zero), never decoded: what a recorder stores.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct RawSample(pub Vec<u8>);
+
+/// RustDDS adapter that keeps a sample's bytes instead of deserializing them.
+pub struct RawAdapter;
+
+#[derive(Clone)]
+pub struct RawDecoder;
+
+impl rustdds::no_key::DeserializerAdapter<RawSample> for RawAdapter {
+    type Error = std::io::Error;
+    type Decoded = RawSample;
+
+    fn supported_encodings() -> &'static [rustdds::RepresentationIdentifier] {
+        use rustdds::RepresentationIdentifier as R;
+        &[R::CDR_LE, R::CDR_BE, R::CDR2_LE, R::CDR2_BE, R::D_CDR2_LE, R::D_CDR2_BE]
+    }
+
+    fn transform_decoded(decoded: RawSample) -> RawSample {
+        decoded
+    }
+}
+
+impl rustdds::no_key::DefaultDecoder<RawSample> for RawAdapter {
+    type Decoder = RawDecoder;
+    const DECODER: RawDecoder = RawDecoder;
+}
+
+impl<'de> rustdds::no_key::Decode<'de, RawSample> for RawDecoder {
+    type Error = std::io::Error;
+
+    fn decode_bytes(self, input: &'de [u8], encoding: rustdds::RepresentationIdentifier) -> std::io::Result<RawSample> {
+        let mut bytes = Vec::with_capacity(input.len() + 4);
+        bytes.extend_from_slice(&encoding.to_bytes());
+        bytes.extend_from_slice(&[0, 0]);
+        bytes.extend_from_slice(input);
+        Ok(RawSample(bytes))
+    }
+}
+
+impl RosNode {
+    /// A reader of `name` (type `pkg/msg/Name`) that hands over raw samples ([`RawSample`]) to
+    /// `on_sample` from a task on `executor`. Its reader is a plain DDS reader on the node's
+    /// participant: ros2-client lists only readers of typed subscriptions in the ROS graph.
+    pub fn forward_raw(
+        &mut self,
+        executor: &smol::Executor<'static>,
+        name: &str,
+        ros_type: &str,
+        qos: QosProfile,
+        mut on_sample: impl FnMut(RawSample) + Send + 'static,
+        on_error: impl Fn(String) + Send + 'static,
+    ) -> Result<()> {
+        let full = self.topic_name(name);
+        let (package, type_name) = match ros_type.split('/').collect::<Vec<_>>()[..] {
+            [package, "msg", type_name] | [package, type_name] => (package.to_string(), type_name.to_string()),
+            _ => bail!("topic {full}: type {ros_type}: expected package/msg/Name"),
+        };
+        let parsed = Name::parse(&full).map_err(|e| anyhow::anyhow!("topic {full}: {e:?}"))?;
+        let topic =
+            self.node.create_topic(&parsed, MessageTypeName::new(&package, &type_name), &qos).with_context(|| format!("creating topic {full} ({ros_type})"))?;
+        let dds_qos = rustdds::QosPolicies::from(&qos);
+        let reader = self
+            .participant
+            .create_subscriber(&dds_qos)
+            .and_then(|s| s.create_simple_datareader_no_key::<RawSample, RawAdapter>(&topic, Some(dds_qos)))
+            .with_context(|| format!("reader of {full}"))?;
+        executor
+            .spawn(async move {
+                let mut stream = Box::pin(reader.as_async_stream());
+                while let Some(m) = stream.next().await {
+                    match m {
+                        Ok(change) => on_sample(change.into_value()),
+                        Err(e) => on_error(format!("{e:?}")),
+                    }
+                }
+            })
+            .detach();
+        Ok(())
+    }
+
+    /// The topics DDS has discovered so far, as (ROS name, `pkg/msg/Name`, offered transient local),
+    /// ROS topics only (`rt/` in DDS).
+    pub fn discovered_topics(&self) -> Vec<(String, String, bool)> {
+        self.participant
+            .discovered_topics()
+            .into_iter()
+            .filter_map(|t| {
+                let d = &t.topic_data;
+                let name = d.name.strip_prefix("rt")?.to_string();
+                let ros_type = dds_type_to_ros(&d.type_name)?;
+                let latched = matches!(d.durability, Some(rustdds::policy::Durability::TransientLocal));
+                Some((name, ros_type, latched))
+            })
+            .collect()
+    }
+}
+
+/// `nav_msgs::msg::dds_::Odometry_` -> `nav_msgs/msg/Odometry`.
+pub fn dds_type_to_ros(dds: &str) -> Option<String> {
+    let parts: Vec<&str> = dds.split("::").collect();
+    match parts[..] {
+        [package, kind, "dds_", name] => Some(format!("{package}/{kind}/{}", name.strip_suffix('_')?)),
+        _ => None,
+    }
+}
+
 /// Hand every message of `sub` to `on_message` from a task on `executor`, until it returns false;
 /// messages that do not decode go to `on_error` (with what was wrong) and are dropped.
 pub fn spawn_forward<M: RosMessage>(
@@ -589,6 +709,7 @@ mod tests {
             ("mav_sim.yaml", crate::sim::spec(), "/"),
             ("target_tracker.yaml", crate::tracker::spec(), "/"),
             ("mav_controller.yaml", crate::controller::spec(), "/mav_3"),
+            ("mav_recorder.yaml", crate::recorder::spec(), "/"),
         ] {
             let path = params.join(file);
             let values = params_from_file(&path, ns, spec.name).unwrap_or_else(|e| panic!("{e}"));

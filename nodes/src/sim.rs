@@ -21,8 +21,10 @@ use mavteam_msgs::visualization_msgs::MarkerArray;
 use ros2_client::{ParameterValue, Publisher};
 
 use crate::convert;
+use crate::convert::topics::{self, Message, StateOf};
 use crate::gate::{Gate, GateSettings, Note};
-use crate::ros::{qos_latched, qos_state, spawn_forward, NodeSpec, RosNode};
+use crate::ros::{qos_state, spawn_forward, NodeSpec, RosNode};
+use mavteam_msgs::RosMessage;
 
 /// How the sim advances.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -44,6 +46,8 @@ pub struct SimParams {
     pub settings: ScenarioSettings,
     pub markers_every: u32,
     pub startup_wait_s: f64,
+    /// Readers every topic of the sim must have matched before episode 0 (a recorder: 1).
+    pub wait_for_readers: usize,
     pub publish_sonar: bool,
 }
 
@@ -55,7 +59,7 @@ pub fn spec() -> NodeSpec {
         namespace: "/",
         parameters: vec![
             ("mode", ParameterValue::String("lockstep".into())),
-            ("rate_hz", ParameterValue::Double(50.0)),
+            ("rate_hz", ParameterValue::Double(topics::DEFAULT_RATE_HZ)),
             ("lockstep_timeout_ms", ParameterValue::Integer(1000)),
             ("resend_ms", ParameterValue::Integer(50)),
             ("dropout_steps", ParameterValue::Integer(3)),
@@ -63,10 +67,11 @@ pub fn spec() -> NodeSpec {
             ("seed", ParameterValue::Integer(1)),
             ("team_size", ParameterValue::Integer(4)),
             ("settings_file", ParameterValue::String(String::new())),
-            ("markers_every", ParameterValue::Integer(10)),
+            ("markers_every", ParameterValue::Integer(topics::DEFAULT_MARKERS_EVERY as i64)),
             ("startup_wait_s", ParameterValue::Double(10.0)),
             ("world_file", ParameterValue::String(String::new())),
             ("publish_sonar", ParameterValue::Boolean(true)),
+            ("wait_for_readers", ParameterValue::Integer(0)),
         ],
         read_only: vec![
             "mode",
@@ -82,6 +87,7 @@ pub fn spec() -> NodeSpec {
             "rate_hz",
             "world_file",
             "publish_sonar",
+            "wait_for_readers",
         ],
     }
 }
@@ -138,13 +144,20 @@ impl SimParams {
             settings,
             markers_every: non_negative("markers_every")? as u32,
             startup_wait_s: node.param_f64("startup_wait_s").max(0.0),
+            wait_for_readers: {
+                let n = node.param_i64("wait_for_readers");
+                if !(0..=10_000).contains(&n) {
+                    bail!("parameter wait_for_readers: expected 0..=10000, got {n}");
+                }
+                n as usize
+            },
             publish_sonar: node.param_bool("publish_sonar"),
         })
     }
 
     /// Sim time per step, ns (1 / rate_hz, in both modes).
     pub fn step_period_ns(&self) -> u64 {
-        (1e9 / self.rate_hz).round() as u64
+        topics::step_period_ns(self.rate_hz)
     }
 }
 
@@ -161,6 +174,8 @@ struct Io {
     target: Publisher<PointStamped>,
     target_state: Publisher<TargetState>,
     tf: Publisher<TFMessage>,
+    tf_static: Publisher<TFMessage>,
+    obstacles: Publisher<MarkerArray>,
     markers: Publisher<MarkerArray>,
     episode: Publisher<EpisodeResult>,
     /// `/sim/settings` (latched) and its JSON: published at start-up and again at every episode
@@ -172,15 +187,65 @@ struct Io {
     commands: smol::channel::Receiver<(usize, MavCommand)>,
 }
 
-impl Io {
-    fn publish_settings(&self, node: &RosNode) {
-        warn_publish(node, "/sim/settings", self.settings.publish(mavteam_msgs::std_msgs::String { data: self.settings_json.clone() }));
+/// A publisher on the topic `probe` names ([`Message::topic`]: name and QoS written once, the
+/// offline export's too).
+fn open<M: RosMessage>(node: &mut RosNode, probe: Message) -> Result<Publisher<M>> {
+    let topic = probe.topic();
+    if topic.ros_type != M::ros_type() {
+        bail!("{} carries {}, not {}", topic.name, topic.ros_type, M::ros_type());
     }
+    node.publisher(&topic.name, crate::ros::qos_of(topic.qos))
 }
 
-fn warn_publish<T, E: std::fmt::Debug>(node: &RosNode, what: &str, r: std::result::Result<T, E>) {
-    if let Err(e) = r {
-        node.logger.warn(&format!("publishing {what} failed: {e:?}"));
+impl Io {
+    fn publish_settings(&self, node: &RosNode) {
+        self.publish(node, Message::Settings(mavteam_msgs::std_msgs::String { data: self.settings_json.clone() }));
+    }
+
+    /// Matched readers of each of the sim's writers (a kind of topic once: the fewest of its MAVs').
+    fn reader_counts(&self, node: &RosNode) -> Vec<(&'static str, usize)> {
+        let n = &node.node;
+        let per_mav = |f: &dyn Fn(&MavIo) -> usize| self.mavs.iter().map(f).min().unwrap_or(usize::MAX);
+        vec![
+            ("/clock", self.clock.get_subscription_count(n)),
+            ("/sim/target", self.target.get_subscription_count(n)),
+            ("/sim/target_state", self.target_state.get_subscription_count(n)),
+            ("/tf", self.tf.get_subscription_count(n)),
+            ("/sim/markers", self.markers.get_subscription_count(n)),
+            ("/sim/episode", self.episode.get_subscription_count(n)),
+            ("/sim/settings", self.settings.get_subscription_count(n)),
+            ("/mav_N/odom", per_mav(&|m| m.odom.get_subscription_count(n))),
+            ("/mav_N/battery", per_mav(&|m| m.battery.get_subscription_count(n))),
+            ("/mav_N/status", per_mav(&|m| m.status.get_subscription_count(n))),
+            ("/mav_N/sonar_k", per_mav(&|m| m.sonar.iter().map(|p| p.get_subscription_count(n)).min().unwrap_or(usize::MAX))),
+        ]
+    }
+
+    /// `m` on its topic; a failure is logged.
+    fn publish(&self, node: &RosNode, m: Message) {
+        let what = m.topic().name;
+        let r = match m {
+            Message::Clock(m) => self.clock.publish(m).map_err(|e| format!("{e:?}")),
+            Message::Settings(m) => self.settings.publish(m).map_err(|e| format!("{e:?}")),
+            Message::TfStatic(m) => self.tf_static.publish(m).map_err(|e| format!("{e:?}")),
+            Message::Obstacles(m) => self.obstacles.publish(m).map_err(|e| format!("{e:?}")),
+            Message::Target(m) => self.target.publish(m).map_err(|e| format!("{e:?}")),
+            Message::TargetState(m) => self.target_state.publish(m).map_err(|e| format!("{e:?}")),
+            Message::Tf(m) => self.tf.publish(m).map_err(|e| format!("{e:?}")),
+            Message::Markers(m) => self.markers.publish(m).map_err(|e| format!("{e:?}")),
+            Message::Episode(m) => self.episode.publish(m).map_err(|e| format!("{e:?}")),
+            Message::Range { mav, k, msg } => match self.mavs[mav].sonar.get(k) {
+                Some(p) => p.publish(msg).map_err(|e| format!("{e:?}")),
+                None => Err("sonar ranges are off (publish_sonar: false)".into()),
+            },
+            Message::Odom { mav, msg } => self.mavs[mav].odom.publish(msg).map_err(|e| format!("{e:?}")),
+            Message::Battery { mav, msg } => self.mavs[mav].battery.publish(msg).map_err(|e| format!("{e:?}")),
+            Message::Status { mav, msg } => self.mavs[mav].status.publish(msg).map_err(|e| format!("{e:?}")),
+            Message::Command { .. } | Message::Fix(_) => Err("not a topic of the sim's".into()),
+        };
+        if let Err(e) = r {
+            node.logger.warn(&format!("publishing {what} failed: {e}"));
+        }
     }
 }
 
@@ -193,11 +258,11 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
     let mut mavs = Vec::new();
     for i in 0..n {
         mavs.push(MavIo {
-            odom: node.publisher(&format!("/mav_{i}/odom"), qos_state())?,
-            battery: node.publisher(&format!("/mav_{i}/battery"), qos_state())?,
-            status: node.publisher(&format!("/mav_{i}/status"), qos_state())?,
+            odom: open(&mut node, Message::Odom { mav: i, msg: Default::default() })?,
+            battery: open(&mut node, Message::Battery { mav: i, msg: Default::default() })?,
+            status: open(&mut node, Message::Status { mav: i, msg: Default::default() })?,
             sonar: if params.publish_sonar {
-                (0..mavteam_core::sonar::SONAR_COUNT).map(|k| node.publisher(&convert::sonar_topic(i, k), qos_state())).collect::<Result<_>>()?
+                (0..mavteam_core::sonar::SONAR_COUNT).map(|k| open(&mut node, Message::Range { mav: i, k, msg: Default::default() })).collect::<Result<_>>()?
             } else {
                 Vec::new()
             },
@@ -208,27 +273,25 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         spawn_forward(&executor, sub, move |cmd| tx.try_send((i, cmd)).is_ok(), move |e| logger.warn(&format!("/mav_{i}/cmd: malformed message dropped: {e}")));
     }
     // The scenario settings as JSON (the provenance schema), latched: controllers check theirs against it.
-    let settings_json = serde_json::to_string(&params.settings)?;
+    let settings_json = topics::settings_message(&params.settings)?.data;
     let io = Io {
-        settings: node.publisher("/sim/settings", qos_latched(1))?,
+        settings: open(&mut node, Message::Settings(Default::default()))?,
         settings_json,
-        clock: node.publisher("/clock", qos_state())?,
-        target: node.publisher("/sim/target", qos_state())?,
-        target_state: node.publisher("/sim/target_state", qos_state())?,
-        tf: node.publisher("/tf", qos_state())?,
-        markers: node.publisher("/sim/markers", qos_state())?,
-        episode: node.publisher("/sim/episode", qos_latched(100))?,
+        clock: open(&mut node, Message::Clock(Default::default()))?,
+        target: open(&mut node, Message::Target(Default::default()))?,
+        target_state: open(&mut node, Message::TargetState(Default::default()))?,
+        tf: open(&mut node, Message::Tf(Default::default()))?,
+        tf_static: open(&mut node, Message::TfStatic(Default::default()))?,
+        obstacles: open(&mut node, Message::Obstacles(Default::default()))?,
+        markers: open(&mut node, Message::Markers(Default::default()))?,
+        episode: open(&mut node, Message::Episode(Default::default()))?,
         mavs,
         commands: rx,
     };
-    // Latched, once: the sonar frames and the buildings (late joiners still get them).
-    let tf_static: Publisher<TFMessage> = node.publisher("/tf_static", qos_latched(1))?;
-    let obstacles: Publisher<MarkerArray> = node.publisher("/sim/obstacles", qos_latched(1))?;
-    io.publish_settings(&node);
-    if params.publish_sonar {
-        warn_publish(&node, "/tf_static", tf_static.publish(convert::sonar_transforms(n, Time::default())));
+    // Latched, once: the settings, the sonar frames and the buildings (late joiners still get them).
+    for m in topics::start_messages(&params.settings, params.publish_sonar)? {
+        io.publish(&node, m);
     }
-    warn_publish(&node, "/sim/obstacles", obstacles.publish(convert::obstacles(params.settings.world.map(), Time::default())));
     node.logger.info(&format!(
         "{} MAVs, mode {:?}, {} episode(s) from seed {}, {} Hz sim time per step",
         n,
@@ -237,7 +300,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         params.seed,
         params.rate_hz
     ));
-    wait_for_controllers(&node, &params).await;
+    wait_for_controllers(&node, &io, &params).await;
     let gate = Gate::new(
         n,
         GateSettings {
@@ -267,7 +330,9 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
 
 /// Wait (bounded by `startup_wait_s`) until every MAV's command topic has a publisher, so that the
 /// first step does not start before the controllers are there (in either mode).
-async fn wait_for_controllers(node: &RosNode, params: &SimParams) {
+/// ... and until every topic of the sim has `wait_for_readers` matched readers (so that a recorder
+/// started first misses nothing of episode 0).
+async fn wait_for_controllers(node: &RosNode, io: &Io, params: &SimParams) {
     if params.startup_wait_s <= 0.0 {
         return;
     }
@@ -275,11 +340,22 @@ async fn wait_for_controllers(node: &RosNode, params: &SimParams) {
     let n = params.settings.team_size;
     loop {
         let missing: Vec<usize> = (0..n).filter(|i| node.node.publisher_count(&format!("/mav_{i}/cmd")) == 0).collect();
-        if missing.is_empty() {
+        let unread: Vec<&str> = io.reader_counts(node).into_iter().filter(|(_, k)| *k < params.wait_for_readers).map(|(t, _)| t).collect();
+        if missing.is_empty() && unread.is_empty() {
             return;
         }
         if Instant::now() >= deadline {
-            node.logger.warn(&format!("no controller publishes /mav_N/cmd for MAVs {missing:?} after {} s; starting anyway", params.startup_wait_s));
+            if !missing.is_empty() {
+                node.logger.warn(&format!("no controller publishes /mav_N/cmd for MAVs {missing:?} after {} s; starting anyway", params.startup_wait_s));
+            }
+            if !unread.is_empty() {
+                node.logger.warn(&format!(
+                    "fewer than {} readers on {} after {} s; starting anyway",
+                    params.wait_for_readers,
+                    unread.join(", "),
+                    params.startup_wait_s
+                ));
+            }
             return;
         }
         smol::Timer::after(Duration::from_millis(50)).await;
@@ -304,39 +380,22 @@ impl Sim {
         convert::sim_time(self.global_step, self.params.step_period_ns())
     }
 
-    fn publish_mav(&self, world: &World, i: usize, episode: u32, stamp: Time) {
-        let io = &self.io.mavs[i];
-        if !io.sonar.is_empty() && world.mavs[i].flying() {
-            for (publisher, range) in io.sonar.iter().zip(convert::ranges(world, i, stamp)) {
-                warn_publish(&self.node, "sonar range", publisher.publish(range));
-            }
+    /// What the state messages of the current step are built from.
+    fn state<'a>(&'a self, world: &'a World, episode: u32) -> StateOf<'a> {
+        StateOf {
+            world,
+            episode,
+            stamp: self.stamp(),
+            step_period_s: self.params.step_period_ns() as f64 * 1e-9,
+            last_commands: &self.last_commands,
+            sonar: self.params.publish_sonar,
         }
-        let odom = convert::odometry(world, i, stamp, self.params.step_period_ns() as f64 * 1e-9, self.last_commands[i].as_ref());
-        warn_publish(&self.node, "odometry", io.odom.publish(odom));
-        warn_publish(&self.node, "battery", io.battery.publish(convert::battery(world, i, stamp)));
-        warn_publish(&self.node, "status", io.status.publish(convert::status(world, i, episode, stamp)));
     }
 
-    /// The target's truth (`/sim/target`) and state (`/sim/target_state`, the tracker's input).
-    fn publish_target(&self, world: &World, episode: u32, stamp: Time) {
-        warn_publish(&self.node, "/sim/target", self.io.target.publish(convert::target(world, stamp)));
-        warn_publish(&self.node, "/sim/target_state", self.io.target_state.publish(convert::target_state(world, episode, stamp)));
-    }
-
-    /// Everything about the current state, in the order a controller needs it: clock, target, then
-    /// each MAV (odometry last, so a controller has the target before the pose it answers).
+    /// Everything about the current state ([`StateOf::all`]).
     fn publish_state(&self, world: &World, episode: u32) {
-        let stamp = self.stamp();
-        warn_publish(&self.node, "/clock", self.io.clock.publish(Clock { clock: stamp }));
-        self.publish_target(world, episode, stamp);
-        warn_publish(&self.node, "/tf", self.io.tf.publish(convert::transforms(world, stamp)));
-        for i in 0..world.mavs.len() {
-            self.publish_mav(world, i, episode, stamp);
-        }
-        let every = self.params.markers_every.max(1);
-        if world.steps().is_multiple_of(every) || world.ended() || self.params.mode == Mode::Realtime {
-            warn_publish(&self.node, "/sim/markers", self.io.markers.publish(convert::markers(world, stamp)));
-        }
+        let markers = topics::markers_due(world, self.params.markers_every, self.params.mode == Mode::Realtime);
+        self.state(world, episode).all(markers, &mut |m| self.io.publish(&self.node, m));
     }
 
     async fn run_episode(&mut self, episode: u32) -> Result<EpisodeResult> {
@@ -370,7 +429,7 @@ impl Sim {
         if self.params.mode == Mode::Lockstep {
             result.substituted_commands = self.gate.substituted();
         }
-        warn_publish(&self.node, "/sim/episode", self.io.episode.publish(result.clone()));
+        self.io.publish(&self.node, Message::Episode(result.clone()));
         self.node.logger.info(&format!(
             "episode {episode} (seed {seed}) ended after {} steps: {}",
             world.steps(),
@@ -405,9 +464,11 @@ impl Sim {
             if !resend.is_empty() {
                 // Someone is late: ask DDS who is still there, then re-send to the rest.
                 self.gate.on_presence(&self.node.publishers_present(&self.cmd_topics));
-                self.publish_target(world, episode, stamp);
+                let state = self.state(world, episode);
+                let out = &mut |m| self.io.publish(&self.node, m);
+                state.target(out);
                 for i in self.gate.waiting() {
-                    self.publish_mav(world, i, episode, stamp);
+                    state.mav(i, out);
                 }
                 continue;
             }

@@ -40,6 +40,7 @@ pub fn bin(name: &str) -> PathBuf {
         "mav_controller" => env!("CARGO_BIN_EXE_mav_controller"),
         "mavteam" => env!("CARGO_BIN_EXE_mavteam"),
         "controller_container" => env!("CARGO_BIN_EXE_controller_container"),
+        "mav_recorder" => env!("CARGO_BIN_EXE_mav_recorder"),
         other => panic!("unknown binary {other}"),
     };
     PathBuf::from(p)

@@ -101,6 +101,10 @@ struct RunArgs {
     /// Print the children's log lines too (stderr, prefixed).
     #[arg(long)]
     verbose: bool,
+    /// Record every topic of the run (sim time) to this MCAP file, as `ros2 bag record` would
+    /// (`mav_recorder`; rosbag2, Foxglove and the `mcap`/`rosbags` readers open it).
+    #[arg(long)]
+    record: Option<PathBuf>,
     /// One `mav_controller` process per MAV, or every controller in one `controller_container`
     /// (the same nodes, topics and results); auto: a container above 8 MAVs.
     #[arg(long, value_enum, default_value_t = Controllers::Auto)]
@@ -119,6 +123,7 @@ impl Default for RunArgs {
             mode: Mode::Lockstep,
             params_file: None,
             verbose: false,
+            record: None,
             controllers: Controllers::Auto,
         }
     }
@@ -180,7 +185,12 @@ impl Drop for Proc {
     }
 }
 
+/// The recorder's name among the children.
+const RECORDER: &str = "mav_recorder";
+
 enum Event {
+    /// The recorder has its readers.
+    Ready,
     Episode(Box<EpisodeResult>),
     Exited(String, Option<i32>),
 }
@@ -222,8 +232,12 @@ fn spawn(name: &str, program: &Path, args: &[String], verbose: bool, events: mps
         }
     });
     let tag = name.to_string();
+    let is_recorder = name == RECORDER;
     std::thread::spawn(move || {
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if is_recorder && line.contains(mavteam_nodes::recorder::READY) {
+                let _ = events.send(Event::Ready);
+            }
             if verbose || is_warning_or_worse(&line) {
                 eprintln!("[{tag}] {line}");
             }
@@ -256,7 +270,7 @@ fn launch(a: &RunArgs) -> Result<Suite> {
     let genome = mavteam_nodes::controller::load_genome(&a.genome().to_string_lossy()).map_err(|e| anyhow::anyhow!("--genome: {e}"))?;
     // Sonar ranges cost 9 messages per MAV and step: published where a genome reads them or a
     // world has buildings to see.
-    let publish_sonar = genome.file.architecture().uses_sonar() || !settings.world.map().is_empty();
+    let publish_sonar = mavteam_nodes::convert::topics::RunShape::of(&genome.file, &settings).sonar;
     let settings_file = settings_path.as_ref().map(|p| p.display().to_string()).unwrap_or_default();
     if let Some(p) = &a.params_file {
         if !p.exists() {
@@ -271,6 +285,34 @@ fn launch(a: &RunArgs) -> Result<Suite> {
         v
     };
     let mut procs = Vec::new();
+    if let Some(file) = &a.record {
+        // The recorder first, with a reader on every topic of the run, so that it misses nothing.
+        let topics: Vec<String> =
+            mavteam_nodes::convert::topics::run_topics(team_size, publish_sonar).into_iter().map(|t| t.name).chain(["/rosout".to_string()]).collect();
+        let args = vec![
+            "--ros-args".into(),
+            "-p".into(),
+            format!("output:={}", file.display()),
+            "-p".into(),
+            format!("topics:={}", topics.join(",")),
+            "-p".into(),
+            "use_sim_time:=true".into(),
+        ];
+        let mut recorder = spawn(RECORDER, &sibling(RECORDER)?, &with_args(args), a.verbose, tx.clone())?;
+        let started = std::time::Instant::now();
+        loop {
+            if let Ok(Event::Ready) = rx.recv_timeout(Duration::from_millis(100)) {
+                break;
+            }
+            if let Ok(Some(status)) = recorder.child.try_wait() {
+                bail!("--record {}: {RECORDER} ended ({status}) before it was ready", file.display());
+            }
+            if started.elapsed() > Duration::from_secs(20) {
+                bail!("--record {}: {RECORDER} was not ready within 20 s", file.display());
+            }
+        }
+        procs.push(recorder);
+    }
     procs.push(spawn(
         "mav_sim",
         &sibling("mav_sim")?,
@@ -288,6 +330,8 @@ fn launch(a: &RunArgs) -> Result<Suite> {
             format!("seed:={}", a.seed),
             "-p".into(),
             format!("mode:={mode}"),
+            "-p".into(),
+            format!("wait_for_readers:={}", u8::from(a.record.is_some())),
         ]),
         a.verbose,
         tx.clone(),
@@ -377,8 +421,12 @@ fn run(a: RunArgs) -> Result<ExitCode> {
                 }
                 episodes_seen += 1;
             }
+            Ok(Event::Ready) => {}
             Ok(Event::Exited(name, code)) => {
                 if name == "mav_sim" && code == Some(0) && episodes_seen >= a.episodes {
+                    if a.record.is_some() {
+                        finish_recording(&suite)?;
+                    }
                     if !not_the_model.is_empty() {
                         eprintln!("mavteam: {} of {episodes_seen} episodes are not the model's (seeds {not_the_model:?}); exit code 3", not_the_model.len());
                         return Ok(ExitCode::from(3));
@@ -400,6 +448,30 @@ fn run(a: RunArgs) -> Result<ExitCode> {
     }
 }
 
+/// Stops the recorder once the run is over: a moment for the last samples to arrive, then SIGTERM,
+/// and its exit (the file finished) is waited for.
+fn finish_recording(suite: &Suite) -> Result<()> {
+    std::thread::sleep(Duration::from_millis(300));
+    let Some(recorder) = suite._procs.iter().find(|p| p.name == RECORDER) else { return Ok(()) };
+    unsafe {
+        libc::kill(recorder.child.id() as i32, libc::SIGTERM);
+    }
+    let deadline = std::time::Instant::now() + Duration::from_secs(30);
+    while std::time::Instant::now() < deadline {
+        match suite.events.recv_timeout(Duration::from_millis(100)) {
+            Ok(Event::Exited(name, code)) if name == RECORDER => {
+                return match code {
+                    Some(0) => Ok(()),
+                    _ => bail!("{RECORDER} exited with {code:?}: the recording may be incomplete"),
+                };
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => break,
+            _ => {}
+        }
+    }
+    bail!("{RECORDER} did not finish its file within 30 s")
+}
+
 /// Episode lines of a suite with their arrival times, until `n` arrived or a child exited.
 fn collect_episodes(suite: &Suite, n: u32, stop: &AtomicBool) -> Result<Vec<(std::time::Instant, EpisodeResult)>> {
     let mut out = Vec::new();
@@ -409,6 +481,7 @@ fn collect_episodes(suite: &Suite, n: u32, stop: &AtomicBool) -> Result<Vec<(std
         }
         match suite.events.recv_timeout(Duration::from_secs(120)) {
             Ok(Event::Episode(r)) => out.push((std::time::Instant::now(), *r)),
+            Ok(Event::Ready) => {}
             Ok(Event::Exited(name, code)) if name != "mav_sim" || out.len() < n as usize => bail!("{name} exited ({code:?}) during the benchmark"),
             Ok(Event::Exited(..)) => break,
             Err(_) => bail!("no episode within 120 s"),

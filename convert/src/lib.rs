@@ -1,6 +1,13 @@
+//! Core model <-> ROS messages, written once for the sim node and the offline tools (the evolver's
+//! `episode --mcap`), so that neither core nor msgs knows the other: [`topics`] says what a run puts
+//! on which topic, [`record`] writes it as rosbag2-compatible MCAP.
+//!
 //! Core model <-> ROS messages. Positions are GU published as metres (1 GU = 1 m) in the `map` frame
 //! (REP 103 ENU = arena axes); attitudes are the model's own body (FLU) -> world quaternion, copied bit
 //! for bit, so a controller reading odometry derives exactly the inputs the offline runner derives.
+
+pub mod record;
+pub mod topics;
 
 use glam::{DQuat, DVec3};
 use mavteam_core::episode::{EpisodeOutcome, MavOutcome, World};
@@ -9,7 +16,7 @@ use mavteam_core::worldmap::WorldMap;
 use mavteam_core::{Cause, Command};
 use mavteam_msgs::builtin_interfaces::{Duration, Time};
 use mavteam_msgs::geometry_msgs::{Point, PointStamped, Pose, Quaternion, Transform, TransformStamped, Vector3};
-use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavResult, MavStatus, TargetState};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavResult, MavStatus, TargetState};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::sensor_msgs::{BatteryState, Range};
 use mavteam_msgs::std_msgs::{ColorRGBA, Header};
@@ -121,6 +128,11 @@ pub fn odometry(world: &World, i: usize, stamp: Time, step_period_s: f64, last: 
         o.twist.twist.angular = Vector3 { x: r.about_x_rad / step_period_s, y: r.about_y_rad / step_period_s, z: r.about_z_rad / step_period_s };
     }
     o
+}
+
+/// A controller's answer for the step stamped `stamp` (frame `mav_N/base_link`).
+pub fn command(c: &Command, stamp: Time, frame: &str, inputs_stale: bool) -> MavCommand {
+    MavCommand { header: header(stamp, frame), yaw: c.yaw, pitch: c.pitch, roll: c.roll, detonate: c.detonate, inputs_stale }
 }
 
 /// Battery of MAV `i`: energy as charge (FU in place of Ah) and percentage (0..1).

@@ -1,0 +1,399 @@
+//! What a run puts on which topic, written once: the sim node publishes these messages over DDS, and
+//! the offline export (`mav-evolve episode --mcap`) writes the same ones, built by the same functions,
+//! into a recording. docs/topics.md lists the topics; this is their code.
+
+use mavteam_core::episode::World;
+use mavteam_core::{Command, ScenarioSettings};
+use mavteam_msgs::builtin_interfaces::Time;
+use mavteam_msgs::geometry_msgs::PointStamped;
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus, TargetState};
+use mavteam_msgs::nav_msgs::Odometry;
+use mavteam_msgs::rosgraph_msgs::Clock;
+use mavteam_msgs::sensor_msgs::{BatteryState, Range};
+use mavteam_msgs::tf2_msgs::TFMessage;
+use mavteam_msgs::visualization_msgs::MarkerArray;
+use mavteam_msgs::RosMessage;
+
+use crate::record::{cdr, Qos};
+
+/// One message of a run, with what names its topic (MAV index, sonar index).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Message {
+    Clock(Clock),
+    /// `/sim/settings`: the scenario settings as JSON (latched).
+    Settings(mavteam_msgs::std_msgs::String),
+    /// `/tf_static`: the sonar frames (latched).
+    TfStatic(TFMessage),
+    /// `/sim/obstacles`: the buildings (latched).
+    Obstacles(MarkerArray),
+    /// `/sim/target`: the target's truth.
+    Target(PointStamped),
+    TargetState(TargetState),
+    Tf(TFMessage),
+    Range {
+        mav: usize,
+        k: usize,
+        msg: Range,
+    },
+    Odom {
+        mav: usize,
+        msg: Odometry,
+    },
+    Battery {
+        mav: usize,
+        msg: BatteryState,
+    },
+    Status {
+        mav: usize,
+        msg: MavStatus,
+    },
+    Markers(MarkerArray),
+    /// `/sim/episode` (latched, depth 100).
+    Episode(EpisodeResult),
+    /// `/mav_N/cmd`: a controller's answer.
+    Command {
+        mav: usize,
+        msg: MavCommand,
+    },
+    /// `/target/position`: the tracker's satellite fix.
+    Fix(PointStamped),
+}
+
+/// A topic of a run: its name, ROS type and the QoS its writer offers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TopicInfo {
+    pub name: String,
+    pub ros_type: String,
+    pub qos: Qos,
+}
+
+impl TopicInfo {
+    fn of<M: RosMessage>(name: String, qos: Qos) -> Self {
+        TopicInfo { name, ros_type: M::ros_type(), qos }
+    }
+}
+
+impl Message {
+    /// The topic, its type and QoS.
+    pub fn topic(&self) -> TopicInfo {
+        use Message::*;
+        let state = Qos::state();
+        match self {
+            Clock(_) => TopicInfo::of::<mavteam_msgs::rosgraph_msgs::Clock>("/clock".into(), state),
+            Settings(_) => TopicInfo::of::<mavteam_msgs::std_msgs::String>("/sim/settings".into(), Qos::latched(1)),
+            TfStatic(_) => TopicInfo::of::<TFMessage>("/tf_static".into(), Qos::latched(1)),
+            Obstacles(_) => TopicInfo::of::<MarkerArray>("/sim/obstacles".into(), Qos::latched(1)),
+            Target(_) => TopicInfo::of::<PointStamped>("/sim/target".into(), state),
+            TargetState(_) => TopicInfo::of::<mavteam_msgs::mav_team_msgs::TargetState>("/sim/target_state".into(), state),
+            Tf(_) => TopicInfo::of::<TFMessage>("/tf".into(), state),
+            Range { mav, k, .. } => TopicInfo::of::<mavteam_msgs::sensor_msgs::Range>(crate::sonar_topic(*mav, *k), state),
+            Odom { mav, .. } => TopicInfo::of::<Odometry>(format!("/mav_{mav}/odom"), state),
+            Battery { mav, .. } => TopicInfo::of::<BatteryState>(format!("/mav_{mav}/battery"), state),
+            Status { mav, .. } => TopicInfo::of::<MavStatus>(format!("/mav_{mav}/status"), state),
+            Markers(_) => TopicInfo::of::<MarkerArray>("/sim/markers".into(), state),
+            Episode(_) => TopicInfo::of::<EpisodeResult>("/sim/episode".into(), Qos::latched(100)),
+            Command { mav, .. } => TopicInfo::of::<MavCommand>(format!("/mav_{mav}/cmd"), state),
+            Fix(_) => TopicInfo::of::<PointStamped>("/target/position".into(), state),
+        }
+    }
+
+    /// The CDR payload (little endian, with its encapsulation header), as the sim's writer sends it.
+    pub fn cdr(&self) -> Result<Vec<u8>, cdr_encoding::Error> {
+        use Message::*;
+        match self {
+            Clock(m) => cdr(m),
+            Settings(m) => cdr(m),
+            TfStatic(m) | Tf(m) => cdr(m),
+            Obstacles(m) | Markers(m) => cdr(m),
+            Target(m) | Fix(m) => cdr(m),
+            TargetState(m) => cdr(m),
+            Range { msg, .. } => cdr(msg),
+            Odom { msg, .. } => cdr(msg),
+            Battery { msg, .. } => cdr(msg),
+            Status { msg, .. } => cdr(msg),
+            Episode(m) => cdr(m),
+            Command { msg, .. } => cdr(msg),
+        }
+    }
+}
+
+/// Every topic a run of `team_size` MAVs has (with or without sonar ranges), in the order the sim
+/// creates them: what `mavteam run --record` asks the recorder for.
+pub fn run_topics(team_size: usize, sonar: bool) -> Vec<TopicInfo> {
+    let mut out = vec![
+        Message::Settings(Default::default()),
+        Message::Obstacles(Default::default()),
+        Message::Clock(Default::default()),
+        Message::Target(Default::default()),
+        Message::TargetState(Default::default()),
+        Message::Tf(Default::default()),
+        Message::Markers(Default::default()),
+        Message::Episode(Default::default()),
+        Message::Fix(Default::default()),
+    ];
+    if sonar {
+        out.push(Message::TfStatic(Default::default()));
+    }
+    for mav in 0..team_size {
+        out.push(Message::Odom { mav, msg: Default::default() });
+        out.push(Message::Battery { mav, msg: Default::default() });
+        out.push(Message::Status { mav, msg: Default::default() });
+        out.push(Message::Command { mav, msg: Default::default() });
+        if sonar {
+            out.extend((0..mavteam_core::sonar::SONAR_COUNT).map(|k| Message::Range { mav, k, msg: Range::default() }));
+        }
+    }
+    out.iter().map(Message::topic).collect()
+}
+
+/// `/sim/settings`: the scenario settings as JSON (the provenance schema), what controllers and the
+/// tracker check theirs against.
+pub fn settings_message(settings: &ScenarioSettings) -> Result<mavteam_msgs::std_msgs::String, serde_json::Error> {
+    Ok(mavteam_msgs::std_msgs::String { data: serde_json::to_string(settings)? })
+}
+
+/// The latched messages a run starts with: its settings, the sonar frames (with sonars) and the
+/// buildings.
+pub fn start_messages(settings: &ScenarioSettings, sonar: bool) -> Result<Vec<Message>, serde_json::Error> {
+    let mut out = vec![Message::Settings(settings_message(settings)?)];
+    if sonar {
+        out.push(Message::TfStatic(crate::sonar_transforms(settings.team_size, Time::default())));
+    }
+    out.push(Message::Obstacles(crate::obstacles(settings.world.map(), Time::default())));
+    Ok(out)
+}
+
+/// The run topic called `name` (`/mav_N/...` for any MAV index of a team), with its type and QoS.
+pub fn run_topic(name: &str) -> Option<TopicInfo> {
+    let mav = name.strip_prefix("/mav_").and_then(|rest| rest.split('/').next()).and_then(|n| n.parse::<usize>().ok());
+    let team = match mav {
+        Some(i) if i < mavteam_core::scenario::MAX_TEAM_SIZE => i + 1,
+        Some(_) => return None,
+        None => 0,
+    };
+    run_topics(team, true).into_iter().find(|t| t.name == name)
+}
+
+/// What the state messages of one step are built from.
+pub struct StateOf<'a> {
+    pub world: &'a World,
+    pub episode: u32,
+    pub stamp: Time,
+    /// Sim time per step, s (the twist's rates).
+    pub step_period_s: f64,
+    /// The command each MAV flew in the previous step (the odometry's body rates).
+    pub last_commands: &'a [Option<Command>],
+    /// Publish the nine sonar ranges of each flying MAV.
+    pub sonar: bool,
+}
+
+impl StateOf<'_> {
+    /// MAV `i`: its sonar ranges (when flying) before its odometry, then battery and status.
+    pub fn mav(&self, i: usize, out: &mut impl FnMut(Message)) {
+        let w = self.world;
+        if self.sonar && w.mavs[i].flying() {
+            for (k, msg) in crate::ranges(w, i, self.stamp).into_iter().enumerate() {
+                out(Message::Range { mav: i, k, msg });
+            }
+        }
+        out(Message::Odom { mav: i, msg: crate::odometry(w, i, self.stamp, self.step_period_s, self.last_commands[i].as_ref()) });
+        out(Message::Battery { mav: i, msg: crate::battery(w, i, self.stamp) });
+        out(Message::Status { mav: i, msg: crate::status(w, i, self.episode, self.stamp) });
+    }
+
+    /// The target's truth and state (the tracker's input).
+    pub fn target(&self, out: &mut impl FnMut(Message)) {
+        out(Message::Target(crate::target(self.world, self.stamp)));
+        out(Message::TargetState(crate::target_state(self.world, self.episode, self.stamp)));
+    }
+
+    /// Everything about the state, in the order a controller needs it: clock, target, /tf, each MAV,
+    /// then the markers when `markers` says so.
+    pub fn all(&self, markers: bool, out: &mut impl FnMut(Message)) {
+        out(Message::Clock(Clock { clock: self.stamp }));
+        self.target(out);
+        out(Message::Tf(crate::transforms(self.world, self.stamp)));
+        for i in 0..self.world.mavs.len() {
+            self.mav(i, out);
+        }
+        if markers {
+            out(Message::Markers(crate::markers(self.world, self.stamp)));
+        }
+    }
+}
+
+/// Whether a step's state carries the markers: every `every` steps, at the end, and always in real
+/// time (where steps are not waited for).
+pub fn markers_due(world: &World, every: u32, realtime: bool) -> bool {
+    world.steps().is_multiple_of(every.max(1)) || world.ended() || realtime
+}
+
+/// How a run is published, beyond its scenario settings: the sim's `rate_hz`, `markers_every` and
+/// `publish_sonar` (docs/parameters.md), with the sim's defaults.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunShape {
+    /// Sim time per step, ns (the sim's `1e9 / rate_hz`, rounded).
+    pub step_period_ns: u64,
+    pub markers_every: u32,
+    pub sonar: bool,
+}
+
+impl RunShape {
+    /// The sim's defaults for a team flying `genome` in `settings`, as `mavteam run` starts it: sonar
+    /// ranges on, unless a network that reads none flies in a world without buildings.
+    pub fn of(genome: &mavteam_core::GenomeFile, settings: &ScenarioSettings) -> Self {
+        RunShape { sonar: genome.architecture().uses_sonar() || !settings.world.map().is_empty(), ..Default::default() }
+    }
+}
+
+/// The sim's default rate, Hz.
+pub const DEFAULT_RATE_HZ: f64 = 50.0;
+/// The sim's default marker period, steps.
+pub const DEFAULT_MARKERS_EVERY: u32 = 10;
+
+/// Sim time per step at `rate_hz`, ns.
+pub fn step_period_ns(rate_hz: f64) -> u64 {
+    (1e9 / rate_hz).round() as u64
+}
+
+impl Default for RunShape {
+    fn default() -> Self {
+        RunShape { step_period_ns: step_period_ns(DEFAULT_RATE_HZ), markers_every: DEFAULT_MARKERS_EVERY, sonar: true }
+    }
+}
+
+/// An offline run as a lockstep run over DDS publishes it: a [`StepObserver`] that writes the sim's
+/// messages, the tracker's fix and the controllers' commands, step by step, with the sim's stamps
+/// (one step of sim time between episodes, as the sim counts), into a recording. Log time = stamp.
+pub struct Export<W: std::io::Write + std::io::Seek> {
+    recording: crate::record::Recording<W>,
+    shape: RunShape,
+    global_step: u64,
+    episode: u32,
+    last_commands: Vec<Option<Command>>,
+    /// The first write that failed (an observer cannot return it).
+    error: Option<crate::record::RecordError>,
+}
+
+impl<W: std::io::Write + std::io::Seek> Export<W> {
+    /// A run of `settings` into `recording`, starting with its latched messages.
+    pub fn new(mut recording: crate::record::Recording<W>, settings: &ScenarioSettings, shape: RunShape) -> Result<Self, crate::record::RecordError> {
+        let start = start_messages(settings, shape.sonar).map_err(|e| crate::record::RecordError::Settings(e.to_string()))?;
+        for m in &start {
+            recording.put(m, 0)?;
+        }
+        Ok(Export { recording, shape, global_step: 0, episode: 0, last_commands: Vec::new(), error: None })
+    }
+
+    /// Episode `episode` of the run starts: the sim re-publishes its settings.
+    pub fn begin_episode(&mut self, episode: u32, settings: &ScenarioSettings) -> Result<(), crate::record::RecordError> {
+        self.episode = episode;
+        self.last_commands = vec![None; settings.team_size];
+        let m = Message::Settings(settings_message(settings).map_err(|e| crate::record::RecordError::Settings(e.to_string()))?);
+        self.recording.put(&m, self.stamp_ns())
+    }
+
+    fn stamp(&self) -> Time {
+        crate::sim_time(self.global_step, self.shape.step_period_ns)
+    }
+
+    fn stamp_ns(&self) -> u64 {
+        self.global_step * self.shape.step_period_ns
+    }
+
+    fn messages(&mut self, world: &World, commands: Option<&[Command]>) -> Vec<Message> {
+        let mut out = Vec::new();
+        let state = StateOf {
+            world,
+            episode: self.episode,
+            stamp: self.stamp(),
+            step_period_s: self.shape.step_period_ns as f64 * 1e-9,
+            last_commands: &self.last_commands,
+            sonar: self.shape.sonar,
+        };
+        state.all(markers_due(world, self.shape.markers_every, false), &mut |m| out.push(m));
+        // The tracker answers every target state, the last one too.
+        let fix = crate::target_state(world, self.episode, state.stamp).header;
+        out.push(Message::Fix(PointStamped { header: fix, point: crate::point(world.broadcast()) }));
+        match commands {
+            Some(commands) => {
+                for (i, c) in commands.iter().enumerate().filter(|(i, _)| world.mavs[*i].flying()) {
+                    out.push(Message::Command { mav: i, msg: crate::command(c, state.stamp, &crate::body_frame(i), false) });
+                }
+                for (last, c) in self.last_commands.iter_mut().zip(commands) {
+                    *last = Some(*c);
+                }
+                self.global_step += 1;
+            }
+            None => {
+                out.push(Message::Episode(crate::episode_result(world, self.episode, state.stamp)));
+                self.global_step += 1;
+            }
+        }
+        out
+    }
+
+    /// Ends the recording; the first error of any step, if one failed.
+    pub fn finish(self) -> Result<W, crate::record::RecordError> {
+        match self.error {
+            Some(e) => Err(e),
+            None => self.recording.finish(),
+        }
+    }
+}
+
+impl<W: std::io::Write + std::io::Seek> mavteam_core::episode::StepObserver for Export<W> {
+    fn observe(&mut self, world: &World, commands: Option<&[Command]>) {
+        let stamp = self.stamp_ns();
+        for m in self.messages(world, commands) {
+            if self.error.is_none() {
+                if let Err(e) = self.recording.put(&m, stamp) {
+                    self.error = Some(e);
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::record::Recording;
+    use mavteam_core::{run_episode, GenomeFile};
+
+    #[test]
+    fn every_run_topic_has_a_schema_and_is_found_by_name() {
+        for t in run_topics(3, true) {
+            mavteam_msgs::definitions::ros2msg_schema(&t.ros_type).unwrap_or_else(|e| panic!("{}: {e}", t.name));
+            assert_eq!(run_topic(&t.name).as_ref(), Some(&t));
+        }
+        assert_eq!(run_topic("/mav_255/sonar_8").map(|t| t.ros_type), Some("sensor_msgs/msg/Range".to_string()));
+        assert_eq!(run_topic("/mav_256/odom"), None);
+        assert_eq!(run_topic("/chatter"), None);
+    }
+
+    /// An exported episode reads back as rosbag2 writes MCAP: profile ros2, ros2msg schemas, cdr
+    /// channels with their offered QoS, one odometry per state (the end state too), the latched
+    /// topics first, the episode result last.
+    #[test]
+    fn an_exported_episode_reads_back_in_rosbag2_layout() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let genome = GenomeFile::load(&root.join("params/genomes/default.genome.json")).unwrap();
+        let settings = ScenarioSettings::default();
+        let mut export = Export::new(Recording::new(std::io::Cursor::new(Vec::new())).unwrap(), &settings, RunShape::of(&genome, &settings)).unwrap();
+        export.begin_episode(0, &settings).unwrap();
+        let world = run_episode(&settings, &genome.network(), 3, Some(&mut export));
+        let bytes = export.finish().unwrap().into_inner();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert!(summary.schemas.values().all(|s| s.encoding == "ros2msg"));
+        assert!(summary.channels.values().all(|c| c.message_encoding == "cdr" && c.metadata["offered_qos_profiles"].contains("reliability: reliable")));
+        assert!(!summary.channels.values().any(|c| c.topic.contains("sonar")), "no sonar ranges for a paper genome in the empty arena");
+        let messages: Vec<_> = mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap()).collect();
+        let topics: Vec<&str> = messages.iter().map(|m| m.channel.topic.as_str()).collect();
+        assert_eq!(&topics[..3], ["/sim/settings", "/sim/obstacles", "/sim/settings"]);
+        assert_eq!(topics.last(), Some(&"/sim/episode"));
+        assert_eq!(topics.iter().filter(|t| **t == "/mav_0/odom").count() as u32, world.steps() + 1);
+        let last_odom = messages.iter().rfind(|m| m.channel.topic == "/mav_2/odom").unwrap();
+        assert_eq!(last_odom.log_time, world.steps() as u64 * RunShape::default().step_period_ns, "log time = sim time");
+    }
+}

@@ -1,0 +1,447 @@
+//! `mav_recorder`: records topics to an MCAP file that rosbag2 and its readers open, as `ros2 bag
+//! record` does (`mavteam_convert::record` has the layout). Samples are stored as they came off the
+//! wire, never decoded. Log time is the node's now: sim time with `use_sim_time`, else wall time.
+//!
+//! The rules are pure ([`Plan`]: which topics to read when; [`Spool`]: a bounded queue to a writer
+//! thread that drops and counts rather than waits, so a slow disk never slows a run); [`run`] only
+//! moves samples.
+
+use std::collections::{BTreeSet, HashMap};
+use std::io::{Seek, Write};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::Arc;
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use anyhow::{bail, Context as _, Result};
+use mavteam_convert::record::{Qos, RecordError, Recording};
+use mavteam_convert::topics::{run_topic, TopicInfo};
+use mavteam_msgs::definitions::definition;
+use ros2_client::ParameterValue;
+
+use crate::ros::{qos_of, NodeSpec, RosNode};
+
+pub const ABOUT: &str = "mav_recorder: records topics (all, or a list) to an MCAP file in rosbag2's layout (profile ros2, ros2msg schemas, CDR payloads, offered QoS), as `ros2 bag record` does; with use_sim_time the log time is sim time.";
+
+/// What the recorder's start-up log line says once its first readers exist (the launcher waits
+/// for it before starting the sim).
+pub const READY: &str = "recording to ";
+
+pub fn spec() -> NodeSpec {
+    NodeSpec {
+        name: "mav_recorder",
+        namespace: "/",
+        parameters: vec![
+            ("output", ParameterValue::String(String::new())),
+            ("topics", ParameterValue::String("all".into())),
+            ("queue", ParameterValue::Integer(10_000)),
+            ("flush_every_s", ParameterValue::Double(1.0)),
+        ],
+        read_only: vec!["output", "topics", "queue", "flush_every_s"],
+    }
+}
+
+/// Which topics to record.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Selection {
+    /// Every ROS topic discovered, as it appears.
+    All,
+    /// These names only (absolute).
+    Listed(BTreeSet<String>),
+}
+
+impl Selection {
+    /// `all`, or topic names separated by commas (`/mav_0/odom,/clock`).
+    pub fn parse(s: &str) -> Result<Self, String> {
+        if s.trim() == "all" {
+            return Ok(Selection::All);
+        }
+        let names: BTreeSet<String> = s.split(',').map(|n| n.trim().to_string()).filter(|n| !n.is_empty()).collect();
+        if names.is_empty() {
+            return Err("parameter topics: expected \"all\" or a comma-separated list of topic names, got nothing".into());
+        }
+        if let Some(bad) = names.iter().find(|n| !n.starts_with('/')) {
+            return Err(format!("parameter topics: {bad:?} is not an absolute topic name (expected /name)"));
+        }
+        Ok(Selection::Listed(names))
+    }
+
+    fn wants(&self, name: &str) -> bool {
+        match self {
+            Selection::All => true,
+            Selection::Listed(names) => names.contains(name),
+        }
+    }
+}
+
+/// Which topics to read, when: the listed topics of our runs at once (readers exist before anyone
+/// publishes), every other wanted topic once DDS has discovered it with a type we have the
+/// definition of (a recording without the definition would be undecodable).
+#[derive(Debug)]
+pub struct Plan {
+    selection: Selection,
+    subscribed: BTreeSet<String>,
+    noted: BTreeSet<String>,
+}
+
+impl Plan {
+    pub fn new(selection: Selection) -> Self {
+        Plan { selection, subscribed: BTreeSet::new(), noted: BTreeSet::new() }
+    }
+
+    /// The listed topics that are run topics of ours, with their types and QoS.
+    pub fn initial(&mut self) -> Vec<TopicInfo> {
+        let Selection::Listed(names) = &self.selection else { return Vec::new() };
+        let topics: Vec<TopicInfo> = names.iter().filter_map(|n| run_topic(n)).collect();
+        self.subscribed.extend(topics.iter().map(|t| t.name.clone()));
+        topics
+    }
+
+    /// Newly discovered topics (name, `pkg/msg/Name`, offered transient local) to read now, and one
+    /// note per topic skipped for want of its definition.
+    pub fn on_discovered(&mut self, discovered: &[(String, String, bool)]) -> (Vec<TopicInfo>, Vec<String>) {
+        let (mut read, mut notes) = (Vec::new(), Vec::new());
+        for (name, ros_type, latched) in discovered {
+            if self.subscribed.contains(name) || !self.selection.wants(name) {
+                continue;
+            }
+            if definition(ros_type).is_none() {
+                if self.noted.insert(name.clone()) {
+                    notes.push(format!("{name}: no definition of {ros_type} here; not recorded"));
+                }
+                continue;
+            }
+            self.subscribed.insert(name.clone());
+            let qos = if *latched { Qos::latched(100) } else { Qos::state() };
+            read.push(TopicInfo { name: name.clone(), ros_type: ros_type.clone(), qos });
+        }
+        (read, notes)
+    }
+
+    /// Listed topics not read yet (not discovered, or without a definition).
+    pub fn missing(&self) -> Vec<String> {
+        match &self.selection {
+            Selection::All => Vec::new(),
+            Selection::Listed(names) => names.iter().filter(|n| !self.subscribed.contains(*n)).cloned().collect(),
+        }
+    }
+}
+
+/// One sample for the writer, or the end of the recording.
+enum Item {
+    Sample {
+        topic: Arc<TopicInfo>,
+        log_time_ns: u64,
+        payload: Vec<u8>,
+    },
+    /// Reader tasks may outlive the spool (they hold senders): the writer stops on this, not on the
+    /// last sender's drop.
+    End,
+}
+
+/// A bounded queue to the thread that writes the recording. `push` never blocks: when the queue
+/// is full the sample is dropped and counted. The thread ends a chunk every `flush_every`, so a
+/// killed recorder leaves a file readable up to then; dropping the spool finishes the file.
+pub struct Spool {
+    tx: Option<SyncSender<Item>>,
+    dropped: Arc<AtomicU64>,
+    thread: Option<JoinHandle<Result<u64, RecordError>>>,
+}
+
+impl Spool {
+    pub fn new<W: Write + Seek + Send + 'static>(recording: Recording<W>, capacity: usize, flush_every: Duration) -> Self {
+        let (tx, rx) = std::sync::mpsc::sync_channel(capacity.max(1));
+        let thread = std::thread::Builder::new().name("mcap-writer".into()).spawn(move || write_all(recording, rx, flush_every)).ok();
+        Spool { tx: Some(tx), dropped: Arc::new(AtomicU64::new(0)), thread }
+    }
+
+    /// A handle for reader tasks.
+    pub fn sender(&self) -> SpoolSender {
+        SpoolSender { tx: self.tx.clone(), dropped: self.dropped.clone() }
+    }
+
+    /// Samples dropped so far because the queue was full.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+
+    /// Whether the writer thread has ended (only after an error, while the spool is open).
+    pub fn writer_ended(&self) -> bool {
+        self.thread.as_ref().is_none_or(|t| t.is_finished())
+    }
+
+    /// Closes the queue, waits for the writer to write what is queued and finish the file; the
+    /// number of messages written.
+    pub fn finish(mut self) -> Result<u64, RecordError> {
+        self.close()
+    }
+
+    fn close(&mut self) -> Result<u64, RecordError> {
+        if let Some(tx) = self.tx.take() {
+            // Blocks only while the writer drains the queue ahead of it (or not at all if it ended).
+            let _ = tx.send(Item::End);
+        }
+        match self.thread.take() {
+            Some(t) => t.join().unwrap_or_else(|_| Err(RecordError::Settings("the writer thread panicked".into()))),
+            None => Err(RecordError::Settings("the writer thread did not start".into())),
+        }
+    }
+}
+
+impl Drop for Spool {
+    fn drop(&mut self) {
+        if self.thread.is_some() {
+            let _ = self.close();
+        }
+    }
+}
+
+/// What reader tasks push samples through.
+#[derive(Clone)]
+pub struct SpoolSender {
+    tx: Option<SyncSender<Item>>,
+    dropped: Arc<AtomicU64>,
+}
+
+impl SpoolSender {
+    /// Queues a sample; false if it was dropped (queue full or writer gone).
+    pub fn push(&self, topic: &Arc<TopicInfo>, log_time_ns: u64, payload: Vec<u8>) -> bool {
+        let item = Item::Sample { topic: topic.clone(), log_time_ns, payload };
+        match self.tx.as_ref().map(|tx| tx.try_send(item)) {
+            Some(Ok(())) => true,
+            Some(Err(TrySendError::Full(_))) | Some(Err(TrySendError::Disconnected(_))) | None => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+                false
+            }
+        }
+    }
+}
+
+fn write_all<W: Write + Seek>(mut recording: Recording<W>, rx: Receiver<Item>, flush_every: Duration) -> Result<u64, RecordError> {
+    let mut channels: HashMap<String, u16> = HashMap::new();
+    let mut last_flush = Instant::now();
+    loop {
+        match rx.recv_timeout(flush_every.saturating_sub(last_flush.elapsed())) {
+            Ok(Item::Sample { topic, log_time_ns, payload }) => {
+                let channel = match channels.get(&topic.name) {
+                    Some(c) => *c,
+                    None => {
+                        let c = recording.channel(&topic)?;
+                        channels.insert(topic.name.clone(), c);
+                        c
+                    }
+                };
+                recording.write(channel, log_time_ns, &payload)?;
+            }
+            Err(RecvTimeoutError::Timeout) => {}
+            Ok(Item::End) | Err(RecvTimeoutError::Disconnected) => break,
+        }
+        if last_flush.elapsed() >= flush_every {
+            recording.flush()?;
+            last_flush = Instant::now();
+        }
+    }
+    let written = recording.messages;
+    let mut out = recording.finish()?;
+    out.flush().map_err(|e| RecordError::Mcap(e.into()))?;
+    Ok(written)
+}
+
+/// The recorder's parameters (docs/parameters.md).
+#[derive(Debug, Clone)]
+pub struct RecorderParams {
+    pub output: std::path::PathBuf,
+    pub selection: Selection,
+    pub queue: usize,
+    pub flush_every: Duration,
+}
+
+impl RecorderParams {
+    pub fn from_node(node: &RosNode) -> Result<Self> {
+        let output = node.param_str("output");
+        if output.is_empty() {
+            bail!("parameter output: expected the path of the MCAP file to write (-p output:=run.mcap)");
+        }
+        let selection = Selection::parse(&node.param_str("topics")).map_err(anyhow::Error::msg)?;
+        let queue = node.param_i64("queue");
+        if !(1..=10_000_000).contains(&queue) {
+            bail!("parameter queue: expected 1..=10000000 samples, got {queue}");
+        }
+        let flush = node.param_f64("flush_every_s");
+        if !(flush.is_finite() && (0.01..=3600.0).contains(&flush)) {
+            bail!("parameter flush_every_s: expected 0.01..=3600 s, got {flush}");
+        }
+        Ok(RecorderParams { output: output.into(), selection, queue: queue as usize, flush_every: Duration::from_secs_f64(flush) })
+    }
+}
+
+/// Record until stopped (SIGINT/SIGTERM: the file is finished) or until writing fails.
+pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> Result<()> {
+    let params = RecorderParams::from_node(&node)?;
+    node.spawn_background(&executor)?;
+    let recording = Recording::create(&params.output).with_context(|| "parameter output".to_string())?;
+    let spool = Spool::new(recording, params.queue, params.flush_every);
+    let mut plan = Plan::new(params.selection.clone());
+    let first = plan.initial();
+    let reading = first.len();
+    for topic in first {
+        read_into(&mut node, &executor, &spool, topic)?;
+    }
+    node.logger.info(&format!("{READY}{} ({} topics so far)", params.output.display(), reading));
+    let mut reported_drops = 0;
+    let mut last_report = Instant::now();
+    let mut warned_missing = false;
+    let started = Instant::now();
+    loop {
+        smol::Timer::after(Duration::from_millis(100)).await;
+        let (new, notes) = plan.on_discovered(&node.discovered_topics());
+        for note in notes {
+            node.logger.warn(&note);
+        }
+        for topic in new {
+            read_into(&mut node, &executor, &spool, topic)?;
+        }
+        if !warned_missing && started.elapsed() > Duration::from_secs(10) {
+            let missing = plan.missing();
+            if !missing.is_empty() {
+                node.logger.warn(&format!("listed topics not seen after 10 s (not recorded until they appear): {}", missing.join(", ")));
+            }
+            warned_missing = true;
+        }
+        let dropped = spool.dropped();
+        if dropped > reported_drops && last_report.elapsed() >= Duration::from_secs(1) {
+            node.logger.warn(&format!("{dropped} samples dropped so far: the disk is slower than the run (queue {} samples)", params.queue));
+            reported_drops = dropped;
+            last_report = Instant::now();
+        }
+        if spool.writer_ended() {
+            return match spool.finish() {
+                Ok(_) => Ok(()),
+                Err(e) => Err(anyhow::anyhow!("{}: {e}", params.output.display())),
+            };
+        }
+    }
+}
+
+/// A raw reader of `topic` whose samples go to `spool`, stamped with the node's now.
+fn read_into(node: &mut RosNode, executor: &smol::Executor<'static>, spool: &Spool, topic: TopicInfo) -> Result<()> {
+    let topic = Arc::new(topic);
+    let (tx, clock, logger) = (spool.sender(), node.clock.clone(), node.logger.clone());
+    let (t, name) = (topic.clone(), topic.name.clone());
+    node.forward_raw(
+        executor,
+        &topic.name,
+        &topic.ros_type,
+        qos_of(topic.qos),
+        move |sample| {
+            tx.push(&t, clock.now().to_nanos().max(0) as u64, sample.0);
+        },
+        move |e| logger.warn(&format!("{name}: sample dropped: {e}")),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn selections_parse_or_say_what_was_expected() {
+        assert_eq!(Selection::parse("all"), Ok(Selection::All));
+        assert_eq!(Selection::parse(" /clock, /mav_0/odom ,"), Ok(Selection::Listed(["/clock".to_string(), "/mav_0/odom".to_string()].into())));
+        assert!(Selection::parse("clock").unwrap_err().contains("\"clock\""));
+        assert!(Selection::parse(" , ").unwrap_err().contains("got nothing"));
+    }
+
+    #[test]
+    fn listed_run_topics_are_read_at_once_and_others_once_discovered() {
+        let mut plan = Plan::new(Selection::parse("/mav_3/odom,/sim/episode,/chatter,/mystery").unwrap());
+        let first: Vec<(String, String)> = plan.initial().into_iter().map(|t| (t.name, t.ros_type)).collect();
+        assert_eq!(
+            first,
+            [("/mav_3/odom".to_string(), "nav_msgs/msg/Odometry".to_string()), ("/sim/episode".into(), "mav_team_msgs/msg/EpisodeResult".into())]
+        );
+        assert_eq!(plan.missing(), ["/chatter", "/mystery"]);
+        let discovered = [
+            ("/chatter".to_string(), "std_msgs/msg/String".to_string(), false),
+            ("/mystery".into(), "foo_msgs/msg/Bar".into(), false),
+            ("/mav_3/odom".into(), "nav_msgs/msg/Odometry".into(), false),
+            ("/unlisted".into(), "std_msgs/msg/String".into(), false),
+        ];
+        let (read, notes) = plan.on_discovered(&discovered);
+        assert_eq!(read.iter().map(|t| t.name.as_str()).collect::<Vec<_>>(), ["/chatter"]);
+        assert_eq!(notes, ["/mystery: no definition of foo_msgs/msg/Bar here; not recorded"]);
+        let (read, notes) = plan.on_discovered(&discovered);
+        assert!(read.is_empty() && notes.is_empty(), "each topic once, each note once");
+        assert_eq!(plan.missing(), ["/mystery"]);
+    }
+
+    #[test]
+    fn all_reads_every_discovered_topic_latched_ones_transient_local() {
+        let mut plan = Plan::new(Selection::All);
+        assert!(plan.initial().is_empty());
+        let (read, _) =
+            plan.on_discovered(&[("/sim/settings".into(), "std_msgs/msg/String".into(), true), ("/clock".into(), "rosgraph_msgs/msg/Clock".into(), false)]);
+        assert_eq!(read[0].qos, Qos::latched(100));
+        assert_eq!(read[1].qos, Qos::state());
+    }
+
+    /// A writer that blocks until released: a disk that cannot keep up.
+    #[derive(Clone)]
+    struct SlowDisk {
+        gate: Arc<(std::sync::Mutex<bool>, std::sync::Condvar)>,
+        bytes: Arc<std::sync::Mutex<std::io::Cursor<Vec<u8>>>>,
+    }
+
+    impl Write for SlowDisk {
+        fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+            let (open, cv) = &*self.gate;
+            let mut g = open.lock().unwrap();
+            while !*g {
+                g = cv.wait(g).unwrap();
+            }
+            self.bytes.lock().unwrap().write(buf)
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl Seek for SlowDisk {
+        fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+            self.bytes.lock().unwrap().seek(pos)
+        }
+    }
+
+    /// With the disk stuck, pushes never wait: what does not fit is dropped and counted; once the
+    /// disk is back, everything queued is written and the file reads back complete.
+    #[test]
+    fn a_slow_disk_drops_and_counts_and_never_blocks() {
+        let disk = SlowDisk { gate: Arc::new((std::sync::Mutex::new(true), std::sync::Condvar::new())), bytes: Default::default() };
+        // A small BufWriter so that the writer thread reaches the stuck disk at the first message;
+        // the file's header goes out before the disk sticks.
+        let recording = Recording::new(std::io::BufWriter::with_capacity(16, disk.clone())).unwrap();
+        *disk.gate.0.lock().unwrap() = false;
+        let spool = Spool::new(recording, 8, Duration::from_secs(3600));
+        let topic = Arc::new(run_topic("/clock").unwrap());
+        let tx = spool.sender();
+        let t0 = Instant::now();
+        let pushed: Vec<bool> =
+            (0..100u64).map(|i| tx.push(&topic, i, mavteam_convert::record::cdr(&mavteam_msgs::rosgraph_msgs::Clock::default()).unwrap())).collect();
+        assert!(t0.elapsed() < Duration::from_secs(5), "pushing waited for the disk");
+        let kept = pushed.iter().filter(|k| **k).count() as u64;
+        assert_eq!(spool.dropped(), 100 - kept);
+        assert!((8..=10).contains(&kept), "a queue of 8 (+1 being written) keeps {kept}");
+        {
+            let (open, cv) = &*disk.gate;
+            *open.lock().unwrap() = true;
+            cv.notify_all();
+        }
+        assert_eq!(spool.finish().unwrap(), kept, "finished while a sender is still alive, as reader tasks are");
+        assert!(!tx.push(&topic, 0, Vec::new()), "nothing is taken after the end");
+        let bytes = disk.bytes.lock().unwrap().get_ref().clone();
+        let read: Vec<_> = mcap::MessageStream::new(&bytes).unwrap().collect::<Result<_, _>>().unwrap();
+        assert_eq!(read.len() as u64, kept);
+        assert!(read.iter().all(|m| m.channel.topic == "/clock"));
+    }
+}
