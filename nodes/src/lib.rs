@@ -5,6 +5,7 @@
 //! - [`convert`]: core <-> messages, REP 103 frames.
 //! - [`sim`], [`tracker`], [`controller`]: the three nodes; each binary's `main()` only sets up I/O.
 
+pub mod bridge;
 pub mod controller;
 pub use mavteam_convert as convert;
 pub mod gate;

@@ -710,6 +710,7 @@ mod tests {
             ("target_tracker.yaml", crate::tracker::spec(), "/"),
             ("mav_controller.yaml", crate::controller::spec(), "/mav_3"),
             ("mav_recorder.yaml", crate::recorder::spec(), "/"),
+            ("mav_bridge.yaml", crate::bridge::spec(), "/"),
         ] {
             let path = params.join(file);
             let values = params_from_file(&path, ns, spec.name).unwrap_or_else(|e| panic!("{e}"));

@@ -60,12 +60,14 @@ class Processes:
         self.children.append((tag, p))
         return p
 
-    def team(self, team_size, genome=DEFAULT_GENOME, *sim_args, controllers=None):
-        """Sim, tracker and one controller per MAV (or only those in `controllers`)."""
-        self.start("mav_sim", "mav_sim", "-p", f"team_size:={team_size}", *sim_args)
+    def team(self, team_size, genome=DEFAULT_GENOME, *sim_args, controllers=None, settings=None):
+        """Sim, tracker and one controller per MAV (or only those in `controllers`); `settings`: a
+        settings file for the sim and every controller."""
+        shared = ("-p", f"settings_file:={settings}") if settings else ()
+        self.start("mav_sim", "mav_sim", "-p", f"team_size:={team_size}", *shared, *sim_args)
         self.start("target_tracker", "target_tracker")
         for i in range(team_size) if controllers is None else controllers:
-            self.start(f"mav_{i}", "mav_controller", "-r", f"__ns:=/mav_{i}", "-p", f"genome_file:={genome}")
+            self.start(f"mav_{i}", "mav_controller", "-r", f"__ns:=/mav_{i}", "-p", f"genome_file:={genome}", *shared)
 
     def log(self, tag):
         return (self.tmp / f"{tag}.log").read_text()

@@ -105,6 +105,10 @@ struct RunArgs {
     /// (`mav_recorder`; rosbag2, Foxglove and the `mcap`/`rosbags` readers open it).
     #[arg(long)]
     record: Option<PathBuf>,
+    /// Serve the run live to the Foxglove app at HOST:PORT (`mav_bridge`: the Foxglove WebSocket
+    /// protocol, sim time; open ws://HOST:PORT in the app, layout in params/foxglove/).
+    #[arg(long, value_name = "HOST:PORT")]
+    foxglove: Option<String>,
     /// One `mav_controller` process per MAV, or every controller in one `controller_container`
     /// (the same nodes, topics and results); auto: a container above 8 MAVs.
     #[arg(long, value_enum, default_value_t = Controllers::Auto)]
@@ -124,6 +128,7 @@ impl Default for RunArgs {
             params_file: None,
             verbose: false,
             record: None,
+            foxglove: None,
             controllers: Controllers::Auto,
         }
     }
@@ -185,8 +190,9 @@ impl Drop for Proc {
     }
 }
 
-/// The recorder's name among the children.
+/// The recorder's and the live view's names among the children.
 const RECORDER: &str = "mav_recorder";
+const BRIDGE: &str = "mav_bridge";
 
 enum Event {
     /// The recorder has its readers.
@@ -232,10 +238,15 @@ fn spawn(name: &str, program: &Path, args: &[String], verbose: bool, events: mps
         }
     });
     let tag = name.to_string();
-    let is_recorder = name == RECORDER;
+    // The recorder and the bridge say when their readers exist; the run starts after that.
+    let ready = match name {
+        RECORDER => Some(mavteam_nodes::recorder::READY),
+        BRIDGE => Some(mavteam_nodes::bridge::READY),
+        _ => None,
+    };
     std::thread::spawn(move || {
         for line in BufReader::new(stderr).lines().map_while(Result::ok) {
-            if is_recorder && line.contains(mavteam_nodes::recorder::READY) {
+            if ready.is_some_and(|r| line.contains(r)) {
                 let _ = events.send(Event::Ready);
             }
             if verbose || is_warning_or_worse(&line) {
@@ -244,6 +255,23 @@ fn spawn(name: &str, program: &Path, args: &[String], verbose: bool, events: mps
         }
     });
     Ok(Proc { name: name.to_string(), child })
+}
+
+/// Starts the recorder or the live view and waits (up to 20 s) until it says its readers exist.
+fn start_observer(name: &str, args: &[String], verbose: bool, tx: &mpsc::Sender<Event>, rx: &mpsc::Receiver<Event>) -> Result<Proc> {
+    let mut p = spawn(name, &sibling(name)?, args, verbose, tx.clone())?;
+    let started = std::time::Instant::now();
+    loop {
+        if let Ok(Event::Ready) = rx.recv_timeout(Duration::from_millis(100)) {
+            return Ok(p);
+        }
+        if let Ok(Some(status)) = p.child.try_wait() {
+            bail!("{name} ended ({status}) before it was ready");
+        }
+        if started.elapsed() > Duration::from_secs(20) {
+            bail!("{name} was not ready within 20 s");
+        }
+    }
 }
 
 /// A started team: its processes and the channel of their events.
@@ -285,33 +313,30 @@ fn launch(a: &RunArgs) -> Result<Suite> {
         v
     };
     let mut procs = Vec::new();
+    // The recorder and the live view first, each with a reader on every topic of the run, so that
+    // they miss nothing; the sim waits for their readers.
+    let observed: Vec<String> =
+        mavteam_nodes::convert::topics::run_topics(team_size, publish_sonar).into_iter().map(|t| t.name).chain(["/rosout".to_string()]).collect();
+    let observed = format!("topics:={}", observed.join(","));
+    let mut observers = 0;
     if let Some(file) = &a.record {
-        // The recorder first, with a reader on every topic of the run, so that it misses nothing.
-        let topics: Vec<String> =
-            mavteam_nodes::convert::topics::run_topics(team_size, publish_sonar).into_iter().map(|t| t.name).chain(["/rosout".to_string()]).collect();
         let args = vec![
             "--ros-args".into(),
             "-p".into(),
             format!("output:={}", file.display()),
             "-p".into(),
-            format!("topics:={}", topics.join(",")),
+            observed.clone(),
             "-p".into(),
             "use_sim_time:=true".into(),
         ];
-        let mut recorder = spawn(RECORDER, &sibling(RECORDER)?, &with_args(args), a.verbose, tx.clone())?;
-        let started = std::time::Instant::now();
-        loop {
-            if let Ok(Event::Ready) = rx.recv_timeout(Duration::from_millis(100)) {
-                break;
-            }
-            if let Ok(Some(status)) = recorder.child.try_wait() {
-                bail!("--record {}: {RECORDER} ended ({status}) before it was ready", file.display());
-            }
-            if started.elapsed() > Duration::from_secs(20) {
-                bail!("--record {}: {RECORDER} was not ready within 20 s", file.display());
-            }
-        }
-        procs.push(recorder);
+        procs.push(start_observer(RECORDER, &with_args(args), a.verbose, &tx, &rx).with_context(|| format!("--record {}", file.display()))?);
+        observers += 1;
+    }
+    if let Some(address) = &a.foxglove {
+        let args =
+            vec!["--ros-args".into(), "-p".into(), format!("address:={address}"), "-p".into(), observed.clone(), "-p".into(), "use_sim_time:=true".into()];
+        procs.push(start_observer(BRIDGE, &with_args(args), a.verbose, &tx, &rx).with_context(|| format!("--foxglove {address}"))?);
+        observers += 1;
     }
     procs.push(spawn(
         "mav_sim",
@@ -331,7 +356,7 @@ fn launch(a: &RunArgs) -> Result<Suite> {
             "-p".into(),
             format!("mode:={mode}"),
             "-p".into(),
-            format!("wait_for_readers:={}", u8::from(a.record.is_some())),
+            format!("wait_for_readers:={observers}"),
         ]),
         a.verbose,
         tx.clone(),
