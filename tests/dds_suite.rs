@@ -478,7 +478,18 @@ fn stop_and_continue_of_any_node_leaves_the_team_whole() {
     assert!(threads.iter().all(|t| t.len() == 2), "each node has its two DDS threads: {threads:?}");
     for pause in [Duration::from_millis(50), Duration::from_secs(3)] {
         for tag in ["mav_sim", "target_tracker", "mav_1"] {
+            let back = |procs: &Procs| ["mav_0", "mav_1"].map(|m| procs.log(m).matches("target broadcasts are back").count());
+            let before = back(&procs);
             pause_process(procs.pid(tag), pause);
+            if tag == "target_tracker" && pause > Duration::from_secs(1) {
+                // The controllers flew on the last fix meanwhile (the sim raced on), and the tracker
+                // catches up on a backlog of states: exact episodes start once both see it back.
+                let deadline = Instant::now() + Duration::from_secs(30);
+                while back(&procs).iter().zip(before).any(|(now, then)| *now == then) {
+                    assert!(Instant::now() < deadline, "the controllers never saw the tracker back: {}", procs.logs());
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+            }
             // Skip what was delivered by now and the episode in flight; the next two must be exact.
             let mut last = results.next(Duration::from_secs(60), &format!("an episode after {tag} was paused for {pause:?}")).episode;
             while let Some(r) = results.try_next(Duration::from_millis(100)) {
@@ -642,6 +653,8 @@ fn help_never_touches_the_network() {
         ("mav_controller", "genome_file", &[]),
         ("target_tracker", "noise_std_gu", &[]),
         ("controller_container", "--mavs", &["--mavs", "0-1"]),
+        ("mav_recorder", "flush_every_s", &[]),
+        ("mav_bridge", "address", &[]),
     ] {
         let run = |args: &[&str]| command(&bin(binary), 139).env("ROS_DOMAIN_ID", "not-a-number").args(args).output().unwrap();
         let help = run(&["--help"]);
@@ -973,10 +986,13 @@ fn controllers_in_a_container_are_nodes_of_their_own() {
     assert_eq!(lines[0], offline_json(&default_genome(), 4, 11));
 }
 
+/// A recording's messages by topic: (log time, payload) in file order.
+type ByTopic = std::collections::BTreeMap<String, Vec<(u64, Vec<u8>)>>;
+
 /// Every message of an MCAP file by topic, as (log time, payload), in file order; with the error that
 /// ended the read, if the file is cut short.
-fn mcap_messages(bytes: &[u8]) -> (std::collections::BTreeMap<String, Vec<(u64, Vec<u8>)>>, Option<String>) {
-    let mut out: std::collections::BTreeMap<String, Vec<(u64, Vec<u8>)>> = Default::default();
+fn mcap_messages(bytes: &[u8]) -> (ByTopic, Option<String>) {
+    let mut out = ByTopic::default();
     let stream = match mcap::MessageStream::new(bytes) {
         Ok(s) => s,
         Err(e) => return (out, Some(e.to_string())),

@@ -35,9 +35,10 @@ pub enum Message {
         k: usize,
         msg: Range,
     },
+    /// Boxed: an odometry message is four times the size of any other.
     Odom {
         mav: usize,
-        msg: Odometry,
+        msg: Box<Odometry>,
     },
     Battery {
         mav: usize,
@@ -108,7 +109,7 @@ impl Message {
             Target(m) | Fix(m) => cdr(m),
             TargetState(m) => cdr(m),
             Range { msg, .. } => cdr(msg),
-            Odom { msg, .. } => cdr(msg),
+            Odom { msg, .. } => cdr(msg.as_ref()),
             Battery { msg, .. } => cdr(msg),
             Status { msg, .. } => cdr(msg),
             Episode(m) => cdr(m),
@@ -196,7 +197,7 @@ impl StateOf<'_> {
                 out(Message::Range { mav: i, k, msg });
             }
         }
-        out(Message::Odom { mav: i, msg: crate::odometry(w, i, self.stamp, self.step_period_s, self.last_commands[i].as_ref()) });
+        out(Message::Odom { mav: i, msg: Box::new(crate::odometry(w, i, self.stamp, self.step_period_s, self.last_commands[i].as_ref())) });
         out(Message::Battery { mav: i, msg: crate::battery(w, i, self.stamp) });
         out(Message::Status { mav: i, msg: crate::status(w, i, self.episode, self.stamp) });
     }

@@ -368,3 +368,29 @@ fn absurd_sizes_and_ranges_are_refused_with_the_field() {
     }
     assert!(!t.0.join("run").exists(), "nothing written for a refused config");
 }
+
+/// `episode --mcap --episodes N` flies the seeds a `mavteam run --episodes N` flies (one JSON line
+/// each, the same lines as N single episodes) and writes them as one MCAP recording; bad uses are
+/// refused with the flag named.
+#[test]
+fn episode_exports_a_run_as_mcap() {
+    let t = TempDir::new("episode-mcap");
+    let g = repo().join("params/genomes/default.genome.json");
+    let file = t.0.join("run.mcap");
+    let out = run_ok(bin().args(["episode", "--seed", "7", "--episodes", "2", "--genome"]).arg(&g).arg("--mcap").arg(&file));
+    let lines: Vec<String> = String::from_utf8(out.stdout).unwrap().lines().map(str::to_string).collect();
+    for (k, seed) in ["7", "8"].iter().enumerate() {
+        let single = run_ok(bin().args(["episode", "--seed", seed, "--genome"]).arg(&g));
+        assert_eq!(String::from_utf8(single.stdout).unwrap().trim_end(), lines[k]);
+    }
+    let bytes = fs::read(&file).unwrap();
+    assert_eq!(&bytes[..8], b"\x89MCAP0\r\n", "an MCAP file");
+    let text = String::from_utf8_lossy(&bytes);
+    for needle in ["ros2", "ros2msg", "nav_msgs/msg/Odometry", "MSG: geometry_msgs/Pose", "offered_qos_profiles", "/sim/episode"] {
+        assert!(text.contains(needle), "{needle} in the file");
+    }
+    let bad = bin().args(["episode", "--seed", "1", "--episodes", "2", "--genome"]).arg(&g).arg("--plot").arg(t.0.join("e.png")).output().unwrap();
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--episodes 1"), "{}", String::from_utf8_lossy(&bad.stderr));
+    let nowhere = bin().args(["episode", "--seed", "1", "--genome"]).arg(&g).arg("--mcap").arg("/nonexistent-dir/x.mcap").output().unwrap();
+    assert!(!nowhere.status.success() && String::from_utf8_lossy(&nowhere.stderr).contains("/nonexistent-dir/x.mcap"));
+}

@@ -49,8 +49,11 @@ pub fn parse_address(s: &str) -> Result<(String, u16), String> {
 /// does.
 #[derive(Default)]
 struct Latched {
-    topics: std::sync::Mutex<std::collections::HashMap<foxglove::ChannelId, (Arc<foxglove::RawChannel>, usize, std::collections::VecDeque<(Vec<u8>, u64)>)>>,
+    topics: std::sync::Mutex<std::collections::HashMap<foxglove::ChannelId, Kept>>,
 }
+
+/// A latched topic's channel, its depth and its last samples (payload, log time).
+type Kept = (Arc<foxglove::RawChannel>, usize, std::collections::VecDeque<(Vec<u8>, u64)>);
 
 impl Latched {
     fn register(&self, channel: &Arc<foxglove::RawChannel>, depth: usize) {
@@ -97,21 +100,12 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         .with_context(|| format!("parameter address: serving on {host}:{port}"))?;
     let server = Arc::new(server);
     let mut plan = Plan::new(selection);
-    let first = plan.initial();
-    let n = first.len();
-    for topic in first {
-        serve(&mut node, &executor, &server, &latched, topic)?;
-    }
+    let open = |node: &mut RosNode, topic| serve(node, &executor, &server, &latched, topic);
+    let n = plan.open_new(&mut node, true, open)?;
     node.logger.info(&format!("{READY}ws://{host}:{} ({n} topics so far)", server.port()));
     loop {
         smol::Timer::after(Duration::from_millis(100)).await;
-        let (new, notes) = plan.on_discovered(&node.discovered_topics());
-        for note in notes {
-            node.logger.warn(&note);
-        }
-        for topic in new {
-            serve(&mut node, &executor, &server, &latched, topic)?;
-        }
+        plan.open_new(&mut node, false, open)?;
     }
 }
 

@@ -119,6 +119,23 @@ impl Plan {
         (read, notes)
     }
 
+    /// One look at DDS discovery: opens (with `open`) every topic to read from now on, logs the
+    /// notes, and says how many it opened. With `first`, the listed run topics too.
+    pub fn open_new(&mut self, node: &mut RosNode, first: bool, mut open: impl FnMut(&mut RosNode, TopicInfo) -> Result<()>) -> Result<usize> {
+        // The listed run topics first: discovery then skips them.
+        let mut new = if first { self.initial() } else { Vec::new() };
+        let (discovered, notes) = self.on_discovered(&node.discovered_topics());
+        new.extend(discovered);
+        for note in notes {
+            node.logger.warn(&note);
+        }
+        let n = new.len();
+        for topic in new {
+            open(node, topic)?;
+        }
+        Ok(n)
+    }
+
     /// Listed topics not read yet (not discovered, or without a definition).
     pub fn missing(&self) -> Vec<String> {
         match &self.selection {
@@ -283,11 +300,8 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
     let recording = Recording::create(&params.output).with_context(|| "parameter output".to_string())?;
     let spool = Spool::new(recording, params.queue, params.flush_every);
     let mut plan = Plan::new(params.selection.clone());
-    let first = plan.initial();
-    let reading = first.len();
-    for topic in first {
-        read_into(&mut node, &executor, &spool, topic)?;
-    }
+    let open = |node: &mut RosNode, topic| read_into(node, &executor, &spool, topic);
+    let reading = plan.open_new(&mut node, true, open)?;
     node.logger.info(&format!("{READY}{} ({} topics so far)", params.output.display(), reading));
     let mut reported_drops = 0;
     let mut last_report = Instant::now();
@@ -295,13 +309,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
     let started = Instant::now();
     loop {
         smol::Timer::after(Duration::from_millis(100)).await;
-        let (new, notes) = plan.on_discovered(&node.discovered_topics());
-        for note in notes {
-            node.logger.warn(&note);
-        }
-        for topic in new {
-            read_into(&mut node, &executor, &spool, topic)?;
-        }
+        plan.open_new(&mut node, false, open)?;
         if !warned_missing && started.elapsed() > Duration::from_secs(10) {
             let missing = plan.missing();
             if !missing.is_empty() {

@@ -238,7 +238,7 @@ impl Io {
                 Some(p) => p.publish(msg).map_err(|e| format!("{e:?}")),
                 None => Err("sonar ranges are off (publish_sonar: false)".into()),
             },
-            Message::Odom { mav, msg } => self.mavs[mav].odom.publish(msg).map_err(|e| format!("{e:?}")),
+            Message::Odom { mav, msg } => self.mavs[mav].odom.publish(*msg).map_err(|e| format!("{e:?}")),
             Message::Battery { mav, msg } => self.mavs[mav].battery.publish(msg).map_err(|e| format!("{e:?}")),
             Message::Status { mav, msg } => self.mavs[mav].status.publish(msg).map_err(|e| format!("{e:?}")),
             Message::Command { .. } | Message::Fix(_) => Err("not a topic of the sim's".into()),

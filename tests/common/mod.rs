@@ -41,6 +41,7 @@ pub fn bin(name: &str) -> PathBuf {
         "mavteam" => env!("CARGO_BIN_EXE_mavteam"),
         "controller_container" => env!("CARGO_BIN_EXE_controller_container"),
         "mav_recorder" => env!("CARGO_BIN_EXE_mav_recorder"),
+        "mav_bridge" => env!("CARGO_BIN_EXE_mav_bridge"),
         other => panic!("unknown binary {other}"),
     };
     PathBuf::from(p)
