@@ -1043,9 +1043,8 @@ fn a_lockstep_recording_equals_the_offline_export() {
         let (offline, only_live) = (set(messages), recorded.difference(&set(messages)).count());
         let only_offline = offline.difference(&recorded).count();
         assert_eq!(only_offline, 0, "{topic}: {only_offline} of {} offline payloads not recorded", offline.len());
-        // The sim re-sends a state to late controllers: repeats, never other payloads. Controllers
-        // also answer the final state of an episode (stale): commands beyond the offline ones.
-        assert!(only_live == 0 || topic.ends_with("/cmd") && only_live <= 2, "{topic}: {only_live} recorded payloads not offline");
+        // The sim re-sends a state to late controllers: repeats, never other payloads.
+        assert_eq!(only_live, 0, "{topic}: {only_live} recorded payloads not offline");
     }
     let odometry = &offline["/mav_0/odom"];
     assert_eq!(odometry.len(), 124 + 180, "one odometry per state, the end state included");

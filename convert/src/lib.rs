@@ -135,6 +135,12 @@ pub fn command(c: &Command, stamp: Time, frame: &str, inputs_stale: bool) -> Mav
     MavCommand { header: header(stamp, frame), yaw: c.yaw, pitch: c.pitch, roll: c.roll, detonate: c.detonate, inputs_stale }
 }
 
+/// Whether an odometry message is of a MAV still flying: every flying MAV moves forward at the
+/// model's constant speed, an ended one not at all ([`odometry`]'s twist).
+pub fn flying(odom: &Odometry) -> bool {
+    odom.twist.twist.linear.x > 0.0
+}
+
 /// Battery of MAV `i`: energy as charge (FU in place of Ah) and percentage (0..1).
 pub fn battery(world: &World, i: usize, stamp: Time) -> BatteryState {
     let m = &world.mavs[i];
@@ -424,6 +430,14 @@ mod tests {
         assert_eq!(q, world.mavs[2].attitude);
         assert_eq!(o.child_frame_id, "mav_2/base_link");
         assert_eq!(o.twist.twist.linear.x, 150.0);
+    }
+
+    #[test]
+    fn odometry_says_whether_its_mav_flies() {
+        let mut world = World::from_seed(&ScenarioSettings::default(), 9);
+        assert!(flying(&odometry(&world, 1, Time::default(), 0.02, None)));
+        world.mavs[1].cause = Some(Cause::Crashed);
+        assert!(!flying(&odometry(&world, 1, Time::default(), 0.02, None)));
     }
 
     #[test]

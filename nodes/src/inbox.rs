@@ -8,6 +8,10 @@
 //! newer step arriving while it waits, keeps that deadline), then is answered with the latest of
 //! everything, flagged stale.
 //!
+//! The odometry of a MAV that has ended (no forward speed: [`crate::convert::flying`]) is not
+//! answered: the sim reads no command for it and publishes no sonar ranges for it, so a wait could
+//! only time out.
+//!
 //! Two rules keep a controller useful when its peers fail:
 //! - *A silent tracker*: once a step has timed out waiting for the target, later steps do not wait
 //!   for it again; they are answered at once with the last fix (flagged stale) until the next
@@ -120,6 +124,9 @@ impl Inbox {
 
     /// An odometry message arrived at `now`.
     pub fn on_odom(&mut self, odom: Odometry, now: Instant, timeout: Duration, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
+        if !crate::convert::flying(&odom) {
+            return None;
+        }
         let stamp = odom.header.stamp;
         match self.newest_odom {
             Some(newest) if stamp < newest => {
@@ -211,8 +218,11 @@ mod tests {
     fn t(sec: i32) -> Time {
         Time { sec, nanosec: 0 }
     }
+    /// The odometry of a flying MAV at `sec`.
     fn odom(sec: i32) -> Odometry {
-        Odometry { header: Header { stamp: t(sec), frame_id: "map".into() }, ..Default::default() }
+        let mut o = Odometry { header: Header { stamp: t(sec), frame_id: "map".into() }, ..Default::default() };
+        o.twist.twist.linear.x = 150.0;
+        o
     }
     fn target(sec: i32) -> PointStamped {
         PointStamped { header: Header { stamp: t(sec), frame_id: "map".into() }, ..Default::default() }
@@ -221,6 +231,29 @@ mod tests {
         Range { header: Header { stamp: t(sec), frame_id: String::new() }, range: r, ..Default::default() }
     }
     const TIMEOUT: Duration = Duration::from_millis(500);
+
+    /// An ended MAV's odometry (the sim's final state of an episode) is neither answered nor waited
+    /// for, and leaves a flying step's wait as it was.
+    #[test]
+    fn an_ended_mav_is_not_answered() {
+        let mut inbox = Inbox::default();
+        let now = Instant::now();
+        inbox.on_target(target(1), true, true);
+        assert!(inbox.on_odom(odom(1), now, TIMEOUT, true, true).is_none(), "waits for its sonars");
+        let mut ended = odom(2);
+        ended.twist.twist.linear.x = 0.0;
+        assert!(inbox.on_odom(ended.clone(), now, TIMEOUT, true, true).is_none());
+        assert_eq!(inbox.waiting_stamp(), Some(t(1)), "the flying step still waits, with its deadline");
+        inbox.on_deadline(now + TIMEOUT).expect("step 1 answered stale at its deadline");
+        assert!(inbox.on_odom(ended, now, TIMEOUT, true, true).is_none());
+        assert_eq!(inbox.deadline(), None, "nothing waits for an ended MAV");
+        let mut plain = Inbox::default();
+        plain.on_target(target(5), true, false);
+        let mut ended = odom(5);
+        ended.twist.twist.linear.x = 0.0;
+        assert!(plain.on_odom(ended, now, TIMEOUT, true, false).is_none(), "not answered even with every input there");
+        assert!(plain.on_odom(odom(5), now, TIMEOUT, true, false).is_some());
+    }
 
     #[test]
     fn a_jordan_genome_waits_for_the_status_of_its_step() {
