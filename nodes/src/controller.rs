@@ -231,7 +231,10 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                         node.logger.warn(&format!("{}: non-finite pose dropped", node.topic_name("odom")));
                     } else {
                         if inbox.target().is_none() && !warned_no_target {
-                            node.logger.warn("odometry arrived before any target broadcast; not answering until one arrives");
+                            // Usual at start-up (the tracker answers the sim's first state a moment
+                            // after the sim sent it): news, not a fault. A tracker that never comes
+                            // shows as the sim's lockstep timeouts.
+                            node.logger.info("odometry arrived before any target broadcast; waiting for one");
                             warned_no_target = true;
                         }
                         ready = inbox.on_odom(odom, Instant::now(), timeout, wait_for_target, needs_sonar);
