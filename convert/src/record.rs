@@ -66,7 +66,9 @@ pub enum RecordError {
     #[error("writing the recording: {0}")]
     Mcap(#[from] mcap::McapError),
     #[error("the settings as JSON: {0}")]
-    Settings(String),
+    Settings(#[from] serde_json::Error),
+    #[error("the recording's writer thread {0}")]
+    Writer(&'static str),
     #[error("encoding a message as CDR: {0}")]
     Encode(#[from] cdr_encoding::Error),
     #[error("channel {0} is not in this recording")]

@@ -279,7 +279,7 @@ pub struct Export<W: std::io::Write + std::io::Seek> {
 impl<W: std::io::Write + std::io::Seek> Export<W> {
     /// A run of `settings` into `recording`, starting with its latched messages.
     pub fn new(mut recording: crate::record::Recording<W>, settings: &ScenarioSettings, shape: RunShape) -> Result<Self, crate::record::RecordError> {
-        let start = start_messages(settings, shape.sonar).map_err(|e| crate::record::RecordError::Settings(e.to_string()))?;
+        let start = start_messages(settings, shape.sonar)?;
         for m in &start {
             recording.put(m, 0)?;
         }
@@ -290,7 +290,7 @@ impl<W: std::io::Write + std::io::Seek> Export<W> {
     pub fn begin_episode(&mut self, episode: u32, settings: &ScenarioSettings) -> Result<(), crate::record::RecordError> {
         self.episode = episode;
         self.last_commands = vec![None; settings.team_size];
-        let m = Message::Settings(settings_message(settings).map_err(|e| crate::record::RecordError::Settings(e.to_string()))?);
+        let m = Message::Settings(settings_message(settings)?);
         self.recording.put(&m, self.stamp_ns())
     }
 

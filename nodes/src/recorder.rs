@@ -200,8 +200,8 @@ impl Spool {
             let _ = tx.send(Item::End);
         }
         match self.thread.take() {
-            Some(t) => t.join().unwrap_or_else(|_| Err(RecordError::Settings("the writer thread panicked".into()))),
-            None => Err(RecordError::Settings("the writer thread did not start".into())),
+            Some(t) => t.join().unwrap_or_else(|_| Err(RecordError::Writer("panicked"))),
+            None => Err(RecordError::Writer("did not start")),
         }
     }
 }
