@@ -14,7 +14,7 @@ fi
 echo "== python venv (.venv): rclpy, cyclonedds, pytest, colcon; then mav_team_msgs for rclpy"
 rm -rf .venv
 python3 -m venv .venv
-.venv/bin/pip install --quiet --disable-pip-version-check --no-input -r tests/interop/requirements.txt -c tests/interop/constraints.txt
+.venv/bin/pip install --no-cache-dir --quiet --disable-pip-version-check --no-input -r tests/interop/requirements.txt -c tests/interop/constraints.txt
 .venv/bin/python -c "import rclpy, cyclonedds, pytest"
 
 # The ROS wheels' exported CMake targets name the include folders of the machine that built them

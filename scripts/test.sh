@@ -6,15 +6,19 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 here=$(pwd)
+# A phase heading with the wall-clock time, so a slow CI run shows where its minutes went.
+phase() { echo "== $* [$(date +%T)]"; }
 
 if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   # Outside the namespace: everything that needs the package registries.
-  echo "== build (registries reachable here)"
+  phase "build (registries reachable here)"
   cargo fetch --locked 2>/dev/null || cargo fetch
-  cargo test --workspace --no-run --quiet
-  echo "== clippy (warnings are errors)"
+  # Tests build in the release profile, as the binaries the DDS and interop tests drive: one build
+  # of the dependency tree instead of two (time and disk on a fresh machine).
+  cargo build --workspace --release --quiet
+  cargo test --workspace --release --no-run --quiet
+  phase "clippy (warnings are errors)"
   cargo clippy --workspace --all-targets --quiet -- -D warnings
-  cargo build --workspace --release --quiet   # the interop tests drive the release binaries
   if [[ -x scripts/setup-python.sh ]]; then
     scripts/setup-python.sh
   fi
@@ -22,7 +26,7 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
     echo "scripts/test.sh: needs root for 'unshare -n' (a private loopback-only network namespace)" >&2
     exit 2
   fi
-  echo "== tests (inside a private loopback-only network namespace)"
+  phase "tests (inside a private loopback-only network namespace)"
   exec unshare --net -- env MAVTEAM_IN_NETNS=1 bash "$here/scripts/test.sh" "$@"
 fi
 
@@ -35,7 +39,8 @@ if tail -n +3 /proc/self/net/dev | cut -d: -f1 | tr -d " " | grep -vx lo | grep 
   exit 2
 fi
 [[ "${1:-}" == "--" ]] && shift
-# The shipped-genome re-derivations run the release mav-evolve built above (same code, faster).
-MAVTEAM_BIN_DIR="$here/target/release" cargo test --workspace --offline "$@"
-echo "== interop tests against real rclpy and Cyclone DDS (pytest)"
+# The DDS tests and the shipped-genome re-derivations run the release binaries built above.
+MAVTEAM_BIN_DIR="$here/target/release" cargo test --workspace --release --offline "$@"
+phase "interop tests against real rclpy and Cyclone DDS (pytest)"
 MAVTEAM_BIN_DIR="$here/target/release" .venv/bin/python -m pytest -q -p no:cacheprovider tests/interop
+phase "done"

@@ -12,8 +12,7 @@ use mavteam_core::{run_episode, GenomeFile, ScenarioSettings};
 use mavteam_msgs::mav_team_msgs::{EpisodeResult, GenomeInfo, MavCommand, MavStatus};
 use mavteam_msgs::rosgraph_msgs::Clock;
 use mavteam_nodes::convert::outcome_of;
-use mavteam_nodes::ros::qos_latched;
-use ros2_client::ParameterValue;
+use mavteam_nodes::ros::{qos_latched, ParamValue};
 
 fn offline_json(genome: &std::path::Path, team_size: usize, seed: u64) -> String {
     offline_json_in(&ScenarioSettings::default(), genome, team_size, seed)
@@ -173,12 +172,12 @@ fn genome_swap_through_the_parameter_service() {
     assert!(info.genome_file.ends_with("yaw.genome.json"));
     cmds.until(Duration::from_secs(30), "a command with yaw = +1", |c| c.yaw == 1.0 && c.pitch == 0.0);
 
-    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParameterValue::String(pitch.display().to_string()));
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParamValue::String(pitch.display().to_string()));
     assert!(ok, "a good genome is accepted: {reason}");
     cmds.until(Duration::from_secs(10), "commands of the new genome (pitch = +1)", |c| c.pitch == 1.0 && c.yaw == 0.0);
     genome_info.until(Duration::from_secs(10), "genome info naming pitch.genome.json", |g| g.genome_file.ends_with("pitch.genome.json"));
 
-    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParameterValue::String(bad.display().to_string()));
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParamValue::String(bad.display().to_string()));
     assert!(!ok, "a bad genome is refused");
     assert!(reason.contains("bad.genome.json") && reason.contains("genes: expected 29"), "the reason names file and field: {reason}");
     // The old genome keeps flying.
@@ -191,22 +190,22 @@ fn genome_swap_through_the_parameter_service() {
     // A refusal quoting a 70 kB architecture name is cut short, and the service still answers.
     let huge = dir.0.join("huge.genome.json");
     std::fs::write(&huge, std::fs::read_to_string(&pitch).unwrap().replace("paper3d-8in-4out", &"x".repeat(70_000))).unwrap();
-    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParameterValue::String(huge.display().to_string()));
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParamValue::String(huge.display().to_string()));
     assert!(!ok && reason.contains("huge.genome.json") && reason.contains("more bytes") && reason.len() <= 1100, "{} bytes: {}", reason.len(), &reason[..200]);
     // A FIFO is refused at once (reading one would block the node).
     let fifo = dir.0.join("fifo.genome.json");
     let c_path = std::ffi::CString::new(fifo.display().to_string()).unwrap();
     assert_eq!(unsafe { libc::mkfifo(c_path.as_ptr(), 0o600) }, 0);
-    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParameterValue::String(fifo.display().to_string()));
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParamValue::String(fifo.display().to_string()));
     assert!(!ok && reason.contains("not a regular file"), "{reason}");
-    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParameterValue::String(yaw.display().to_string()));
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParamValue::String(yaw.display().to_string()));
     assert!(ok, "the service still works: {reason}");
     cmds.until(Duration::from_secs(10), "commands of the yaw genome again", |c| c.yaw == 1.0 && c.pitch == 0.0);
     assert!(procs.log("mav_0").len() < 100_000, "the log does not echo the 70 kB name");
 
-    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "mav_id", ParameterValue::Integer(3));
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "mav_id", ParamValue::Integer(3));
     assert!(!ok && reason.contains("start-up"), "{reason}");
-    let (ok, reason) = peer.set_parameter("/mav_sim", "seed", ParameterValue::Integer(3));
+    let (ok, reason) = peer.set_parameter("/mav_sim", "seed", ParamValue::Integer(3));
     assert!(!ok && reason.contains("start-up"), "{reason}");
 }
 
@@ -324,7 +323,7 @@ fn use_sim_time_follows_a_rosgraph_clock() {
     let mut n = 0;
     loop {
         clock.publish(Clock { clock: stamp }).unwrap();
-        let (ok, _) = peer.set_parameter("/target_tracker", "noise_std_gu", ParameterValue::Double(0.1 * (n % 5) as f64 + 0.1));
+        let (ok, _) = peer.set_parameter("/target_tracker", "noise_std_gu", ParamValue::Double(0.1 * (n % 5) as f64 + 0.1));
         assert!(ok);
         n += 1;
         if let Some(log) = rosout.try_next(Duration::from_millis(300)) {
@@ -334,7 +333,7 @@ fn use_sim_time_follows_a_rosgraph_clock() {
         }
         assert!(Instant::now() < deadline, "no rosout line of /target_tracker stamped with the published /clock");
     }
-    let (ok, reason) = peer.set_parameter("/target_tracker", "dropout_probability", ParameterValue::Double(2.0));
+    let (ok, reason) = peer.set_parameter("/target_tracker", "dropout_probability", ParamValue::Double(2.0));
     assert!(!ok && reason.contains("dropout_probability"), "{reason}");
 }
 
@@ -969,7 +968,7 @@ fn controllers_in_a_container_are_nodes_of_their_own() {
         assert!(g.genome_file.ends_with("yaw.genome.json"), "mav_{i}: {}", g.genome_file);
         cmds[i].until(Duration::from_secs(30), "a command with yaw = +1", |c| c.yaw == 1.0 && c.pitch == 0.0);
     }
-    let (ok, reason) = peer.set_parameter("/mav_1/mav_controller", "genome_file", ParameterValue::String(pitch.display().to_string()));
+    let (ok, reason) = peer.set_parameter("/mav_1/mav_controller", "genome_file", ParamValue::String(pitch.display().to_string()));
     assert!(ok, "{reason}");
     cmds[1].until(Duration::from_secs(10), "mav_1 flies the new genome", |c| c.pitch == 1.0 && c.yaw == 0.0);
     infos[1].until(Duration::from_secs(10), "mav_1's genome info names pitch.genome.json", |g| g.genome_file.ends_with("pitch.genome.json"));
@@ -978,7 +977,7 @@ fn controllers_in_a_container_are_nodes_of_their_own() {
         assert!(c.yaw == 1.0 && c.pitch == 0.0, "mav_0 keeps its genome: {c:?}");
     }
     assert!(infos[0].try_next(Duration::from_millis(300)).is_none(), "no new genome info for mav_0");
-    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "mav_id", ParameterValue::Integer(3));
+    let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "mav_id", ParamValue::Integer(3));
     assert!(!ok && reason.contains("start-up"), "each member refuses as a process would: {reason}");
     drop(procs);
     let lines = launcher_lines(153, &["--team-size", "4", "--episodes", "2", "--seed", "11", "--controllers", "container"]);

@@ -133,11 +133,19 @@ pub fn next_population(config: &EvolutionConfig, replication: u32, generation: u
     next
 }
 
-/// One row of stats.csv (the paper's Figs. 4-8 per generation).
+/// One row of stats.csv: a generation of one replication and its figures.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GenerationStats {
     pub replication: u32,
     pub generation: u32,
+    #[serde(flatten)]
+    pub figures: Figures,
+}
+
+/// What stats.csv (per replication) and summary.csv (the mean over replications) say of a
+/// generation: the paper's Figs. 4-8. The field names are the CSV columns.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Figures {
     pub fitness_max: f64,
     pub fitness_mean: f64,
     pub fitness_min: f64,
@@ -152,43 +160,68 @@ pub struct GenerationStats {
     /// Share of the tests of the best-fitness team that succeeded, %.
     pub success_pct_best: f64,
     /// Hits on the target per test of the average team (a robust or cooperative target needs
-    /// several before it is neutralised).
+    /// several before it is neutralised). Tables written before the four tasks lack it: 0.
+    #[serde(default)]
     pub hits: f64,
     /// Fig. 8: MAVs per test of the average team ending each way.
     pub detonated: f64,
     pub exited: f64,
     pub out_of_energy: f64,
     pub collided: f64,
+    /// Into a building. Tables written before the urban world lack it: 0.
+    #[serde(default)]
     pub crashed: f64,
     pub survived: f64,
-    /// MAV-steps simulated in this generation.
-    pub mav_steps: u64,
-    /// Wall-clock seconds of the generation (0 with --no-timing; the only non-deterministic column).
+    /// MAV-steps simulated in this generation (a count; a mean in summary.csv).
+    pub mav_steps: f64,
+    /// Wall-clock seconds of the generation, to the millisecond (0 with --no-timing; the only
+    /// non-deterministic column).
     pub wall_s: f64,
 }
 
-/// Column order of stats.csv and summary.csv.
-pub const STATS_COLUMNS: [&str; 19] = [
-    "replication",
-    "generation",
-    "fitness_max",
-    "fitness_mean",
-    "fitness_min",
-    "distance_mean",
-    "distance_min",
-    "energy_mean",
-    "success_pct_mean",
-    "success_pct_best",
-    "hits",
-    "detonated",
-    "exited",
-    "out_of_energy",
-    "collided",
-    "crashed",
-    "survived",
-    "mav_steps",
-    "wall_s",
-];
+impl Figures {
+    /// Every figure, in field order (for arithmetic over all of them: summary.csv's means).
+    pub fn each_mut(&mut self) -> [&mut f64; 17] {
+        let Figures {
+            fitness_max,
+            fitness_mean,
+            fitness_min,
+            distance_mean,
+            distance_min,
+            energy_mean,
+            success_pct_mean,
+            success_pct_best,
+            hits,
+            detonated,
+            exited,
+            out_of_energy,
+            collided,
+            crashed,
+            survived,
+            mav_steps,
+            wall_s,
+        } = self;
+        [
+            fitness_max,
+            fitness_mean,
+            fitness_min,
+            distance_mean,
+            distance_min,
+            energy_mean,
+            success_pct_mean,
+            success_pct_best,
+            hits,
+            detonated,
+            exited,
+            out_of_energy,
+            collided,
+            crashed,
+            survived,
+            mav_steps,
+            wall_s,
+        ]
+    }
+}
 
 impl GenerationStats {
     pub fn of(replication: u32, generation: u32, evaluations: &[TeamEvaluation], wall_s: f64) -> Self {
@@ -197,9 +230,7 @@ impl GenerationStats {
         let best = &evaluations[ranking(evaluations)[0]];
         let tests: f64 = evaluations.iter().map(|e| e.tests as f64).sum();
         let per_test = |c: Cause| evaluations.iter().map(|e| e.cause_count(c) as f64).sum::<f64>() / tests;
-        GenerationStats {
-            replication,
-            generation,
+        let figures = Figures {
             fitness_max: evaluations.iter().map(|e| e.fitness).fold(f64::NEG_INFINITY, f64::max),
             fitness_mean: mean(&|e| e.fitness),
             fitness_min: evaluations.iter().map(|e| e.fitness).fold(f64::INFINITY, f64::min),
@@ -215,43 +246,10 @@ impl GenerationStats {
             collided: per_test(Cause::Collided),
             crashed: per_test(Cause::Crashed),
             survived: per_test(Cause::Survived),
-            mav_steps: evaluations.iter().map(|e| e.mav_steps).sum(),
-            wall_s,
-        }
-    }
-
-    /// The numeric columns in [`STATS_COLUMNS`] order.
-    pub fn values(&self) -> [f64; STATS_COLUMNS.len()] {
-        [
-            self.replication as f64,
-            self.generation as f64,
-            self.fitness_max,
-            self.fitness_mean,
-            self.fitness_min,
-            self.distance_mean,
-            self.distance_min,
-            self.energy_mean,
-            self.success_pct_mean,
-            self.success_pct_best,
-            self.hits,
-            self.detonated,
-            self.exited,
-            self.out_of_energy,
-            self.collided,
-            self.crashed,
-            self.survived,
-            self.mav_steps as f64,
-            self.wall_s,
-        ]
-    }
-
-    pub fn csv_row(&self) -> String {
-        let v = self.values();
-        let mut fields: Vec<String> = vec![self.replication.to_string(), self.generation.to_string()];
-        fields.extend(v[2..STATS_COLUMNS.len() - 2].iter().map(|x| x.to_string()));
-        fields.push(self.mav_steps.to_string());
-        fields.push(format!("{:.3}", self.wall_s));
-        fields.join(",")
+            mav_steps: evaluations.iter().map(|e| e.mav_steps).sum::<u64>() as f64,
+            wall_s: (wall_s * 1000.0).round() / 1000.0,
+        };
+        GenerationStats { replication, generation, figures }
     }
 }
 

@@ -9,5 +9,6 @@ pub mod ga;
 pub mod picture;
 pub mod plot;
 pub mod run;
+pub mod table;
 
 pub use config::{Curriculum, EvolutionConfig, GaSettings};

@@ -7,9 +7,13 @@ use std::fs;
 use std::path::{Path, PathBuf};
 use std::sync::Once;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
 use plotters::coord::Shift;
 use plotters::prelude::*;
+
+use crate::ga::Figures;
+use crate::table::{self, SummaryRow};
+use crate::EvolutionConfig;
 
 const FONT: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
 static REGISTER_FONT: Once = Once::new();
@@ -20,44 +24,14 @@ pub(crate) fn register_font() {
     });
 }
 
-/// summary.csv as columns by name.
-pub struct Summary {
-    header: Vec<String>,
-    rows: Vec<Vec<f64>>,
-}
-
-impl Summary {
-    pub fn load(path: &Path) -> Result<Self> {
-        let text = fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-        let mut lines = text.lines();
-        let header: Vec<String> = lines.next().with_context(|| format!("{}: empty", path.display()))?.split(',').map(str::to_string).collect();
-        let rows = lines
-            .filter(|l| !l.is_empty())
-            .enumerate()
-            .map(|(i, l)| {
-                l.split(',')
-                    .map(|v| v.parse::<f64>().with_context(|| format!("{}: row {}: not a number: {v:?}", path.display(), i + 2)))
-                    .collect::<Result<Vec<f64>>>()
-            })
-            .collect::<Result<Vec<_>>>()?;
-        if rows.is_empty() {
-            bail!("{}: no rows", path.display());
-        }
-        Ok(Summary { header, rows })
-    }
-
-    pub fn column(&self, name: &str) -> Result<Vec<(f64, f64)>> {
-        let i = self.header.iter().position(|h| h == name).with_context(|| format!("summary.csv has no column {name}"))?;
-        let g = self.header.iter().position(|h| h == "generation").context("summary.csv has no column generation")?;
-        Ok(self.rows.iter().map(|r| (r[g], r[i])).collect())
-    }
-}
+/// A figure's series: its figure of a generation.
+type Series = fn(&Figures) -> f64;
 
 struct Figure<'a> {
     file: &'a str,
     title: &'a str,
     y_label: &'a str,
-    series: Vec<(&'a str, &'a str, RGBColor)>,
+    series: Vec<(&'a str, Series, RGBColor)>,
     /// A level drawn across the whole figure with its interval: (label, value, low, high).
     band: Option<(String, f64, f64, f64)>,
 }
@@ -168,11 +142,10 @@ where
 /// Write every figure for the run in `dir`; returns the files written.
 pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
     register_font();
-    let summary = Summary::load(&dir.join("summary.csv"))?;
-    let team_size = fs::read_to_string(dir.join("config.json"))
-        .ok()
-        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-        .and_then(|v| v["scenario"]["team_size"].as_u64());
+    let summary: Vec<SummaryRow> = table::read(&dir.join("summary.csv"))?;
+    // The run's config, where it has one (a summary copied alone is plotted without Fig. 10).
+    let team_size =
+        fs::read_to_string(dir.join("config.json")).ok().and_then(|t| serde_json::from_str::<EvolutionConfig>(&t).ok()).map(|c| c.scenario.team_size);
     let blue = RGBColor(31, 119, 180);
     let orange = RGBColor(255, 127, 14);
     let green = RGBColor(44, 160, 44);
@@ -184,28 +157,28 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
             file: "fig4_fitness",
             title: "Fig. 4: fitness",
             y_label: "fitness (-alpha + beta)",
-            series: vec![("mean", "fitness_mean", blue), ("max", "fitness_max", orange)],
+            series: vec![("mean", |f| f.fitness_mean, blue), ("max", |f| f.fitness_max, orange)],
             band: None,
         },
         Figure {
             file: "fig5_distance",
             title: "Fig. 5: distance of the closest detonation",
             y_label: "alpha (GU)",
-            series: vec![("population mean", "distance_mean", blue), ("best team", "distance_min", orange)],
+            series: vec![("population mean", |f| f.distance_mean, blue), ("best team", |f| f.distance_min, orange)],
             band: None,
         },
         Figure {
             file: "fig6_energy",
             title: "Fig. 6: energy retained by the closest detonating MAV",
             y_label: "beta (FU)",
-            series: vec![("population mean", "energy_mean", blue)],
+            series: vec![("population mean", |f| f.energy_mean, blue)],
             band: None,
         },
         Figure {
             file: "fig7_success",
             title: "Fig. 7: tests concluded successfully",
             y_label: "success (%)",
-            series: vec![("population mean", "success_pct_mean", blue), ("best team", "success_pct_best", orange)],
+            series: vec![("population mean", |f| f.success_pct_mean, blue), ("best team", |f| f.success_pct_best, orange)],
             band: held_out_band(dir)?,
         },
         Figure {
@@ -213,20 +186,19 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
             title: "Fig. 8: end-test condition of the average team",
             y_label: "MAVs per test",
             series: vec![
-                ("detonated", "detonated", blue),
-                ("exited", "exited", orange),
-                ("out of energy", "out_of_energy", green),
-                ("collided", "collided", red),
-                ("survived", "survived", purple),
+                ("detonated", |f| f.detonated, blue),
+                ("exited", |f| f.exited, orange),
+                ("out of energy", |f| f.out_of_energy, green),
+                ("collided", |f| f.collided, red),
+                ("survived", |f| f.survived, purple),
             ],
             band: None,
         },
     ];
-    // Crashes exist only in worlds with buildings: drawn where any happened (older summaries lack
-    // the column).
-    if summary.column("crashed").is_ok_and(|c| c.iter().any(|p| p.1 != 0.0)) {
+    // Crashes exist only in worlds with buildings: drawn where any happened.
+    if summary.iter().any(|r| r.figures.crashed != 0.0) {
         if let Some(fig8) = figures.iter_mut().find(|f| f.file == "fig8_causes") {
-            fig8.series.insert(4, ("crashed", "crashed", RGBColor(140, 86, 75)));
+            fig8.series.insert(4, ("crashed", |f| f.crashed, RGBColor(140, 86, 75)));
         }
     }
     if team_size == Some(1) {
@@ -234,7 +206,7 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
             file: "fig10_single_mav_success",
             title: "Fig. 10: success of one-MAV teams",
             y_label: "success (%)",
-            series: vec![("population mean", "success_pct_mean", blue), ("best team", "success_pct_best", grey)],
+            series: vec![("population mean", |f| f.success_pct_mean, blue), ("best team", |f| f.success_pct_best, grey)],
             band: None,
         });
     }
@@ -242,7 +214,7 @@ pub fn plot_run(dir: &Path) -> Result<Vec<PathBuf>> {
     fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
     let mut written = Vec::new();
     for fig in &figures {
-        let data = fig.series.iter().map(|(_, col, _)| summary.column(col)).collect::<Result<Vec<_>>>()?;
+        let data: Vec<Vec<(f64, f64)>> = fig.series.iter().map(|(_, of, _)| summary.iter().map(|r| (r.generation as f64, of(&r.figures))).collect()).collect();
         let png = out.join(format!("{}.png", fig.file));
         draw(BitMapBackend::new(&png, (960, 600)).into_drawing_area(), fig, &data).with_context(|| format!("drawing {}", png.display()))?;
         let svg = out.join(format!("{}.svg", fig.file));

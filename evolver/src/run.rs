@@ -6,7 +6,6 @@
 //! - `stats.csv` (all replications), `summary.csv` (averaged), `best.genome.json` (overall).
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -19,7 +18,8 @@ use mavteam_core::{run_episode, GenomeFile, Network, Provenance, TeamEvaluation}
 use serde::{Deserialize, Serialize};
 
 use crate::config::EvolutionConfig;
-use crate::ga::{evaluate_generation, initial_population, next_population, ranking, GenerationStats, Genes, STATS_COLUMNS};
+use crate::ga::{evaluate_generation, initial_population, next_population, ranking, GenerationStats, Genes};
+use crate::table;
 
 /// Options of one `evolve` invocation that do not change its results.
 #[derive(Debug, Clone, Default)]
@@ -85,82 +85,9 @@ fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     fs::rename(&tmp, path).with_context(|| format!("renaming {} to {}", tmp.display(), path.display()))
 }
 
-fn stats_header() -> String {
-    STATS_COLUMNS.join(",")
-}
-
-fn parse_stats_row(line: &str, path: &Path) -> Result<GenerationStats> {
-    let f: Vec<&str> = line.split(',').collect();
-    if f.len() != STATS_COLUMNS.len() {
-        bail!("{}: row {line:?}: expected {} columns", path.display(), STATS_COLUMNS.len());
-    }
-    let num = |name: &str| -> Result<f64> {
-        let i = STATS_COLUMNS.iter().position(|c| *c == name).with_context(|| format!("no stats column {name}"))?;
-        f[i].parse::<f64>().with_context(|| format!("{}: column {name}: not a number: {:?}", path.display(), f[i]))
-    };
-    Ok(GenerationStats {
-        replication: num("replication")? as u32,
-        generation: num("generation")? as u32,
-        fitness_max: num("fitness_max")?,
-        fitness_mean: num("fitness_mean")?,
-        fitness_min: num("fitness_min")?,
-        distance_mean: num("distance_mean")?,
-        distance_min: num("distance_min")?,
-        energy_mean: num("energy_mean")?,
-        success_pct_mean: num("success_pct_mean")?,
-        success_pct_best: num("success_pct_best")?,
-        hits: num("hits")?,
-        detonated: num("detonated")?,
-        exited: num("exited")?,
-        out_of_energy: num("out_of_energy")?,
-        collided: num("collided")?,
-        crashed: num("crashed")?,
-        survived: num("survived")?,
-        mav_steps: num("mav_steps")? as u64,
-        wall_s: num("wall_s")?,
-    })
-}
-
 /// Read a stats.csv written by this tool.
 pub fn read_stats(path: &Path) -> Result<Vec<GenerationStats>> {
-    let text = fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let mut lines = text.lines();
-    match lines.next() {
-        Some(h) if h == stats_header() => {}
-        _ => bail!("{}: expected the header {}", path.display(), stats_header()),
-    }
-    lines.filter(|l| !l.is_empty()).map(|l| parse_stats_row(l, path)).collect()
-}
-
-fn write_stats(path: &Path, rows: &[GenerationStats]) -> Result<()> {
-    let mut text = stats_header();
-    text.push('\n');
-    for r in rows {
-        text.push_str(&r.csv_row());
-        text.push('\n');
-    }
-    write_atomic(path, text.as_bytes())
-}
-
-/// Per-generation means over replications (summary.csv): generation first, no replication column,
-/// `replications` last.
-fn write_summary(path: &Path, all: &[ReplicationResult]) -> Result<()> {
-    let mut text = String::from("generation,");
-    text.push_str(&STATS_COLUMNS[2..].join(","));
-    text.push_str(",replications\n");
-    let generations = all.iter().map(|r| r.stats.len()).min().unwrap_or(0);
-    for g in 0..generations {
-        let mut sums = [0.0; STATS_COLUMNS.len()];
-        for r in all {
-            for (s, v) in sums.iter_mut().zip(r.stats[g].values()) {
-                *s += v;
-            }
-        }
-        let n = all.len() as f64;
-        let means: Vec<String> = sums[2..].iter().map(|s| (s / n).to_string()).collect();
-        text.push_str(&format!("{g},{},{}\n", means.join(","), all.len()));
-    }
-    write_atomic(path, text.as_bytes())
+    table::read(path)
 }
 
 /// Run (or resume) one replication. Returns `None` if stopped early by `stop_after`.
@@ -213,8 +140,8 @@ fn run_replication(
         _ => (initial_population(config, replication), Vec::new(), 0),
     };
     bar.inc(first as u64);
-    write_stats(&stats_path, &stats)?;
-    let mut stats_file = fs::OpenOptions::new().append(true).open(&stats_path).with_context(|| format!("opening {}", stats_path.display()))?;
+    write_atomic(&stats_path, &table::to_text(&stats)?)?;
+    let mut stats_file = table::Appender::open(&stats_path)?;
 
     for generation in first..generations {
         if let Some(left) = budget {
@@ -227,10 +154,10 @@ fn run_replication(
         let evaluations = evaluate_generation(config, replication, generation, &population);
         let wall_s = if opts.timing { started.elapsed().as_secs_f64() } else { 0.0 };
         let row = GenerationStats::of(replication, generation, &evaluations, wall_s);
-        writeln!(stats_file, "{}", row.csv_row()).with_context(|| format!("writing {}", stats_path.display()))?;
+        stats_file.push(&row)?;
         bar.set_message(format!(
             "rep {replication} gen {generation}: best {:.1} mean {:.1} success {:.1}%",
-            row.fitness_max, row.fitness_mean, row.success_pct_mean
+            row.figures.fitness_max, row.figures.fitness_mean, row.figures.success_pct_mean
         ));
         bar.inc(1);
         stats.push(row);
@@ -321,8 +248,9 @@ pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary>
     bar.finish_and_clear();
 
     let all_rows: Vec<GenerationStats> = results.iter().flat_map(|r| r.stats.iter().cloned()).collect();
-    write_stats(&opts.out.join("stats.csv"), &all_rows)?;
-    write_summary(&opts.out.join("summary.csv"), &results)?;
+    write_atomic(&opts.out.join("stats.csv"), &table::to_text(&all_rows)?)?;
+    let per_replication: Vec<&[GenerationStats]> = results.iter().map(|r| r.stats.as_slice()).collect();
+    write_atomic(&opts.out.join("summary.csv"), &table::to_text(&table::summary(&per_replication))?)?;
 
     let mut summaries = Vec::new();
     let mut best: Option<(usize, f64, f64)> = None;
@@ -332,7 +260,7 @@ pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary>
         summaries.push(ReplicationSummary {
             replication: r.replication,
             final_fitness: r.best.provenance.fitness.unwrap_or(f64::NAN),
-            final_success_pct: last.success_pct_best,
+            final_success_pct: last.figures.success_pct_best,
             validation_success_rate: v.success_rate(),
             validation_fitness: v.fitness,
         });

@@ -6,6 +6,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use mavteam_core::{GenomeFile, Provenance, GENE_COUNT};
+use mavteam_evolver::ga::GenerationStats;
+use mavteam_evolver::table::{self, SummaryRow};
 use serde_json::Value;
 
 fn bin() -> Command {
@@ -147,24 +149,27 @@ fn stats_have_the_documented_columns_and_rows() {
         header,
         "replication,generation,fitness_max,fitness_mean,fitness_min,distance_mean,distance_min,energy_mean,success_pct_mean,success_pct_best,hits,detonated,exited,out_of_energy,collided,crashed,survived,mav_steps,wall_s"
     );
-    let names: Vec<&str> = header.split(',').collect();
-    let rows: Vec<std::collections::HashMap<&str, f64>> =
-        stats.lines().skip(1).map(|l| names.iter().copied().zip(l.split(',').map(|v| v.parse().unwrap())).collect()).collect();
+    let rows: Vec<GenerationStats> = table::read(&out.join("stats.csv")).unwrap();
     assert_eq!(rows.len(), 24);
-    for r in &rows {
-        assert!(r["fitness_max"] >= r["fitness_mean"] && r["fitness_mean"] >= r["fitness_min"], "max >= mean >= min fitness: {r:?}");
+    for r in rows.iter().map(|r| &r.figures) {
+        assert!(r.fitness_max >= r.fitness_mean && r.fitness_mean >= r.fitness_min, "max >= mean >= min fitness: {r:?}");
         // Each test of the average team accounts for all 4 MAVs.
-        let causes: f64 = ["detonated", "exited", "out_of_energy", "collided", "crashed", "survived"].iter().map(|c| r[c]).sum();
+        let causes = r.detonated + r.exited + r.out_of_energy + r.collided + r.crashed + r.survived;
         assert!((causes - 4.0).abs() < 1e-9, "causes sum to the team size: {r:?}");
-        assert_eq!(r["crashed"], 0.0, "no buildings, no crashes");
-        assert!(r["mav_steps"] > 0.0);
+        assert_eq!(r.crashed, 0.0, "no buildings, no crashes");
+        assert!(r.mav_steps > 0.0);
         // The paper's target: a hit is a success, and a test has at most one.
-        assert!((r["hits"] * 100.0 - r["success_pct_mean"]).abs() < 1e-6, "hits per test = success share: {r:?}");
+        assert!((r.hits * 100.0 - r.success_pct_mean).abs() < 1e-6, "hits per test = success share: {r:?}");
     }
-    assert!(rows.iter().any(|r| r["wall_s"] > 0.0), "wall clock recorded without --no-timing");
+    assert!(rows.iter().any(|r| r.figures.wall_s > 0.0), "wall clock recorded without --no-timing");
     let summary = fs::read_to_string(out.join("summary.csv")).unwrap();
     assert!(summary.starts_with("generation,fitness_max,"));
-    assert_eq!(summary.lines().count(), 13);
+    let means: Vec<SummaryRow> = table::read(&out.join("summary.csv")).unwrap();
+    assert_eq!(means.len(), 12);
+    // Generation g's row is the mean of the two replications' rows.
+    let (a, b) = (&rows[3].figures, &rows[12 + 3].figures);
+    assert_eq!((rows[15].replication, rows[15].generation, means[3].generation, means[3].replications), (1, 3, 3, 2));
+    assert_eq!(means[3].figures.fitness_max, (a.fitness_max + b.fitness_max) / 2.0);
     let best = GenomeFile::load(&out.join("best.genome.json")).unwrap();
     assert_eq!(best.provenance.seed, Some(7));
     assert_eq!(best.provenance.generation, Some(11));

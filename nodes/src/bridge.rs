@@ -13,23 +13,27 @@ use foxglove::{ChannelBuilder, PartialMetadata, Schema, WebSocketServer};
 use mavteam_convert::topics::TopicInfo;
 use mavteam_msgs::definitions::ros2msg_schema;
 use mavteam_msgs::rosgraph_msgs::Clock;
-use ros2_client::ParameterValue;
 
 use crate::recorder::{Plan, Selection};
-use crate::ros::{decode_sample, qos_of, NodeSpec, RosNode};
+use crate::ros::{decode_sample, NodeSpec, Range, RosNode};
 
 pub const ABOUT: &str = "mav_bridge: the Foxglove WebSocket protocol for the Foxglove app (no ROS install needed): the run's topics with their ros2msg schemas and CDR payloads, sim time from /clock.";
 
 /// What the bridge's start-up log line says once it serves (the launcher waits for it).
 pub const READY: &str = "serving the Foxglove WebSocket protocol on ";
 
-pub fn spec() -> NodeSpec {
-    NodeSpec {
-        name: "mav_bridge",
-        namespace: "/",
-        parameters: vec![("address", ParameterValue::String("127.0.0.1:8765".into())), ("topics", ParameterValue::String("all".into()))],
-        read_only: vec!["address", "topics"],
+crate::parameters! {
+    /// mav_bridge's parameters (docs/parameters.md).
+    pub struct BridgeParameters {
+        /// HOST:PORT to listen on; open ws://HOST:PORT in the app.
+        address: String = "127.0.0.1:8765".into(), "", Range::Any, Startup;
+        /// all, or topic names separated by commas (as mav_recorder's).
+        topics: String = "all".into(), "", Range::Any, Startup;
     }
+}
+
+pub fn spec() -> NodeSpec {
+    NodeSpec::of::<BridgeParameters>("mav_bridge", "/")
 }
 
 /// `HOST:PORT` of the `address` parameter.
@@ -87,8 +91,9 @@ impl foxglove::websocket::ServerListener for Latched {
 
 /// Serve until stopped.
 pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> Result<()> {
-    let (host, port) = parse_address(&node.param_str("address")).map_err(anyhow::Error::msg)?;
-    let selection = Selection::parse(&node.param_str("topics")).map_err(anyhow::Error::msg)?;
+    let params: BridgeParameters = node.parameters()?;
+    let (host, port) = parse_address(&params.address).map_err(anyhow::Error::msg)?;
+    let selection = Selection::parse(&params.topics).map_err(anyhow::Error::msg)?;
     node.spawn_background(&executor)?;
     let latched = Arc::new(Latched::default());
     let server = WebSocketServer::new()
@@ -137,7 +142,7 @@ fn serve(
         executor,
         &topic.name,
         &topic.ros_type,
-        qos_of(topic.qos),
+        topic.qos,
         move |sample| {
             if is_clock {
                 match decode_sample::<Clock>(&sample.0) {

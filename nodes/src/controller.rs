@@ -18,28 +18,32 @@ use mavteam_msgs::geometry_msgs::PointStamped;
 use mavteam_msgs::mav_team_msgs::{GenomeInfo, MavCommand, MavStatus};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::sensor_msgs::Range;
-use ros2_client::ParameterValue;
 use sha2::{Digest, Sha256};
 
 use crate::convert::{self, header};
 use crate::inbox::{Event as InboxEvent, Inbox, Ready};
-use crate::ros::{qos_latched, qos_state, NodeSpec, RosNode};
+use crate::ros::{self, qos_latched, qos_state, NodeSpec, ParamValue, RosNode};
 
 pub const ABOUT: &str = "mav_controller: one MAV's evolved neural controller. Answers each odometry with a MavCommand computed from the genome, the tracker's target broadcast and (for a sonar genome) its nine ranges.";
 
-pub fn spec() -> NodeSpec {
-    NodeSpec {
-        name: "mav_controller",
-        namespace: "/mav_0",
-        parameters: vec![
-            ("genome_file", ParameterValue::String("params/genomes/default.genome.json".into())),
-            ("mav_id", ParameterValue::Integer(-1)),
-            ("settings_file", ParameterValue::String(String::new())),
-            ("wait_for_target", ParameterValue::Boolean(true)),
-            ("target_timeout_ms", ParameterValue::Integer(500)),
-        ],
-        read_only: vec!["mav_id", "settings_file"],
+crate::parameters! {
+    /// mav_controller's parameters (docs/parameters.md).
+    pub struct ControllerParameters {
+        /// Genome flown; settable at run time (validated first; a bad one is refused and the old one flies on).
+        genome_file: String = "params/genomes/default.genome.json".into(), "path", ros::Range::Any, Settable;
+        /// MAV index; -1 = from the namespace /mav_N.
+        mav_id: i64 = -1, "", ros::Range::OrBetween(-1.0, 0.0, (mavteam_core::scenario::MAX_TEAM_SIZE - 1) as f64), Startup;
+        /// Scenario settings or evolution config; must match the sim's.
+        settings_file: String = String::new(), "path", ros::Range::Any, Startup;
+        /// Answer a step only when a broadcast stamped for it (or later) has arrived.
+        wait_for_target: bool = true, "", ros::Range::Any, Settable;
+        /// ... or after this long, with the latest broadcast and sonar readings (stale).
+        target_timeout_ms: u64 = 500, "ms", ros::Range::Between(0.0, 3_600_000.0), Settable;
     }
+}
+
+pub fn spec() -> NodeSpec {
+    NodeSpec::of::<ControllerParameters>("mav_controller", "/mav_0")
 }
 
 /// A genome as loaded from its file, with what GenomeInfo reports.
@@ -171,14 +175,11 @@ pub fn mav_id(param: i64, namespace: &str) -> Result<usize> {
 }
 
 pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pending: Arc<Mutex<Option<LoadedGenome>>>) -> Result<()> {
-    let id = mav_id(node.param_i64("mav_id"), &node.namespace)?;
+    let start: ControllerParameters = node.parameters()?;
+    let id = mav_id(start.mav_id, &node.namespace)?;
     let frame = convert::body_frame(id);
-    let settings = crate::sim::load_settings(&node.param_str("settings_file"))?;
-    let mut genome = load_genome(&node.param_str("genome_file")).map_err(|e| anyhow::anyhow!("parameter genome_file: {e}"))?;
-    let timeout_ms = node.param_i64("target_timeout_ms");
-    if timeout_ms < 0 {
-        bail!("parameter target_timeout_ms: expected >= 0, got {timeout_ms}");
-    }
+    let settings = crate::sim::load_settings(&start.settings_file)?;
+    let mut genome = load_genome(&start.genome_file).map_err(|e| anyhow::anyhow!("parameter genome_file: {e}"))?;
     node.spawn_background(&executor)?;
     let cmd_pub = node.publisher::<MavCommand>("cmd", qos_state())?;
     let genome_pub = node.publisher::<GenomeInfo>("genome", qos_latched(1))?;
@@ -189,17 +190,17 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     let status_sub = node.subscribe::<MavStatus>("status", qos_state())?;
     let publish_genome = |g: &LoadedGenome| {
         if let Err(e) = genome_pub.publish(genome_info(g, node.clock.now())) {
-            node.logger.warn(&format!("publishing genome info failed: {e:?}"));
+            node.logger.warn(&format!("publishing genome info failed: {e}"));
         }
     };
     publish_genome(&genome);
     node.logger.info(&format!("flying {} ({}) as mav_{id}", genome.path, &genome.sha256[..12]));
 
-    let mut odoms = Box::pin(odom_sub.async_stream());
-    let mut targets = Box::pin(target_sub.async_stream());
-    let mut sonars = futures::stream::select_all(sonar_subs.iter().enumerate().map(|(k, sub)| Box::pin(sub.async_stream().map(move |m| (k, m)))));
-    let mut sim_settings = Box::pin(settings_sub.async_stream());
-    let mut statuses = Box::pin(status_sub.async_stream());
+    let mut odoms = Box::pin(odom_sub.stream());
+    let mut targets = Box::pin(target_sub.stream());
+    let mut sonars = futures::stream::select_all(sonar_subs.iter().enumerate().map(|(k, sub)| Box::pin(sub.stream().map(move |m| (k, m)))));
+    let mut sim_settings = Box::pin(settings_sub.stream());
+    let mut statuses = Box::pin(status_sub.stream());
     let mut memory = Memory::default();
     // Set while the sim's settings differ from ours where they matter: we do not fly then.
     let mut mismatch: Option<String> = None;
@@ -216,15 +217,17 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                 publish_genome(&genome);
             }
         }
-        let wait_for_target = node.param_bool("wait_for_target");
+        // The settable parameters as they are now (a `ros2 param set` takes effect at the next message).
+        let now: ControllerParameters = node.parameters()?;
+        let wait_for_target = now.wait_for_target;
         let needs_sonar = genome.file.architecture().uses_sonar();
         inbox.needs_status = genome.file.architecture().uses_context();
-        let timeout = Duration::from_millis(node.param_i64("target_timeout_ms").max(0) as u64);
+        let timeout = Duration::from_millis(now.target_timeout_ms);
         let wake = inbox.deadline().unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
         let mut ready: Option<Ready> = None;
         futures::select! {
             m = odoms.next().fuse() => match m {
-                Some(Ok((odom, _))) => {
+                Some(Ok(odom)) => {
                     let pose = odom.pose.pose;
                     let q = pose.orientation;
                     if ![pose.position.x, pose.position.y, pose.position.z, q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite()) {
@@ -240,11 +243,11 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                         ready = inbox.on_odom(odom, Instant::now(), timeout, wait_for_target, needs_sonar);
                     }
                 }
-                Some(Err(e)) => node.logger.warn(&format!("{}: malformed message dropped: {e:?}", node.topic_name("odom"))),
+                Some(Err(e)) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name("odom"))),
                 None => break,
             },
             m = targets.next().fuse() => match m {
-                Some(Ok((t, _))) => {
+                Some(Ok(t)) => {
                     let p = t.point;
                     if [p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
                         ready = inbox.on_target(t, wait_for_target, needs_sonar);
@@ -252,30 +255,30 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                         node.logger.warn("/target/position: non-finite position dropped");
                     }
                 }
-                Some(Err(e)) => node.logger.warn(&format!("/target/position: malformed message dropped: {e:?}")),
+                Some(Err(e)) => node.logger.warn(&format!("/target/position: malformed message dropped: {e}")),
                 None => break,
             },
             m = sonars.next().fuse() => match m {
-                Some((k, Ok((r, _)))) => ready = inbox.on_sonar(k, r, wait_for_target, needs_sonar),
-                Some((k, Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e:?}", node.topic_name(&format!("sonar_{k}")))),
+                Some((k, Ok(r))) => ready = inbox.on_sonar(k, r, wait_for_target, needs_sonar),
+                Some((k, Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name(&format!("sonar_{k}")))),
                 None => break,
             },
             m = statuses.next().fuse() => match m {
-                Some(Ok((s, _))) => {
+                Some(Ok(s)) => {
                     if inbox.needs_status {
                         ready = inbox.on_status(s, wait_for_target, needs_sonar);
                     }
                 }
-                Some(Err(e)) => node.logger.warn(&format!("{}: malformed message dropped: {e:?}", node.topic_name("status"))),
+                Some(Err(e)) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name("status"))),
                 None => break,
             },
             m = sim_settings.next().fuse() => match m {
-                Some(Ok((s, _))) => match settings_difference(&s.data, &settings) {
+                Some(Ok(s)) => match settings_difference(&s.data, &settings) {
                     Ok(d) if d != mismatch => {
                         match &d {
                             Some(field) => node.logger.log(
                                 crate::ros::Level::Error,
-                                &format!("settings differ from the sim's in {field} (our settings_file: {:?}); not flying until they agree", node.param_str("settings_file")),
+                                &format!("settings differ from the sim's in {field} (our settings_file: {:?}); not flying until they agree", start.settings_file),
                             ),
                             None => node.logger.info("settings agree with the sim's"),
                         }
@@ -284,7 +287,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                     Ok(_) => {}
                     Err(e) => node.logger.warn(&format!("{e}; ignored")),
                 },
-                Some(Err(e)) => node.logger.warn(&format!("/sim/settings: malformed message dropped: {e:?}")),
+                Some(Err(e)) => node.logger.warn(&format!("/sim/settings: malformed message dropped: {e}")),
                 None => break,
             },
             _ = FutureExt::fuse(smol::Timer::at(wake)) => {
@@ -331,7 +334,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
             }
         };
         if let Err(e) = cmd_pub.publish(cmd.clone()) {
-            node.logger.warn(&format!("publishing the command failed: {e:?}"));
+            node.logger.warn(&format!("publishing the command failed: {e}"));
         }
         last = Some(cmd);
     }
@@ -346,12 +349,11 @@ pub type Validated = Arc<Mutex<Option<LoadedGenome>>>;
 /// names the file and the field.
 pub fn validator(validated: Validated) -> crate::ros::ParamCallback {
     Box::new(move |name, value| match (name, value) {
-        ("genome_file", ParameterValue::String(path)) => {
+        ("genome_file", ParamValue::String(path)) => {
             let g = load_genome_within(path, GENOME_READ_LIMIT)?;
             *validated.lock().map_err(|_| "internal lock poisoned".to_string())? = Some(g);
             Ok(())
         }
-        ("target_timeout_ms", ParameterValue::Integer(v)) if *v < 0 => Err(format!("target_timeout_ms: expected >= 0, got {v}")),
         _ => Ok(()),
     })
 }
@@ -359,7 +361,7 @@ pub fn validator(validated: Validated) -> crate::ros::ParamCallback {
 /// The set action: the validated genome goes to the pending slot, taken up between two steps.
 pub fn on_set(validated: Validated, pending: Arc<Mutex<Option<LoadedGenome>>>) -> crate::ros::ParamCallback {
     Box::new(move |name, value| {
-        if let ("genome_file", ParameterValue::String(path)) = (name, value) {
+        if let ("genome_file", ParamValue::String(path)) = (name, value) {
             let checked = validated.lock().map_err(|_| "internal lock poisoned".to_string())?.take().filter(|g| &g.path == path);
             let g = match checked {
                 Some(g) => g,

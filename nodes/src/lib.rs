@@ -1,7 +1,8 @@
 //! mavteam-nodes: thin ROS 2 (DDS, ros2-client) shells over mavteam-core.
 //!
-//! - [`ros_args`]: the ROS command line and environment (ros2-client reads none of it).
-//! - [`ros`]: context, node, parameters, QoS, rosout with full names, `/clock`.
+//! - [`ros`]: the only module that names ros2-client or RustDDS: context, node, typed parameters
+//!   ([`ros::params`]), QoS, readers and writers, rosout with full names, `/clock`, and the ROS
+//!   command line and environment ([`ros::args`]; ros2-client reads none of it).
 //! - [`convert`]: core <-> messages, REP 103 frames.
 //! - [`sim`], [`tracker`], [`controller`]: the three nodes; each binary's `main()` only sets up I/O.
 
@@ -12,6 +13,5 @@ pub mod gate;
 pub mod inbox;
 pub mod recorder;
 pub mod ros;
-pub mod ros_args;
 pub mod sim;
 pub mod tracker;

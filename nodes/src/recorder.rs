@@ -18,9 +18,8 @@ use anyhow::{bail, Context as _, Result};
 use mavteam_convert::record::{Qos, RecordError, Recording};
 use mavteam_convert::topics::{run_topic, TopicInfo};
 use mavteam_msgs::definitions::definition;
-use ros2_client::ParameterValue;
 
-use crate::ros::{qos_of, NodeSpec, RosNode};
+use crate::ros::{NodeSpec, Range, RosNode};
 
 pub const ABOUT: &str = "mav_recorder: records topics (all, or a list) to an MCAP file in rosbag2's layout (profile ros2, ros2msg schemas, CDR payloads, offered QoS), as `ros2 bag record` does; with use_sim_time the log time is sim time.";
 
@@ -28,18 +27,23 @@ pub const ABOUT: &str = "mav_recorder: records topics (all, or a list) to an MCA
 /// for it before starting the sim).
 pub const READY: &str = "recording to ";
 
-pub fn spec() -> NodeSpec {
-    NodeSpec {
-        name: "mav_recorder",
-        namespace: "/",
-        parameters: vec![
-            ("output", ParameterValue::String(String::new())),
-            ("topics", ParameterValue::String("all".into())),
-            ("queue", ParameterValue::Integer(10_000)),
-            ("flush_every_s", ParameterValue::Double(1.0)),
-        ],
-        read_only: vec!["output", "topics", "queue", "flush_every_s"],
+crate::parameters! {
+    /// mav_recorder's parameters as declared (docs/parameters.md); [`RecorderParams`] is what it
+    /// records with.
+    pub struct RecorderParameters {
+        /// The MCAP file to write; required (an existing file is replaced).
+        output: String = String::new(), "path", Range::Any, Startup;
+        /// all, or topic names separated by commas.
+        topics: String = "all".into(), "", Range::Any, Startup;
+        /// Samples waiting for the disk; a full queue drops new samples and counts them.
+        queue: usize = 10_000, "samples", Range::Between(1.0, 10_000_000.0), Startup;
+        /// End a chunk this often (wall clock): a killed recorder's file reads up to its last chunk.
+        flush_every_s: f64 = 1.0, "s", Range::Between(0.01, 3600.0), Startup;
     }
+}
+
+pub fn spec() -> NodeSpec {
+    NodeSpec::of::<RecorderParameters>("mav_recorder", "/")
 }
 
 /// Which topics to record.
@@ -276,20 +280,12 @@ pub struct RecorderParams {
 
 impl RecorderParams {
     pub fn from_node(node: &RosNode) -> Result<Self> {
-        let output = node.param_str("output");
-        if output.is_empty() {
+        let p: RecorderParameters = node.parameters()?;
+        if p.output.is_empty() {
             bail!("parameter output: expected the path of the MCAP file to write (-p output:=run.mcap)");
         }
-        let selection = Selection::parse(&node.param_str("topics")).map_err(anyhow::Error::msg)?;
-        let queue = node.param_i64("queue");
-        if !(1..=10_000_000).contains(&queue) {
-            bail!("parameter queue: expected 1..=10000000 samples, got {queue}");
-        }
-        let flush = node.param_f64("flush_every_s");
-        if !(flush.is_finite() && (0.01..=3600.0).contains(&flush)) {
-            bail!("parameter flush_every_s: expected 0.01..=3600 s, got {flush}");
-        }
-        Ok(RecorderParams { output: output.into(), selection, queue: queue as usize, flush_every: Duration::from_secs_f64(flush) })
+        let selection = Selection::parse(&p.topics).map_err(anyhow::Error::msg)?;
+        Ok(RecorderParams { output: p.output.into(), selection, queue: p.queue, flush_every: Duration::from_secs_f64(p.flush_every_s) })
     }
 }
 
@@ -341,7 +337,7 @@ fn read_into(node: &mut RosNode, executor: &smol::Executor<'static>, spool: &Spo
         executor,
         &topic.name,
         &topic.ros_type,
-        qos_of(topic.qos),
+        topic.qos,
         move |sample| {
             tx.push(&t, clock.now().to_nanos().max(0) as u64, sample.0);
         },

@@ -18,12 +18,11 @@ use mavteam_msgs::rosgraph_msgs::Clock;
 use mavteam_msgs::sensor_msgs::{BatteryState, Range};
 use mavteam_msgs::tf2_msgs::TFMessage;
 use mavteam_msgs::visualization_msgs::MarkerArray;
-use ros2_client::{ParameterValue, Publisher};
 
 use crate::convert;
 use crate::convert::topics::{self, Message, StateOf};
 use crate::gate::{Gate, GateSettings, Note};
-use crate::ros::{qos_state, spawn_forward, NodeSpec, RosNode};
+use crate::ros::{self, qos_state, spawn_forward, NodeSpec, RosError, RosNode, Writer};
 use mavteam_msgs::RosMessage;
 
 /// How the sim advances.
@@ -53,43 +52,42 @@ pub struct SimParams {
 
 pub const ABOUT: &str = "mav_sim: the world of a MAV team. Steps it in lockstep with the controllers (default) or in real time, publishes odometry, battery, status, sonar ranges, /tf, /clock, markers and episode results.";
 
-pub fn spec() -> NodeSpec {
-    NodeSpec {
-        name: "mav_sim",
-        namespace: "/",
-        parameters: vec![
-            ("mode", ParameterValue::String("lockstep".into())),
-            ("rate_hz", ParameterValue::Double(topics::DEFAULT_RATE_HZ)),
-            ("lockstep_timeout_ms", ParameterValue::Integer(1000)),
-            ("resend_ms", ParameterValue::Integer(50)),
-            ("dropout_steps", ParameterValue::Integer(3)),
-            ("episodes", ParameterValue::Integer(1)),
-            ("seed", ParameterValue::Integer(1)),
-            ("team_size", ParameterValue::Integer(4)),
-            ("settings_file", ParameterValue::String(String::new())),
-            ("markers_every", ParameterValue::Integer(topics::DEFAULT_MARKERS_EVERY as i64)),
-            ("startup_wait_s", ParameterValue::Double(10.0)),
-            ("world_file", ParameterValue::String(String::new())),
-            ("publish_sonar", ParameterValue::Boolean(true)),
-            ("wait_for_readers", ParameterValue::Integer(0)),
-        ],
-        read_only: vec![
-            "mode",
-            "lockstep_timeout_ms",
-            "resend_ms",
-            "dropout_steps",
-            "episodes",
-            "seed",
-            "team_size",
-            "settings_file",
-            "markers_every",
-            "startup_wait_s",
-            "rate_hz",
-            "world_file",
-            "publish_sonar",
-            "wait_for_readers",
-        ],
+crate::parameters! {
+    /// mav_sim's parameters as declared (docs/parameters.md); [`SimParams`] is what the sim runs with.
+    pub struct SimParameters {
+        /// How steps are paced: in lockstep with the controllers' commands, or in real time at rate_hz.
+        mode: String = "lockstep".into(), "", ros::Range::OneOf(&["lockstep", "realtime"]), Startup;
+        /// Real-time step rate; sim time advances 1/rate_hz per step in both modes.
+        rate_hz: f64 = topics::DEFAULT_RATE_HZ, "Hz", ros::Range::Above(0.0, 100_000.0), Startup;
+        /// Wait this long for a step's commands, then fly the missing MAVs straight.
+        lockstep_timeout_ms: u64 = 1000, "ms", ros::Range::Between(0.0, 3_600_000.0), Startup;
+        /// Re-send the state to MAVs that have not answered this often.
+        resend_ms: u64 = 50, "ms", ros::Range::Between(1.0, 60_000.0), Startup;
+        /// After this many missed steps in a row, stop waiting for that MAV until it answers again.
+        dropout_steps: u32 = 3, "steps", ros::Range::Between(1.0, 1_000_000.0), Startup;
+        /// Episodes to run, then exit; 0 = forever.
+        episodes: u32 = 1, "", ros::Range::Between(0.0, 1e9), Startup;
+        /// Seed of episode 0; episode i uses seed + i.
+        seed: u64 = 1, "", ros::Range::AtLeast(0.0), Startup;
+        /// MAVs, topics /mav_0 .. /mav_{N-1}.
+        team_size: usize = 4, "", ros::Range::Between(1.0, mavteam_core::scenario::MAX_TEAM_SIZE as f64), Startup;
+        /// Scenario settings or evolution config; "" = the paper's scenario.
+        settings_file: String = String::new(), "path", ros::Range::Any, Startup;
+        /// Lockstep: /sim/markers every this many steps and at episode ends.
+        markers_every: u32 = topics::DEFAULT_MARKERS_EVERY, "steps", ros::Range::AtLeast(0.0), Startup;
+        /// Wait up to this long for a publisher on every /mav_N/cmd before episode 0.
+        startup_wait_s: f64 = 10.0, "s", ros::Range::Between(0.0, 3600.0), Startup;
+        /// World file replacing the settings' world; "" = the settings' world.
+        world_file: String = String::new(), "path", ros::Range::Any, Startup;
+        /// Publish /mav_N/sonar_0..8 every step and their frames on /tf_static.
+        publish_sonar: bool = true, "", ros::Range::Any, Startup;
+        /// Before episode 0, also wait until every topic of the sim has this many matched readers.
+        wait_for_readers: usize = 0, "", ros::Range::Between(0.0, 10_000.0), Startup;
     }
+}
+
+pub fn spec() -> NodeSpec {
+    NodeSpec::of::<SimParameters>("mav_sim", "/")
 }
 
 /// Scenario settings from a file path parameter ("" = the paper's defaults): a scenario settings file
@@ -103,55 +101,33 @@ pub fn load_settings(path: &str) -> Result<ScenarioSettings> {
 
 impl SimParams {
     pub fn from_node(node: &RosNode) -> Result<Self> {
-        let mode = match node.param_str("mode").as_str() {
-            "lockstep" => Mode::Lockstep,
-            "realtime" => Mode::Realtime,
-            other => bail!("parameter mode: expected lockstep or realtime, got {other:?}"),
-        };
-        let rate_hz = node.param_f64("rate_hz");
-        if !(rate_hz.is_finite() && rate_hz > 0.0 && rate_hz <= 100_000.0) {
-            bail!("parameter rate_hz: expected 0 < rate_hz <= 100000, got {rate_hz}");
-        }
-        let non_negative = |name: &str| -> Result<i64> {
-            let v = node.param_i64(name);
-            if v < 0 {
-                bail!("parameter {name}: expected >= 0, got {v}");
-            }
-            Ok(v)
-        };
-        let mut settings = load_settings(&node.param_str("settings_file"))?;
-        let team_size = node.param_i64("team_size");
-        let max = mavteam_core::scenario::MAX_TEAM_SIZE;
-        if !(1..=max as i64).contains(&team_size) {
-            bail!("parameter team_size: expected 1..={max}, got {team_size}");
-        }
-        settings.team_size = team_size as usize;
+        Self::of(node.parameters::<SimParameters>()?)
+    }
+
+    /// The declared values with the settings they name loaded and checked.
+    pub fn of(p: SimParameters) -> Result<Self> {
+        let mode = if p.mode == "realtime" { Mode::Realtime } else { Mode::Lockstep };
+        let mut settings = load_settings(&p.settings_file)?;
+        settings.team_size = p.team_size;
         // A world file given here replaces the settings' world (read relative to the working folder).
-        let world_file = node.param_str("world_file");
-        if !world_file.is_empty() {
-            settings.world = mavteam_core::worldmap::WorldSetting::Unresolved(world_file.clone());
+        if !p.world_file.is_empty() {
+            settings.world = mavteam_core::worldmap::WorldSetting::Unresolved(p.world_file.clone());
             settings.resolve_world(std::path::Path::new(".")).map_err(|e| anyhow::anyhow!("parameter world_file: {e}"))?;
         }
         settings.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
         Ok(SimParams {
             mode,
-            rate_hz,
-            lockstep_timeout_ms: non_negative("lockstep_timeout_ms")? as u64,
-            resend_ms: non_negative("resend_ms")?.max(1) as u64,
-            dropout_steps: non_negative("dropout_steps")?.max(1) as u32,
-            episodes: non_negative("episodes")? as u32,
-            seed: non_negative("seed")? as u64,
+            rate_hz: p.rate_hz,
+            lockstep_timeout_ms: p.lockstep_timeout_ms,
+            resend_ms: p.resend_ms,
+            dropout_steps: p.dropout_steps,
+            episodes: p.episodes,
+            seed: p.seed,
             settings,
-            markers_every: non_negative("markers_every")? as u32,
-            startup_wait_s: node.param_f64("startup_wait_s").max(0.0),
-            wait_for_readers: {
-                let n = node.param_i64("wait_for_readers");
-                if !(0..=10_000).contains(&n) {
-                    bail!("parameter wait_for_readers: expected 0..=10000, got {n}");
-                }
-                n as usize
-            },
-            publish_sonar: node.param_bool("publish_sonar"),
+            markers_every: p.markers_every,
+            startup_wait_s: p.startup_wait_s,
+            wait_for_readers: p.wait_for_readers,
+            publish_sonar: p.publish_sonar,
         })
     }
 
@@ -162,26 +138,26 @@ impl SimParams {
 }
 
 struct MavIo {
-    odom: Publisher<Odometry>,
-    battery: Publisher<BatteryState>,
-    status: Publisher<MavStatus>,
+    odom: Writer<Odometry>,
+    battery: Writer<BatteryState>,
+    status: Writer<MavStatus>,
     /// `/mav_N/sonar_k`, k = 0..8 (empty with `publish_sonar: false`).
-    sonar: Vec<Publisher<Range>>,
+    sonar: Vec<Writer<Range>>,
 }
 
 struct Io {
-    clock: Publisher<Clock>,
-    target: Publisher<PointStamped>,
-    target_state: Publisher<TargetState>,
-    tf: Publisher<TFMessage>,
-    tf_static: Publisher<TFMessage>,
-    obstacles: Publisher<MarkerArray>,
-    markers: Publisher<MarkerArray>,
-    episode: Publisher<EpisodeResult>,
+    clock: Writer<Clock>,
+    target: Writer<PointStamped>,
+    target_state: Writer<TargetState>,
+    tf: Writer<TFMessage>,
+    tf_static: Writer<TFMessage>,
+    obstacles: Writer<MarkerArray>,
+    markers: Writer<MarkerArray>,
+    episode: Writer<EpisodeResult>,
     /// `/sim/settings` (latched) and its JSON: published at start-up and again at every episode
     /// start, so a reader that missed the latched copy still gets it (seen: a late-matched
     /// transient-local reader that never received the start-up sample, docs/reliability.md).
-    settings: Publisher<mavteam_msgs::std_msgs::String>,
+    settings: Writer<mavteam_msgs::std_msgs::String>,
     settings_json: String,
     mavs: Vec<MavIo>,
     commands: smol::channel::Receiver<(usize, MavCommand)>,
@@ -189,12 +165,12 @@ struct Io {
 
 /// A publisher on the topic `probe` names ([`Message::topic`]: name and QoS written once, the
 /// offline export's too).
-fn open<M: RosMessage>(node: &mut RosNode, probe: Message) -> Result<Publisher<M>> {
+fn open<M: RosMessage>(node: &mut RosNode, probe: Message) -> Result<Writer<M>> {
     let topic = probe.topic();
     if topic.ros_type != M::ros_type() {
         bail!("{} carries {}, not {}", topic.name, topic.ros_type, M::ros_type());
     }
-    node.publisher(&topic.name, crate::ros::qos_of(topic.qos))
+    node.publisher(&topic.name, topic.qos)
 }
 
 impl Io {
@@ -204,20 +180,20 @@ impl Io {
 
     /// Matched readers of each of the sim's writers (a kind of topic once: the fewest of its MAVs').
     fn reader_counts(&self, node: &RosNode) -> Vec<(&'static str, usize)> {
-        let n = &node.node;
+        let n = node;
         let per_mav = |f: &dyn Fn(&MavIo) -> usize| self.mavs.iter().map(f).min().unwrap_or(usize::MAX);
         vec![
-            ("/clock", self.clock.get_subscription_count(n)),
-            ("/sim/target", self.target.get_subscription_count(n)),
-            ("/sim/target_state", self.target_state.get_subscription_count(n)),
-            ("/tf", self.tf.get_subscription_count(n)),
-            ("/sim/markers", self.markers.get_subscription_count(n)),
-            ("/sim/episode", self.episode.get_subscription_count(n)),
-            ("/sim/settings", self.settings.get_subscription_count(n)),
-            ("/mav_N/odom", per_mav(&|m| m.odom.get_subscription_count(n))),
-            ("/mav_N/battery", per_mav(&|m| m.battery.get_subscription_count(n))),
-            ("/mav_N/status", per_mav(&|m| m.status.get_subscription_count(n))),
-            ("/mav_N/sonar_k", per_mav(&|m| m.sonar.iter().map(|p| p.get_subscription_count(n)).min().unwrap_or(usize::MAX))),
+            ("/clock", self.clock.readers(n)),
+            ("/sim/target", self.target.readers(n)),
+            ("/sim/target_state", self.target_state.readers(n)),
+            ("/tf", self.tf.readers(n)),
+            ("/sim/markers", self.markers.readers(n)),
+            ("/sim/episode", self.episode.readers(n)),
+            ("/sim/settings", self.settings.readers(n)),
+            ("/mav_N/odom", per_mav(&|m| m.odom.readers(n))),
+            ("/mav_N/battery", per_mav(&|m| m.battery.readers(n))),
+            ("/mav_N/status", per_mav(&|m| m.status.readers(n))),
+            ("/mav_N/sonar_k", per_mav(&|m| m.sonar.iter().map(|p| p.readers(n)).min().unwrap_or(usize::MAX))),
         ]
     }
 
@@ -225,23 +201,23 @@ impl Io {
     fn publish(&self, node: &RosNode, m: Message) {
         let what = m.topic().name;
         let r = match m {
-            Message::Clock(m) => self.clock.publish(m).map_err(|e| format!("{e:?}")),
-            Message::Settings(m) => self.settings.publish(m).map_err(|e| format!("{e:?}")),
-            Message::TfStatic(m) => self.tf_static.publish(m).map_err(|e| format!("{e:?}")),
-            Message::Obstacles(m) => self.obstacles.publish(m).map_err(|e| format!("{e:?}")),
-            Message::Target(m) => self.target.publish(m).map_err(|e| format!("{e:?}")),
-            Message::TargetState(m) => self.target_state.publish(m).map_err(|e| format!("{e:?}")),
-            Message::Tf(m) => self.tf.publish(m).map_err(|e| format!("{e:?}")),
-            Message::Markers(m) => self.markers.publish(m).map_err(|e| format!("{e:?}")),
-            Message::Episode(m) => self.episode.publish(m).map_err(|e| format!("{e:?}")),
+            Message::Clock(m) => self.clock.publish(m),
+            Message::Settings(m) => self.settings.publish(m),
+            Message::TfStatic(m) => self.tf_static.publish(m),
+            Message::Obstacles(m) => self.obstacles.publish(m),
+            Message::Target(m) => self.target.publish(m),
+            Message::TargetState(m) => self.target_state.publish(m),
+            Message::Tf(m) => self.tf.publish(m),
+            Message::Markers(m) => self.markers.publish(m),
+            Message::Episode(m) => self.episode.publish(m),
             Message::Range { mav, k, msg } => match self.mavs[mav].sonar.get(k) {
-                Some(p) => p.publish(msg).map_err(|e| format!("{e:?}")),
-                None => Err("sonar ranges are off (publish_sonar: false)".into()),
+                Some(p) => p.publish(msg),
+                None => Err(RosError("sonar ranges are off (publish_sonar: false)".into())),
             },
-            Message::Odom { mav, msg } => self.mavs[mav].odom.publish(*msg).map_err(|e| format!("{e:?}")),
-            Message::Battery { mav, msg } => self.mavs[mav].battery.publish(msg).map_err(|e| format!("{e:?}")),
-            Message::Status { mav, msg } => self.mavs[mav].status.publish(msg).map_err(|e| format!("{e:?}")),
-            Message::Command { .. } | Message::Fix(_) => Err("not a topic of the sim's".into()),
+            Message::Odom { mav, msg } => self.mavs[mav].odom.publish(*msg),
+            Message::Battery { mav, msg } => self.mavs[mav].battery.publish(msg),
+            Message::Status { mav, msg } => self.mavs[mav].status.publish(msg),
+            Message::Command { .. } | Message::Fix(_) => Err(RosError("not a topic of the sim's".into())),
         };
         if let Err(e) = r {
             node.logger.warn(&format!("publishing {what} failed: {e}"));
@@ -339,7 +315,7 @@ async fn wait_for_controllers(node: &RosNode, io: &Io, params: &SimParams) {
     let deadline = Instant::now() + Duration::from_secs_f64(params.startup_wait_s);
     let n = params.settings.team_size;
     loop {
-        let missing: Vec<usize> = (0..n).filter(|i| node.node.publisher_count(&format!("/mav_{i}/cmd")) == 0).collect();
+        let missing: Vec<usize> = (0..n).filter(|i| node.publisher_count(&format!("/mav_{i}/cmd")) == 0).collect();
         let unread: Vec<&str> = io.reader_counts(node).into_iter().filter(|(_, k)| *k < params.wait_for_readers).map(|(t, _)| t).collect();
         if missing.is_empty() && unread.is_empty() {
             return;
@@ -551,14 +527,6 @@ impl Ticker {
             self.next = now + self.period;
         }
     }
-}
-
-/// Value checks of parameter changes (the read-only list refuses the rest after start-up).
-pub fn validator() -> crate::ros::ParamCallback {
-    Box::new(|name, value| match (name, value) {
-        ("rate_hz", ParameterValue::Double(r)) if !(r.is_finite() && *r > 0.0) => Err(format!("rate_hz: expected > 0, got {r}")),
-        _ => Ok(()),
-    })
 }
 
 #[cfg(test)]

@@ -14,48 +14,28 @@ use mavteam_core::target::{Fix, FixSettings};
 use mavteam_msgs::geometry_msgs::{Point, PointStamped};
 use mavteam_msgs::mav_team_msgs::TargetState;
 use mavteam_msgs::std_msgs::String as RosString;
-use ros2_client::ParameterValue;
 
-use crate::ros::{qos_latched, qos_state, NodeSpec, ParamCallback, RosNode};
+use crate::ros::{qos_latched, qos_state, NodeSpec, Range, RosNode};
 
 pub const ABOUT: &str = "target_tracker: the satellite-like tracker. Broadcasts /target/position from the sim's /sim/target_state with the satellite fix of the sim's settings (period, latency, noise, dropout; parameters may override them).";
 
-pub fn spec() -> NodeSpec {
-    NodeSpec {
-        name: "target_tracker",
-        namespace: "/",
-        parameters: vec![
-            ("period_steps", ParameterValue::Integer(0)),
-            ("latency_steps", ParameterValue::Integer(-1)),
-            ("noise_std_gu", ParameterValue::Double(-1.0)),
-            ("dropout_probability", ParameterValue::Double(-1.0)),
-        ],
-        read_only: vec![],
+crate::parameters! {
+    /// target_tracker's parameters (docs/parameters.md): each overrides one field of the sim's fix;
+    /// at its default (0 or -1) it follows the sim. All settable: the fix restarts with them.
+    pub struct TrackerParameters {
+        /// A fix every this many steps; 0 = the sim's fix.period_steps.
+        period_steps: u32 = 0, "steps", Range::Between(0.0, mavteam_core::target::MAX_LATENCY_STEPS as f64), Settable;
+        /// A fix reaches the MAVs this many steps after it was taken; -1 = the sim's.
+        latency_steps: i64 = -1, "steps", Range::OrBetween(-1.0, 0.0, mavteam_core::target::MAX_LATENCY_STEPS as f64), Settable;
+        /// Gaussian noise of x and y, standard deviation; -1 = the sim's.
+        noise_std_gu: f64 = -1.0, "GU", Range::OrBetween(-1.0, 0.0, 1e9), Settable;
+        /// Probability that a fix is lost (the last one is kept); -1 = the sim's.
+        dropout_probability: f64 = -1.0, "", Range::OrBetween(-1.0, 0.0, 1.0), Settable;
     }
 }
 
-/// Range checks for every parameter, at start-up and on `ros2 param set`. The "follow the sim"
-/// values: period 0, the others -1.
-pub fn validator() -> ParamCallback {
-    Box::new(|name, value| {
-        let v = match value {
-            ParameterValue::Double(d) => *d,
-            ParameterValue::Integer(i) => *i as f64,
-            _ => return Ok(()),
-        };
-        let (ok, expected) = match name {
-            "period_steps" => ((0.0..=mavteam_core::target::MAX_LATENCY_STEPS as f64).contains(&v), "0 (the sim's) or 1..=100000 steps"),
-            "latency_steps" => (v == -1.0 || (0.0..=mavteam_core::target::MAX_LATENCY_STEPS as f64).contains(&v), "-1 (the sim's) or 0..=100000 steps"),
-            "noise_std_gu" => (v == -1.0 || (v.is_finite() && (0.0..=1e9).contains(&v)), "-1 (the sim's) or 0..=1e9 GU"),
-            "dropout_probability" => (v == -1.0 || (0.0..=1.0).contains(&v), "-1 (the sim's) or 0..=1"),
-            _ => (true, ""),
-        };
-        if ok {
-            Ok(())
-        } else {
-            Err(format!("{name}: {v} is out of range (expected {expected})"))
-        }
-    })
+pub fn spec() -> NodeSpec {
+    NodeSpec::of::<TrackerParameters>("target_tracker", "/")
 }
 
 /// The parameters' overrides of the sim's fix settings (None: the sim's).
@@ -68,14 +48,13 @@ pub struct Overrides {
 }
 
 impl Overrides {
-    pub fn from_node(node: &RosNode) -> Self {
-        let int = |name: &str, unset: i64| Some(node.param_i64(name)).filter(|v| *v != unset).map(|v| v as u32);
-        let real = |name: &str| Some(node.param_f64(name)).filter(|v| *v != -1.0);
+    /// The declared values: 0 and -1 follow the sim.
+    pub fn of(p: &TrackerParameters) -> Self {
         Overrides {
-            period_steps: int("period_steps", 0),
-            latency_steps: int("latency_steps", -1),
-            noise_std_gu: real("noise_std_gu"),
-            dropout_probability: real("dropout_probability"),
+            period_steps: Some(p.period_steps).filter(|v| *v != 0),
+            latency_steps: u32::try_from(p.latency_steps).ok(),
+            noise_std_gu: Some(p.noise_std_gu).filter(|v| *v != -1.0),
+            dropout_probability: Some(p.dropout_probability).filter(|v| *v != -1.0),
         }
     }
 
@@ -169,14 +148,11 @@ fn describe(f: &FixSettings) -> String {
 }
 
 pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, changed: Arc<Mutex<bool>>) -> Result<()> {
-    for p in ["period_steps", "latency_steps", "noise_std_gu", "dropout_probability"] {
-        validator()(p, &node.param(p)).map_err(|e| anyhow::anyhow!("parameter {e}"))?;
-    }
     node.spawn_background(&executor)?;
     let publisher = node.publisher::<PointStamped>("/target/position", qos_state())?;
     let states = node.subscribe::<TargetState>("/sim/target_state", qos_state())?;
     let settings = node.subscribe::<RosString>("/sim/settings", qos_latched(1))?;
-    let mut tracker = Tracker::new(Overrides::from_node(&node));
+    let mut tracker = Tracker::new(Overrides::of(&node.parameters()?));
     // Declaring the parameters at start-up ran the set action; nothing has changed since.
     *changed.lock().unwrap_or_else(|e| e.into_inner()) = false;
     let o = &tracker.overrides;
@@ -188,18 +164,18 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, chan
         show(o.noise_std_gu.map(|v| v.to_string())),
         show(o.dropout_probability.map(|v| v.to_string())),
     ));
-    let mut states = Box::pin(states.async_stream()).fuse();
-    let mut settings = Box::pin(settings.async_stream()).fuse();
+    let mut states = Box::pin(states.stream()).fuse();
+    let mut settings = Box::pin(settings.stream()).fuse();
     let mut warned_waiting = false;
     loop {
         if std::mem::take(&mut *changed.lock().unwrap_or_else(|e| e.into_inner())) {
-            if let Some(f) = tracker.on_overrides(Overrides::from_node(&node)) {
+            if let Some(f) = tracker.on_overrides(Overrides::of(&node.parameters()?)) {
                 node.logger.info(&format!("parameters changed; the fix restarts with {}", describe(&f)));
             }
         }
         futures::select! {
             m = settings.next() => match m {
-                Some(Ok((json, _))) => match fix_of_settings(&json.data) {
+                Some(Ok(json)) => match fix_of_settings(&json.data) {
                     Ok(sim) => {
                         if let Some(f) = tracker.on_settings(sim) {
                             let note = if tracker.overrides.any() { " (parameters override the sim's: offline runs of its settings fly another fix)" } else { "" };
@@ -208,11 +184,11 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, chan
                     }
                     Err(e) => node.logger.warn(&format!("{e}; kept the previous fix")),
                 },
-                Some(Err(e)) => node.logger.warn(&format!("/sim/settings: malformed message dropped: {e:?}")),
+                Some(Err(e)) => node.logger.warn(&format!("/sim/settings: malformed message dropped: {e}")),
                 None => break,
             },
             m = states.next() => match m {
-                Some(Ok((state, _))) => {
+                Some(Ok(state)) => {
                     let p = state.position;
                     if ![p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
                         node.logger.warn("/sim/target_state: non-finite position dropped");
@@ -227,7 +203,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, chan
                     match out {
                         Some(out) => {
                             if let Err(e) = publisher.publish(out) {
-                                node.logger.warn(&format!("publishing /target/position failed: {e:?}"));
+                                node.logger.warn(&format!("publishing /target/position failed: {e}"));
                             }
                         }
                         None if !warned_waiting => {
@@ -237,7 +213,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, chan
                         None => {}
                     }
                 }
-                Some(Err(e)) => node.logger.warn(&format!("/sim/target_state: malformed message dropped: {e:?}")),
+                Some(Err(e)) => node.logger.warn(&format!("/sim/target_state: malformed message dropped: {e}")),
                 None => break,
             },
         }
@@ -317,12 +293,19 @@ mod tests {
     }
 
     #[test]
-    fn validator_refuses_out_of_range() {
-        let v = validator();
-        assert!(v("dropout_probability", &ParameterValue::Double(1.5)).unwrap_err().contains("dropout_probability"));
-        assert!(v("noise_std_gu", &ParameterValue::Double(-2.0)).is_err());
-        assert!(v("noise_std_gu", &ParameterValue::Double(-1.0)).is_ok());
-        assert!(v("latency_steps", &ParameterValue::Integer(-2)).is_err());
-        assert!(v("period_steps", &ParameterValue::Integer(5)).is_ok());
+    fn out_of_range_values_are_refused_and_the_defaults_follow_the_sim() {
+        use crate::ros::{ParamValue, Parameters};
+        let d = TrackerParameters::declarations();
+        let p = |name: &str| d.iter().find(|p| p.name == name).unwrap();
+        assert!(p("dropout_probability").accept(ParamValue::Double(1.5), false).unwrap_err().to_string().contains("dropout_probability"));
+        assert!(p("noise_std_gu").accept(ParamValue::Double(-2.0), false).is_err());
+        assert!(p("noise_std_gu").accept(ParamValue::Double(-1.0), false).is_ok());
+        assert!(p("latency_steps").accept(ParamValue::Integer(-2), false).is_err());
+        assert!(p("period_steps").accept(ParamValue::Integer(5), false).is_ok());
+        assert!(p("period_steps").accept(ParamValue::Integer(-1), false).is_err());
+        let defaults = TrackerParameters { period_steps: 0, latency_steps: -1, noise_std_gu: -1.0, dropout_probability: -1.0 };
+        assert_eq!(Overrides::of(&defaults), Overrides::default());
+        let set = TrackerParameters { period_steps: 4, latency_steps: 0, noise_std_gu: 2.0, dropout_probability: 0.0 };
+        assert_eq!(Overrides::of(&set), Overrides { period_steps: Some(4), latency_steps: Some(0), noise_std_gu: Some(2.0), dropout_probability: Some(0.0) });
     }
 }

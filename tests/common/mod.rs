@@ -14,9 +14,7 @@ use std::time::{Duration, Instant};
 
 use mavteam_core::{GenomeFile, Provenance, GENE_COUNT};
 use mavteam_msgs::RosMessage;
-use mavteam_nodes::ros::{qos_state, NodeSpec, RosNode};
-use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
-use ros2_client::{Name, Parameter, ParameterValue, QosProfile, ServiceMapping, ServiceTypeName};
+use mavteam_nodes::ros::{qos_state, NodeSpec, ParamClient, ParamValue, Qos, RosNode, Writer};
 
 pub fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
@@ -227,11 +225,11 @@ impl Drop for Procs {
     }
 }
 
-/// A DDS participant on the test's side, over the same layer as the nodes.
+/// A DDS participant on the test's side, over the same layer as the nodes (their ROS adapter).
 pub struct Peer {
     pub node: RosNode,
     executor: Arc<smol::Executor<'static>>,
-    param_clients: std::collections::HashMap<String, ros2_client::service::Client<SetParametersRequest, SetParametersResponse>>,
+    param_clients: std::collections::HashMap<String, ParamClient>,
 }
 
 /// Messages of one subscription.
@@ -272,7 +270,7 @@ impl<M> Inbox<M> {
 impl Peer {
     pub fn new(domain: u16) -> Self {
         assert_private_network();
-        let spec = NodeSpec { name: "test_peer", namespace: "/", parameters: vec![], read_only: vec![] };
+        let spec = NodeSpec { name: "test_peer", namespace: "/", parameters: vec![] };
         let mut node = RosNode::with_args(spec, vec!["test".into()], domain, true, None, None).expect("test peer node");
         let executor = Arc::new(smol::Executor::new());
         let ex = executor.clone();
@@ -285,7 +283,7 @@ impl Peer {
         self.subscribe_qos(topic, qos_state())
     }
 
-    pub fn subscribe_qos<M: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Inbox<M> {
+    pub fn subscribe_qos<M: RosMessage>(&mut self, topic: &str, qos: Qos) -> Inbox<M> {
         let sub = self.node.subscribe::<M>(topic, qos).unwrap();
         let (tx, rx) = smol::channel::unbounded();
         let name = topic.to_string();
@@ -298,48 +296,25 @@ impl Peer {
         Inbox { rx, topic: topic.to_string() }
     }
 
-    pub fn publisher<M: RosMessage>(&mut self, topic: &str) -> ros2_client::Publisher<M> {
+    pub fn publisher<M: RosMessage>(&mut self, topic: &str) -> Writer<M> {
         self.node.publisher::<M>(topic, qos_state()).unwrap()
     }
 
     /// `ros2 param set NODE NAME VALUE`: (successful, reason). One client per node, kept; the wait
     /// for the service is bounded (10 s); a request whose answer does not come within 5 s is sent again (a fresh client's response reader may not
     /// be matched by the server yet, and DDS drops the answer), up to 20 s in all.
-    pub fn set_parameter(&mut self, node: &str, name: &str, value: ParameterValue) -> (bool, String) {
+    pub fn set_parameter(&mut self, node: &str, name: &str, value: ParamValue) -> (bool, String) {
         if !self.param_clients.contains_key(node) {
-            let qos = QosProfile::publisher_default().history(ros2_client::qos::History::KeepLast { depth: 1 });
-            let client = self
-                .node
-                .node
-                .create_client::<SetParametersRequest, SetParametersResponse>(
-                    ServiceMapping::Enhanced,
-                    &Name::new(node, "set_parameters").unwrap(),
-                    &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
-                    qos.clone(),
-                    qos,
-                )
-                .unwrap();
+            let client = self.node.parameter_client(node).unwrap();
             self.param_clients.insert(node.to_string(), client);
         }
         let client = &self.param_clients[node];
-        let node_ref = &self.node.node;
         let deadline = Instant::now() + Duration::from_secs(20);
         smol::block_on(async {
-            // ros2-client's wait resolves on graph events and can miss one that came before it was
-            // called (seen once in CI: a hang); bounded, the requests below are re-sent anyway.
-            futures::select! {
-                _ = futures::FutureExt::fuse(client.wait_for_service(node_ref)) => {}
-                _ = futures::FutureExt::fuse(smol::Timer::after(Duration::from_secs(10))) => {}
-            }
+            client.wait_for_service(&self.node, Duration::from_secs(10)).await;
             while Instant::now() < deadline {
-                let request = SetParametersRequest { parameter: vec![Parameter { name: name.into(), value: value.clone() }.into()] };
-                let id = client.async_send_request(request).await.expect("sending set_parameters");
-                futures::select! {
-                    r = futures::FutureExt::fuse(client.async_receive_response(id)) => {
-                        let r: SetParametersResponse = r.expect("set_parameters response");
-                        return (r.results[0].successful, r.results[0].reason.clone());
-                    }
-                    _ = futures::FutureExt::fuse(smol::Timer::after(Duration::from_secs(5))) => {}
+                if let Some(answer) = client.set(name, &value, Duration::from_secs(5)).await.expect("sending set_parameters") {
+                    return answer;
                 }
             }
             panic!("{node}/set_parameters did not answer within 20 s (4 requests)")

@@ -9,7 +9,7 @@ use std::io::{BufRead, BufReader};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitCode, Stdio};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::{mpsc, Arc};
+use std::sync::{mpsc, Arc, Mutex};
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
@@ -165,29 +165,69 @@ fn sibling(name: &str) -> Result<PathBuf> {
     Ok(p)
 }
 
-/// A started child; killed when dropped.
+/// A started child, stopped when dropped. Its watcher thread is the one place it is reaped: it
+/// waits for the exit without reaping (WNOWAIT), marks the child ended under the lock, then reaps
+/// and reports [`Event::Exited`]. A signal is sent only under that lock to a child not yet marked,
+/// so it can never reach a process that reused the pid.
 struct Proc {
     name: String,
-    child: Child,
+    pid: i32,
+    /// Set once the child has exited (its exit code, `None` if killed by a signal).
+    ended: Arc<Mutex<Option<Option<i32>>>>,
+}
+
+impl Proc {
+    /// Sends `signal` if the child is still there; whether it was.
+    fn signal(&self, signal: i32) -> bool {
+        let ended = self.ended.lock().unwrap_or_else(|e| e.into_inner());
+        if ended.is_some() {
+            return false;
+        }
+        unsafe { libc::kill(self.pid, signal) == 0 }
+    }
+
+    /// Waits up to `within` for the child to end; whether it did.
+    fn ended_within(&self, within: Duration) -> bool {
+        let deadline = std::time::Instant::now() + within;
+        loop {
+            if self.ended.lock().unwrap_or_else(|e| e.into_inner()).is_some() {
+                return true;
+            }
+            if std::time::Instant::now() >= deadline {
+                return false;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+    }
 }
 
 impl Drop for Proc {
     fn drop(&mut self) {
-        if let Ok(None) = self.child.try_wait() {
-            unsafe {
-                libc::kill(self.child.id() as i32, libc::SIGTERM);
-            }
-            for _ in 0..40 {
-                // Err: the watcher thread has already reaped it.
-                if !matches!(self.child.try_wait(), Ok(None)) {
-                    return;
-                }
-                std::thread::sleep(Duration::from_millis(25));
-            }
-            let _ = self.child.kill();
-            let _ = self.child.wait();
+        if self.signal(libc::SIGTERM) && !self.ended_within(Duration::from_secs(1)) && self.signal(libc::SIGKILL) {
+            self.ended_within(Duration::from_secs(1));
         }
     }
+}
+
+/// The watcher of `child`: see [`Proc`]. The exit is reported after everything the child wrote to
+/// stdout (`stdout_reader`), so the sim's last episode always comes before its exit.
+fn watch(mut child: Child, name: String, ended: Arc<Mutex<Option<Option<i32>>>>, stdout_reader: std::thread::JoinHandle<()>, events: mpsc::Sender<Event>) {
+    std::thread::spawn(move || {
+        let pid = child.id();
+        let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
+        // Wait without reaping; on an error (none expected) fall through to the reaping wait.
+        unsafe {
+            libc::waitid(libc::P_PID, pid, &mut info, libc::WEXITED | libc::WNOWAIT);
+        }
+        let code = {
+            let mut slot = ended.lock().unwrap_or_else(|e| e.into_inner());
+            let code = child.wait().ok().and_then(|s| s.code());
+            *slot = Some(code);
+            code
+        };
+        let _ = stdout_reader.join();
+        let _ = events.send(Event::Exited(name, code));
+    });
 }
 
 /// The recorder's and the live view's names among the children.
@@ -223,10 +263,11 @@ fn spawn(name: &str, program: &Path, args: &[String], verbose: bool, events: mps
     let stderr = child.stderr.take().context("child stderr")?;
     let tag = name.to_string();
     let tx = events.clone();
+    let events_for_exit = events.clone();
     // The sim's stdout is a typed channel: one EpisodeResult (JSON) per line. No other node writes
     // to stdout; what one does is shown as it is.
     let is_sim = name == "mav_sim";
-    std::thread::spawn(move || {
+    let stdout_reader = std::thread::spawn(move || {
         for line in BufReader::new(stdout).lines().map_while(Result::ok) {
             match serde_json::from_str::<EpisodeResult>(&line) {
                 Ok(r) if is_sim => {
@@ -254,19 +295,21 @@ fn spawn(name: &str, program: &Path, args: &[String], verbose: bool, events: mps
             }
         }
     });
-    Ok(Proc { name: name.to_string(), child })
+    let ended = Arc::new(Mutex::new(None));
+    let pid = child.id() as i32;
+    watch(child, name.to_string(), ended.clone(), stdout_reader, events_for_exit);
+    Ok(Proc { name: name.to_string(), pid, ended })
 }
 
 /// Starts the recorder or the live view and waits (up to 20 s) until it says its readers exist.
 fn start_observer(name: &str, args: &[String], verbose: bool, tx: &mpsc::Sender<Event>, rx: &mpsc::Receiver<Event>) -> Result<Proc> {
-    let mut p = spawn(name, &sibling(name)?, args, verbose, tx.clone())?;
+    let p = spawn(name, &sibling(name)?, args, verbose, tx.clone())?;
     let started = std::time::Instant::now();
     loop {
-        if let Ok(Event::Ready) = rx.recv_timeout(Duration::from_millis(100)) {
-            return Ok(p);
-        }
-        if let Ok(Some(status)) = p.child.try_wait() {
-            bail!("{name} ended ({status}) before it was ready");
+        match rx.recv_timeout(Duration::from_millis(100)) {
+            Ok(Event::Ready) => return Ok(p),
+            Ok(Event::Exited(_, code)) => bail!("{name} ended (exit code {code:?}) before it was ready"),
+            _ => {}
         }
         if started.elapsed() > Duration::from_secs(20) {
             bail!("{name} was not ready within 20 s");
@@ -276,9 +319,18 @@ fn start_observer(name: &str, args: &[String], verbose: bool, tx: &mpsc::Sender<
 
 /// A started team: its processes and the channel of their events.
 struct Suite {
-    /// Killed when the suite is dropped.
+    /// Stopped when the suite is dropped.
     _procs: Vec<Proc>,
     events: mpsc::Receiver<Event>,
+}
+
+impl Drop for Suite {
+    /// All children are asked to stop at once; each [`Proc`]'s drop then waits for its own.
+    fn drop(&mut self) {
+        for p in &self._procs {
+            p.signal(libc::SIGTERM);
+        }
+    }
 }
 
 fn launch(a: &RunArgs) -> Result<Suite> {
@@ -387,28 +439,6 @@ fn launch(a: &RunArgs) -> Result<Suite> {
             procs.push(spawn(&format!("mav_{i}"), &controller, &with_args(args), a.verbose, tx.clone())?);
         }
     }
-    // One watcher per child reports its exit.
-    let mut waiters = Vec::new();
-    for p in procs.iter_mut() {
-        let id = p.child.id();
-        let name = p.name.clone();
-        let tx = tx.clone();
-        waiters.push(std::thread::spawn(move || {
-            let mut status = 0;
-            let code = unsafe {
-                if libc::waitpid(id as i32, &mut status, 0) == id as i32 {
-                    if libc::WIFEXITED(status) {
-                        Some(libc::WEXITSTATUS(status))
-                    } else {
-                        None
-                    }
-                } else {
-                    None
-                }
-            };
-            let _ = tx.send(Event::Exited(name, code));
-        }));
-    }
     drop(tx);
     Ok(Suite { _procs: procs, events: rx })
 }
@@ -478,9 +508,7 @@ fn run(a: RunArgs) -> Result<ExitCode> {
 fn finish_recording(suite: &Suite) -> Result<()> {
     std::thread::sleep(Duration::from_millis(300));
     let Some(recorder) = suite._procs.iter().find(|p| p.name == RECORDER) else { return Ok(()) };
-    unsafe {
-        libc::kill(recorder.child.id() as i32, libc::SIGTERM);
-    }
+    recorder.signal(libc::SIGTERM);
     let deadline = std::time::Instant::now() + Duration::from_secs(30);
     while std::time::Instant::now() < deadline {
         match suite.events.recv_timeout(Duration::from_millis(100)) {
@@ -554,12 +582,12 @@ struct ClockProbe {
 
 impl ClockProbe {
     fn start() -> Result<Self> {
-        let spec = mavteam_nodes::ros::NodeSpec { name: "mavteam_bench", namespace: "/", parameters: vec![], read_only: vec![] };
+        let spec = mavteam_nodes::ros::NodeSpec { name: "mavteam_bench", namespace: "/", parameters: vec![] };
         let mut node = mavteam_nodes::ros::RosNode::with_args(
             spec,
             vec!["mavteam".into()],
-            mavteam_nodes::ros_args::domain_id_from_env()?,
-            mavteam_nodes::ros_args::localhost_only_from_env(),
+            mavteam_nodes::ros::args::domain_id_from_env()?,
+            mavteam_nodes::ros::args::localhost_only_from_env(),
             None,
             None,
         )?;
@@ -657,9 +685,9 @@ fn soak(seconds: f64, team_size: usize, genome: PathBuf) -> Result<ExitCode> {
     };
     wait(Duration::from_secs(5))?;
     let start = std::time::Instant::now();
-    let before: Vec<(String, Option<u64>)> = suite._procs.iter().map(|p| (p.name.clone(), rss_kb(p.child.id()))).collect();
+    let before: Vec<(String, Option<u64>)> = suite._procs.iter().map(|p| (p.name.clone(), rss_kb(p.pid as u32))).collect();
     wait(Duration::from_secs_f64(seconds))?;
-    let after: Vec<Option<u64>> = suite._procs.iter().map(|p| rss_kb(p.child.id())).collect();
+    let after: Vec<Option<u64>> = suite._procs.iter().map(|p| rss_kb(p.pid as u32)).collect();
     let t = TickStats::of(&probe.ticks_since(Some(start)), 20.0)?;
     drop(suite);
     out(&format!("soak, real time, {team_size} MAVs at 50 Hz for {seconds} s (after 5 s warm-up): {}", t.line()))?;

@@ -11,22 +11,22 @@ async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> Resul
     node.spawn_background(&executor)?;
     let pong = node.publisher::<Header>("pong", qos_state())?;
     let ping = node.subscribe::<Header>("ping", qos_state())?;
-    let mut pings = Box::pin(ping.async_stream());
+    let mut pings = Box::pin(ping.stream());
     while let Some(m) = pings.next().await {
         match m {
-            Ok((h, _)) => {
+            Ok(h) => {
                 if let Err(e) = pong.publish(h) {
-                    node.logger.warn(&format!("pong failed: {e:?}"));
+                    node.logger.warn(&format!("pong failed: {e}"));
                 }
             }
-            Err(e) => node.logger.warn(&format!("ping: malformed message dropped: {e:?}")),
+            Err(e) => node.logger.warn(&format!("ping: malformed message dropped: {e}")),
         }
     }
     Ok(())
 }
 
 fn main() {
-    let spec = NodeSpec { name: "mavteam_echo", namespace: "/", parameters: vec![], read_only: vec![] };
+    let spec = NodeSpec { name: "mavteam_echo", namespace: "/", parameters: vec![] };
     let about = "mavteam_echo: republishes every std_msgs/msg/Header from `ping` on `pong` (latency benchmark).";
     mavteam_nodes::ros::node_main("mavteam_echo", about, spec, |spec| RosNode::new(spec, None, None), run);
 }

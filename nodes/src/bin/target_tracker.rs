@@ -11,11 +11,5 @@ fn main() {
         *flag.lock().map_err(|_| "internal lock poisoned".to_string())? = true;
         Ok(())
     });
-    node_main(
-        "target_tracker",
-        tracker::ABOUT,
-        tracker::spec(),
-        |spec| RosNode::new(spec, Some(tracker::validator()), Some(on_set)),
-        |node, ex| tracker::run(node, ex, changed),
-    );
+    node_main("target_tracker", tracker::ABOUT, tracker::spec(), |spec| RosNode::new(spec, None, Some(on_set)), |node, ex| tracker::run(node, ex, changed));
 }

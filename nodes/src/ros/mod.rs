@@ -14,33 +14,82 @@ use mavteam_msgs::rosgraph_msgs::Clock;
 use mavteam_msgs::RosMessage;
 use ros2_client::log::LogLevel;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::rcl_interfaces::{SetParametersRequest, SetParametersResponse};
 use ros2_client::rosout::RosoutRaw;
-use ros2_client::{Context, MessageTypeName, Name, Node, NodeLoggingHandle, NodeName, NodeOptions, ParameterValue, Publisher, QosProfile, Subscription};
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeLoggingHandle, NodeName, NodeOptions, Parameter, ParameterValue, Publisher, QosProfile, ServiceMapping,
+    ServiceTypeName, Subscription,
+};
 use rustdds::DomainParticipantBuilder;
 
-use crate::ros_args::{domain_id_from_env, localhost_only_from_env, resolve_name, split_args, ParamValue, RosArgs};
+use args::{domain_id_from_env, localhost_only_from_env, resolve_name, split_args, RosArgs};
+
+pub mod args;
+pub mod params;
+
+pub use mavteam_convert::record::Qos;
+pub use params::{Access, Param, ParamValue, Parameters, Range};
 
 /// Reliable, volatile, keep last 100: state and command topics. A reliable writer also serves
 /// rclpy's default (reliable) and sensor-data (best-effort) subscriptions.
-pub fn qos_state() -> QosProfile {
-    QosProfile::publisher_default()
-        .reliability(Reliability::Reliable { when_full: WhenFull::Wait(std::time::Duration::from_millis(100)) })
-        .history(History::KeepLast { depth: 100 })
+pub fn qos_state() -> Qos {
+    Qos::state()
 }
 
 /// Reliable, transient local, keep last `depth`: latched topics (genome info, episode results).
-pub fn qos_latched(depth: usize) -> QosProfile {
-    qos_state().durability(Durability::TransientLocal).history(History::KeepLast { depth })
+pub fn qos_latched(depth: u32) -> Qos {
+    Qos::latched(depth)
 }
 
-/// The profile of a run topic's QoS ([`mavteam_convert::record::Qos`], what recordings say was offered).
-pub fn qos_of(qos: mavteam_convert::record::Qos) -> QosProfile {
-    let profile = qos_state().history(History::KeepLast { depth: qos.depth as usize });
+/// ros2-client's profile of one of ours.
+fn profile(qos: Qos) -> QosProfile {
+    let profile = QosProfile::publisher_default()
+        .reliability(Reliability::Reliable { when_full: WhenFull::Wait(std::time::Duration::from_millis(100)) })
+        .history(History::KeepLast { depth: qos.depth as usize });
     let profile = if qos.transient_local { profile.durability(Durability::TransientLocal) } else { profile };
     if qos.reliable {
         profile
     } else {
         profile.reliability(Reliability::BestEffort)
+    }
+}
+
+/// A failure of the middleware, as the nodes see it: the ROS adapter's own error type.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{0}")]
+pub struct RosError(pub String);
+
+impl RosError {
+    fn of(e: impl std::fmt::Debug) -> Self {
+        RosError(format!("{e:?}"))
+    }
+}
+
+/// A topic writer.
+pub struct Writer<M: RosMessage> {
+    inner: Publisher<M>,
+}
+
+impl<M: RosMessage> Writer<M> {
+    pub fn publish(&self, message: M) -> std::result::Result<(), RosError> {
+        self.inner.publish(message).map_err(|e| RosError(e.to_string()))
+    }
+
+    /// Readers DDS has matched with this writer.
+    pub fn readers(&self, node: &RosNode) -> usize {
+        self.inner.get_subscription_count(&node.node)
+    }
+}
+
+/// A topic reader: [`Reader::stream`] or [`spawn_forward`] takes its messages.
+pub struct Reader<M: RosMessage> {
+    inner: Subscription<M>,
+}
+
+impl<M: RosMessage> Reader<M> {
+    /// Every message as it arrives; one that does not decode is an `Err` with what was wrong.
+    pub fn stream(&self) -> impl futures::Stream<Item = std::result::Result<M, RosError>> + '_ {
+        self.inner.async_stream().map(|m| m.map(|(msg, _)| msg).map_err(RosError::of))
     }
 }
 
@@ -70,13 +119,17 @@ impl Level {
     }
 }
 
-/// What a node declares: its default name and namespace and its parameters with defaults.
+/// What a node declares: its default name and namespace and its parameters ([`Parameters`]).
 pub struct NodeSpec {
     pub name: &'static str,
     pub namespace: &'static str,
-    pub parameters: Vec<(&'static str, ParameterValue)>,
-    /// Parameters read at start-up only: changing them later is refused with a reason.
-    pub read_only: Vec<&'static str>,
+    pub parameters: Vec<Param>,
+}
+
+impl NodeSpec {
+    pub fn of<P: Parameters>(name: &'static str, namespace: &'static str) -> Self {
+        NodeSpec { name, namespace, parameters: P::declarations() }
+    }
 }
 
 fn to_ros_value(v: &ParamValue) -> ParameterValue {
@@ -92,33 +145,24 @@ fn to_ros_value(v: &ParamValue) -> ParameterValue {
     }
 }
 
-/// Coerce an override to the declared type where ROS would (an integer for a double), else refuse.
-fn coerce(name: &str, declared: &ParameterValue, given: ParameterValue) -> Result<ParameterValue> {
-    use std::mem::discriminant;
-    match (declared, given) {
-        (ParameterValue::Double(_), ParameterValue::Integer(i)) => Ok(ParameterValue::Double(i as f64)),
-        (d, g) if discriminant(d) == discriminant(&g) => Ok(g),
-        (d, g) => bail!("parameter {name}: expected {}, got {g:?}", type_label(d)),
-    }
-}
-
-pub fn type_label(v: &ParameterValue) -> &'static str {
-    match v {
-        ParameterValue::NotSet => "not set",
-        ParameterValue::Boolean(_) => "a bool",
-        ParameterValue::Integer(_) => "an integer",
-        ParameterValue::Double(_) => "a double",
-        ParameterValue::String(_) => "a string",
-        ParameterValue::ByteArray(_) => "a byte array",
-        ParameterValue::BooleanArray(_) => "a bool array",
-        ParameterValue::IntegerArray(_) => "an integer array",
-        ParameterValue::DoubleArray(_) => "a double array",
-        ParameterValue::StringArray(_) => "a string array",
-    }
+/// Ours of ros2-client's value; `Err` names what has no counterpart (not set, a byte array).
+fn from_ros_value(v: &ParameterValue) -> std::result::Result<ParamValue, String> {
+    Ok(match v.clone() {
+        ParameterValue::Boolean(b) => ParamValue::Bool(b),
+        ParameterValue::Integer(i) => ParamValue::Integer(i),
+        ParameterValue::Double(d) => ParamValue::Double(d),
+        ParameterValue::String(s) => ParamValue::String(s),
+        ParameterValue::BooleanArray(a) => ParamValue::BoolArray(a),
+        ParameterValue::IntegerArray(a) => ParamValue::IntegerArray(a),
+        ParameterValue::DoubleArray(a) => ParamValue::DoubleArray(a),
+        ParameterValue::StringArray(a) => ParamValue::StringArray(a),
+        ParameterValue::NotSet => return Err("no value".into()),
+        ParameterValue::ByteArray(_) => return Err("a byte array".into()),
+    })
 }
 
 /// A validator or set-action callback: `Err` is the refusal reason rclpy sees.
-pub type ParamCallback = Box<dyn Fn(&str, &ParameterValue) -> Result<(), String> + Send + Sync>;
+pub type ParamCallback = Box<dyn Fn(&str, &ParamValue) -> Result<(), String> + Send + Sync>;
 
 /// Shared logger with the node's full name (`mav_0.mav_controller`, as rclcpp names it).
 #[derive(Clone)]
@@ -206,14 +250,14 @@ impl Dds {
 
 /// A running node: the ros2-client node plus what ros2-client does not do for us.
 pub struct RosNode {
-    pub node: Node,
+    node: Node,
     participant: rustdds::DomainParticipant,
     pub namespace: String,
     pub name: String,
     pub args: RosArgs,
     pub logger: Logger,
     pub clock: SimClock,
-    clock_sub: Option<Subscription<Clock>>,
+    clock_sub: Option<Reader<Clock>>,
 }
 
 impl RosNode {
@@ -244,46 +288,44 @@ impl RosNode {
         let name = args.node_name.clone().unwrap_or_else(|| spec.name.to_string());
         let min_level = args.log_level.as_deref().map(Level::parse).transpose()?.unwrap_or(Level::Info);
 
-        let mut overrides: BTreeMap<String, ParameterValue> =
-            args.parameter_overrides(&namespace, &name)?.iter().map(|(k, v)| (k.clone(), to_ros_value(v))).collect();
+        let mut overrides: BTreeMap<String, ParamValue> = args.parameter_overrides(&namespace, &name)?;
         let use_sim_time = match overrides.remove("use_sim_time") {
             None => false,
-            Some(ParameterValue::Boolean(b)) => b,
+            Some(ParamValue::Bool(b)) => b,
             Some(other) => bail!("parameter use_sim_time: expected a bool, got {other:?}"),
         };
         let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
-        for (pname, default) in &spec.parameters {
-            let value = match overrides.remove(*pname) {
-                Some(v) => coerce(pname, default, v)?,
-                None => default.clone(),
+        for param in &spec.parameters {
+            let value = match overrides.remove(param.name) {
+                Some(v) => param.accept(v, true)?,
+                None => param.default.clone(),
             };
-            options = options.declare_parameter(pname, value);
+            options = options.declare_parameter(param.name, to_ros_value(&value));
         }
         if let Some(unknown) = overrides.keys().next() {
-            let known: Vec<&str> = spec.parameters.iter().map(|p| p.0).collect();
+            let known: Vec<&str> = spec.parameters.iter().map(|p| p.name).collect();
             bail!("parameter {unknown}: node {name} has no such parameter (it has: use_sim_time, {})", known.join(", "));
         }
-        let declared: Vec<(&'static str, ParameterValue)> = spec.parameters.clone();
-        let type_check = move |pname: &str, value: &ParameterValue| -> Result<(), String> {
-            if let Some((_, d)) = declared.iter().find(|(n, _)| *n == pname) {
-                if std::mem::discriminant(d) != std::mem::discriminant(value) {
-                    return Err(format!("parameter {pname}: expected {}, got {}", type_label(d), type_label(value)));
-                }
-            }
-            Ok(())
-        };
+        let declared = spec.parameters.clone();
         let started = Arc::new(std::sync::atomic::AtomicBool::new(false));
         let started_check = started.clone();
-        let read_only = spec.read_only.clone();
         let node_label = name.clone();
         options = options.parameter_validator(Box::new(move |n, v| {
             let check = || {
-                type_check(n, v)?;
-                if started_check.load(std::sync::atomic::Ordering::SeqCst) && read_only.contains(&n) {
+                if n == "use_sim_time" {
+                    return match v {
+                        ParameterValue::Boolean(_) => Ok(()),
+                        other => Err(format!("parameter use_sim_time: expected a bool, got {other:?}")),
+                    };
+                }
+                let param = declared.iter().find(|p| p.name == n).ok_or_else(|| format!("parameter {n}: node {node_label} has no such parameter"))?;
+                let value = from_ros_value(v).map_err(|got| format!("parameter {n}: expected {}, got {got}", params::type_label(&param.default)))?;
+                let value = param.accept(value, false).map_err(|e| e.to_string())?;
+                if started_check.load(std::sync::atomic::Ordering::SeqCst) && param.access == Access::Startup {
                     return Err(format!("{n} is read at start-up only; restart {node_label} to change it"));
                 }
                 match &validator {
-                    Some(f) => f(n, v),
+                    Some(f) => f(n, &value),
                     None => Ok(()),
                 }
             };
@@ -302,9 +344,9 @@ impl RosNode {
                     clock_for_set.use_sim_time.store(*b, std::sync::atomic::Ordering::Relaxed);
                 }
             }
-            let result = match &on_set {
-                Some(f) => f(n, v),
-                None => Ok(()),
+            let result = match (&on_set, from_ros_value(v)) {
+                (Some(f), Ok(value)) => f(n, &value),
+                _ => Ok(()),
             };
             // Only changes after start-up are news (the slot is empty while declaring).
             if let (Ok(()), Ok(Some(logger))) = (&result, logger_slot.lock().as_deref()) {
@@ -342,14 +384,18 @@ impl RosNode {
         self.node.create_topic(&parsed, MessageTypeName::new(M::PACKAGE, M::NAME), qos).with_context(|| format!("creating topic {full} ({})", M::ros_type()))
     }
 
-    pub fn publisher<M: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<Publisher<M>> {
+    pub fn publisher<M: RosMessage>(&mut self, name: &str, qos: Qos) -> Result<Writer<M>> {
+        let qos = profile(qos);
         let topic = self.topic::<M>(name, &qos)?;
-        self.node.create_publisher(&topic, Some(qos)).with_context(|| format!("publisher on {}", self.topic_name(name)))
+        let inner = self.node.create_publisher(&topic, Some(qos)).with_context(|| format!("publisher on {}", self.topic_name(name)))?;
+        Ok(Writer { inner })
     }
 
-    pub fn subscribe<M: RosMessage>(&mut self, name: &str, qos: QosProfile) -> Result<Subscription<M>> {
+    pub fn subscribe<M: RosMessage>(&mut self, name: &str, qos: Qos) -> Result<Reader<M>> {
+        let qos = profile(qos);
         let topic = self.topic::<M>(name, &qos)?;
-        self.node.create_subscription(&topic, Some(qos)).with_context(|| format!("subscription to {}", self.topic_name(name)))
+        let inner = self.node.create_subscription(&topic, Some(qos)).with_context(|| format!("subscription to {}", self.topic_name(name)))?;
+        Ok(Reader { inner })
     }
 
     /// Start the background work on `executor`: ros2-client's spinner (parameter services, graph) and
@@ -389,34 +435,71 @@ impl RosNode {
         topics.iter().map(|t| writers.contains(&format!("rt{t}"))).collect()
     }
 
-    pub fn param(&self, name: &str) -> ParameterValue {
-        self.node.get_parameter(name).unwrap_or(ParameterValue::NotSet)
+    /// The current value of a declared parameter.
+    pub fn param(&self, name: &str) -> std::result::Result<ParamValue, params::ParamError> {
+        let v = self.node.get_parameter(name).ok_or_else(|| params::ParamError::Undeclared { name: name.into() })?;
+        from_ros_value(&v).map_err(|got| params::ParamError::Type { name: name.into(), expected: "a declared value", got })
     }
 
-    pub fn param_f64(&self, name: &str) -> f64 {
-        match self.param(name) {
-            ParameterValue::Double(d) => d,
-            ParameterValue::Integer(i) => i as f64,
-            _ => f64::NAN,
+    /// The node's parameters as their struct, with their current values.
+    pub fn parameters<P: Parameters>(&self) -> std::result::Result<P, params::ParamError> {
+        P::read(&|name| self.param(name).ok())
+    }
+
+    /// How many writers DDS knows on `topic` (a resolved name).
+    pub fn publisher_count(&self, topic: &str) -> usize {
+        self.node.publisher_count(topic)
+    }
+}
+
+/// A client of another node's `set_parameters` service: what `ros2 param set` does.
+pub struct ParamClient {
+    inner: ros2_client::service::Client<SetParametersRequest, SetParametersResponse>,
+}
+
+impl RosNode {
+    /// A client of the parameters of `node` (its full name, `/mav_0/mav_controller`).
+    pub fn parameter_client(&mut self, node: &str) -> Result<ParamClient> {
+        let qos = QosProfile::publisher_default().history(History::KeepLast { depth: 1 });
+        let name = Name::new(node, "set_parameters").map_err(|e| anyhow::anyhow!("node {node}: {e:?}"))?;
+        let inner = self
+            .node
+            .create_client::<SetParametersRequest, SetParametersResponse>(
+                ServiceMapping::Enhanced,
+                &name,
+                &ServiceTypeName::new("rcl_interfaces", "SetParameters"),
+                qos.clone(),
+                qos,
+            )
+            .with_context(|| format!("a client of {node}/set_parameters"))?;
+        Ok(ParamClient { inner })
+    }
+}
+
+impl ParamClient {
+    /// Waits until the service is discovered, at most `within`; whether it was. ros2-client's wait
+    /// resolves on graph events and can miss one that came before it was called: a caller sends its
+    /// requests anyway.
+    pub async fn wait_for_service(&self, node: &RosNode, within: Duration) -> bool {
+        futures::select! {
+            _ = FutureExt::fuse(self.inner.wait_for_service(&node.node)) => true,
+            _ = FutureExt::fuse(smol::Timer::after(within)) => false,
         }
     }
 
-    pub fn param_i64(&self, name: &str) -> i64 {
-        match self.param(name) {
-            ParameterValue::Integer(i) => i,
-            _ => 0,
+    /// One request to set `name` to `value`: the answer (successful, reason), or `None` if none came
+    /// within `within` (a fresh client's reader may not be matched yet, and DDS drops the answer).
+    pub async fn set(&self, name: &str, value: &ParamValue, within: Duration) -> std::result::Result<Option<(bool, String)>, RosError> {
+        let request = SetParametersRequest { parameter: vec![Parameter { name: name.into(), value: to_ros_value(value) }.into()] };
+        let id = self.inner.async_send_request(request).await.map_err(RosError::of)?;
+        futures::select! {
+            r = FutureExt::fuse(self.inner.async_receive_response(id)) => {
+                let r: SetParametersResponse = r.map_err(RosError::of)?;
+                let first = r.results.first().ok_or_else(|| RosError("set_parameters answered with no result".into()))?;
+                Ok(Some((first.successful, first.reason.clone())))
+            }
+            _ = FutureExt::fuse(smol::Timer::after(within)) => Ok(None),
         }
-    }
-
-    pub fn param_str(&self, name: &str) -> String {
-        match self.param(name) {
-            ParameterValue::String(s) => s,
-            _ => String::new(),
-        }
-    }
-
-    pub fn param_bool(&self, name: &str) -> bool {
-        matches!(self.param(name), ParameterValue::Boolean(true))
     }
 }
 
@@ -485,7 +568,7 @@ impl RosNode {
         executor: &smol::Executor<'static>,
         name: &str,
         ros_type: &str,
-        qos: QosProfile,
+        qos: Qos,
         mut on_sample: impl FnMut(RawSample) + Send + 'static,
         on_error: impl Fn(String) + Send + 'static,
     ) -> Result<()> {
@@ -495,6 +578,7 @@ impl RosNode {
             _ => bail!("topic {full}: type {ros_type}: expected package/msg/Name"),
         };
         let parsed = Name::parse(&full).map_err(|e| anyhow::anyhow!("topic {full}: {e:?}"))?;
+        let qos = profile(qos);
         let topic =
             self.node.create_topic(&parsed, MessageTypeName::new(&package, &type_name), &qos).with_context(|| format!("creating topic {full} ({ros_type})"))?;
         let dds_qos = rustdds::QosPolicies::from(&qos);
@@ -547,21 +631,21 @@ pub fn dds_type_to_ros(dds: &str) -> Option<String> {
 /// messages that do not decode go to `on_error` (with what was wrong) and are dropped.
 pub fn spawn_forward<M: RosMessage>(
     executor: &smol::Executor<'static>,
-    sub: Subscription<M>,
+    sub: Reader<M>,
     mut on_message: impl FnMut(M) -> bool + Send + 'static,
     on_error: impl Fn(String) + Send + 'static,
 ) {
     executor
         .spawn(async move {
-            let mut stream = Box::pin(sub.async_stream());
+            let mut stream = Box::pin(sub.stream());
             while let Some(m) = stream.next().await {
                 match m {
-                    Ok((msg, _)) => {
+                    Ok(msg) => {
                         if !on_message(msg) {
                             break;
                         }
                     }
-                    Err(e) => on_error(format!("{e:?}")),
+                    Err(e) => on_error(e.0),
                 }
             }
         })
@@ -578,11 +662,13 @@ pub fn help_text(binary: &str, about: &str, spec: &NodeSpec) -> String {
         spec.name,
         "rename with -r __node:=NAME, -r __ns:=/NS"
     );
-    for (name, default) in &spec.parameters {
-        let fixed = if spec.read_only.contains(name) { ", read at start-up only" } else { "" };
-        t += &format!("  {name:<22} {} (default {default:?}{fixed})\n", type_label(default));
+    for p in &spec.parameters {
+        let unit = if p.unit.is_empty() { String::new() } else { format!(", {}", p.unit) };
+        let range = if p.range == Range::Any { String::new() } else { format!(", {}", p.range.describe()) };
+        let fixed = if p.access == Access::Startup { ", start-up only" } else { ", settable" };
+        t += &format!("  {:<22} {}{unit} (default {}{range}{fixed}): {}\n", p.name, p.type_name(), p.default_text(), p.doc);
     }
-    t += "  use_sim_time           a bool (default false): follow /clock\n\nEnvironment: ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE (LOCALHOST), ROS_LOCALHOST_ONLY.\n";
+    t += "  use_sim_time           bool (default false, settable): follow /clock\n\nEnvironment: ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE (LOCALHOST), ROS_LOCALHOST_ONLY.\n";
     t
 }
 
@@ -697,29 +783,104 @@ use futures::FutureExt;
 
 #[cfg(test)]
 mod tests {
+    use super::args::params_from_file;
     use super::*;
-    use crate::ros_args::params_from_file;
+
+    fn specs() -> Vec<(&'static str, NodeSpec, &'static str)> {
+        vec![
+            ("mav_sim.yaml", crate::sim::spec(), "/"),
+            ("target_tracker.yaml", crate::tracker::spec(), "/"),
+            ("mav_controller.yaml", crate::controller::spec(), "/mav_3"),
+            ("mav_recorder.yaml", crate::recorder::spec(), "/"),
+            ("mav_bridge.yaml", crate::bridge::spec(), "/"),
+        ]
+    }
 
     /// Every shipped node parameter file names only declared parameters, with their types and the
     /// defaults the code declares (so the files document the code).
     #[test]
     fn shipped_parameter_files_match_the_node_specs() {
         let params = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params");
-        for (file, spec, ns) in [
-            ("mav_sim.yaml", crate::sim::spec(), "/"),
-            ("target_tracker.yaml", crate::tracker::spec(), "/"),
-            ("mav_controller.yaml", crate::controller::spec(), "/mav_3"),
-            ("mav_recorder.yaml", crate::recorder::spec(), "/"),
-            ("mav_bridge.yaml", crate::bridge::spec(), "/"),
-        ] {
+        for (file, spec, ns) in specs() {
             let path = params.join(file);
             let values = params_from_file(&path, ns, spec.name).unwrap_or_else(|e| panic!("{e}"));
             assert_eq!(values.len(), spec.parameters.len(), "{file} lists every parameter of {}", spec.name);
             for (name, value) in values {
-                let declared = spec.parameters.iter().find(|(n, _)| *n == name).unwrap_or_else(|| panic!("{file}: {name} is not a parameter of {}", spec.name));
-                assert_eq!(&to_ros_value(&value), &declared.1, "{file}: {name} is the declared default");
+                let declared = spec.parameters.iter().find(|p| p.name == name).unwrap_or_else(|| panic!("{file}: {name} is not a parameter of {}", spec.name));
+                assert_eq!(value, declared.default, "{file}: {name} is the declared default");
             }
         }
+    }
+
+    /// Every declared default is a value its own range admits.
+    #[test]
+    fn every_default_is_in_its_range() {
+        for (_, spec, _) in specs() {
+            for p in &spec.parameters {
+                assert_eq!(p.accept(p.default.clone(), false).as_ref(), Ok(&p.default), "{}: {}", spec.name, p.name);
+            }
+        }
+    }
+
+    /// docs/parameters.md has one table per node whose rows are the node's declarations: name,
+    /// type and unit, default, range, and "(start-up)" exactly for the start-up-only ones.
+    #[test]
+    fn parameters_md_matches_the_declarations() {
+        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/parameters.md");
+        let doc = std::fs::read_to_string(&path).unwrap();
+        for (_, spec, _) in specs() {
+            let heading = format!("## {} (", spec.name);
+            let section = doc.split("\n## ").find(|s| format!("## {s}").starts_with(&heading)).unwrap_or_else(|| panic!("parameters.md: no section {heading}"));
+            let rows: Vec<Vec<&str>> = section
+                .lines()
+                .filter(|l| l.starts_with("| ") && !l.starts_with("| parameter"))
+                .map(|l| l.trim_matches('|').splitn(5, '|').map(str::trim).collect())
+                .collect();
+            let expected: Vec<String> = spec
+                .parameters
+                .iter()
+                .map(|p| {
+                    let kind = if p.unit.is_empty() { p.type_name().to_string() } else { format!("{}, {}", p.type_name(), p.unit) };
+                    let range = if p.range == Range::Any { "any".to_string() } else { p.range.describe() };
+                    format!("| {} | {kind} | {} | {range} |", p.name, p.default_text())
+                })
+                .collect();
+            let found: Vec<String> = rows.iter().map(|r| format!("| {} |", r[..4.min(r.len())].join(" | "))).collect();
+            assert_eq!(found, expected, "parameters.md, section {}: the first four columns", spec.name);
+            for (p, row) in spec.parameters.iter().zip(&rows) {
+                let says_startup = row.get(4).is_some_and(|m| m.contains("(start-up)"));
+                assert_eq!(
+                    says_startup,
+                    p.access == Access::Startup,
+                    "parameters.md, {}: {} says (start-up) iff it is read at start-up only",
+                    spec.name,
+                    p.name
+                );
+            }
+        }
+    }
+
+    /// Only this module names ros2-client or RustDDS: the nodes, binaries and tests see our types.
+    #[test]
+    fn only_the_adapter_names_the_middleware() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let mut offenders = Vec::new();
+        let mut dirs = vec![root.join("nodes/src"), root.join("tests")];
+        while let Some(dir) = dirs.pop() {
+            for entry in std::fs::read_dir(&dir).unwrap().map(|e| e.unwrap().path()) {
+                if entry.is_dir() {
+                    if entry != root.join("nodes/src/ros") {
+                        dirs.push(entry);
+                    }
+                } else if entry.extension().is_some_and(|e| e == "rs") {
+                    let text = std::fs::read_to_string(&entry).unwrap();
+                    if text.contains(concat!("ros2", "_client")) || text.contains(concat!("rust", "dds::")) {
+                        offenders.push(entry.display().to_string());
+                    }
+                }
+            }
+        }
+        assert!(offenders.is_empty(), "name ros2-client or RustDDS outside nodes/src/ros: {offenders:?}");
     }
 
     /// A watched thread that ends is reported by name; live ones are not.
@@ -744,14 +905,5 @@ mod tests {
         stop.store(true, std::sync::atomic::Ordering::Relaxed);
         ends.join().unwrap();
         keeps.join().unwrap();
-    }
-
-    #[test]
-    fn overrides_are_coerced_or_refused() {
-        assert_eq!(coerce("x", &ParameterValue::Double(1.0), ParameterValue::Integer(2)).unwrap(), ParameterValue::Double(2.0));
-        assert!(coerce("x", &ParameterValue::Integer(1), ParameterValue::String("a".into()))
-            .unwrap_err()
-            .to_string()
-            .contains("parameter x: expected an integer"));
     }
 }
