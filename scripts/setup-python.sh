@@ -8,7 +8,19 @@ cd "$(dirname "$0")/.."
 here=$(pwd)
 inputs=(tests/interop/requirements.txt tests/interop/constraints.txt msgs/mav_team_msgs/package.xml msgs/mav_team_msgs/CMakeLists.txt msgs/mav_team_msgs/msg/*.msg)
 stamp=.venv/.installed-$(cat "${inputs[@]}" | sha256sum | cut -c1-16)
+
+# The mavteam Python package (python/), built from this checkout every time (the model may have
+# changed since the venv was made): `pip install ./python`, as the README says, with the venv's
+# pinned maturin; cargo's build of it is kept in target/python.
+install_package() {
+  echo "== the mavteam Python package (python/: PyO3, maturin) into .venv"
+  CARGO_TARGET_DIR=$here/target/python .venv/bin/pip install --quiet --no-cache-dir --disable-pip-version-check \
+    --no-deps --no-build-isolation --force-reinstall ./python
+  .venv/bin/python -c "import mavteam, numpy"
+}
+
 if [[ -f $stamp ]]; then
+  install_package
   exit 0
 fi
 echo "== python venv (.venv): rclpy, cyclonedds, pytest, colcon; then mav_team_msgs for rclpy"
@@ -40,3 +52,4 @@ mkdir -p "$ws/src" && cp -r msgs/mav_team_msgs "$ws/src/"
 rm -rf "$ws"
 .venv/bin/python -c "from mav_team_msgs.msg import EpisodeResult, MavCommand, MavStatus, GenomeInfo"
 touch "$stamp"
+install_package

@@ -19,6 +19,8 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   cargo test --workspace --release --no-run --quiet
   phase "clippy (warnings are errors)"
   cargo clippy --workspace --all-targets --quiet -- -D warnings
+  # The Python package's crate is outside the workspace (an extension module): its own lock, its own target.
+  CARGO_TARGET_DIR="$here/target/python" cargo clippy --manifest-path python/Cargo.toml --locked --all-targets --quiet -- -D warnings
   if [[ -x scripts/setup-python.sh ]]; then
     scripts/setup-python.sh
   fi

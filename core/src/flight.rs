@@ -8,7 +8,8 @@
 //!
 //! Paper conventions: + yaw = nose right, + pitch = nose up, + roll = right wing down. In FLU, a positive
 //! rotation about +z turns the nose left, about +y pitches the nose down, about +x lowers the right
-//! wing; [`paper_to_flu`] is the only place the signs are converted.
+//! wing; the signs are converted in one place, [`kernel::paper_to_flu_rad`], which [`paper_to_flu`]
+//! and the batched path call.
 //!
 //! Transcendental functions come from `libm` (a pure-Rust port of musl's libm) so results are the same
 //! bits on every platform, unlike the platform libm behind `f64::sin`.

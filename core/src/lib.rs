@@ -42,7 +42,7 @@ pub use episode::{run_episode, Cause, EpisodeOutcome, World};
 pub use evolution::{Curriculum, EvolutionConfig, GaSettings};
 pub use fitness::{evaluate_team, FitnessSettings, NoDetonation, TeamEvaluation};
 pub use genome::{GenomeError, GenomeFile, Provenance};
-pub use scenario::{load_settings, ScenarioSettings};
+pub use scenario::{load_config, load_settings, ScenarioSettings};
 
 /// Errors of settings and files, naming the file or field and what was expected.
 #[derive(Debug, thiserror::Error)]

@@ -390,14 +390,27 @@ pub fn load_settings(path: &std::path::Path) -> Result<ScenarioSettings, ModelEr
 
 /// [`load_settings`] of a file's text; `path` names it in errors and locates a world file.
 pub fn settings_from_text(text: &str, path: &std::path::Path) -> Result<ScenarioSettings, ModelError> {
+    Ok(config_from_text(text, path)?.scenario)
+}
+
+/// The whole run a file describes, for tools that also score (fitness) or build networks
+/// (architecture): an evolution config as it is, or scenario settings as the `scenario` of the
+/// default config (the paper's fitness and network). The same parsing and validation as
+/// [`load_settings`].
+pub fn load_config(path: &std::path::Path) -> Result<crate::EvolutionConfig, ModelError> {
+    config_from_text(&crate::read_text(path)?, path)
+}
+
+/// [`load_config`] of a file's text.
+pub fn config_from_text(text: &str, path: &std::path::Path) -> Result<crate::EvolutionConfig, ModelError> {
     if is_evolution_config(text, path)? {
-        return Ok(crate::EvolutionConfig::from_text(text, path)?.scenario);
+        return crate::EvolutionConfig::from_text(text, path);
     }
     let mut settings: ScenarioSettings = crate::parse_yaml(text, path)?;
     let in_file = |e: ModelError| ModelError::Parse { path: path.to_owned(), field: "(settings)".into(), message: e.to_string() };
     settings.resolve_world(path.parent().unwrap_or(std::path::Path::new("."))).map_err(in_file)?;
     settings.validate().map_err(in_file)?;
-    Ok(settings)
+    Ok(crate::EvolutionConfig { scenario: settings, ..Default::default() })
 }
 
 #[cfg(test)]

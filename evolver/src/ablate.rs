@@ -38,7 +38,7 @@ fn held_out(genome: &Path, config: &EvolutionConfig, o: &AblationOptions) -> Res
     let network = GenomeFile::load(genome)?.network();
     let mut settings = config.scenario.clone();
     settings.team_size = o.team_size;
-    Ok(evaluate(&settings, &network, o.first_seed, o.episodes))
+    Ok(evaluate(&settings, &config.fitness, &network, o.first_seed, o.episodes))
 }
 
 /// Run the ablation; resumes runs already (partly) in `out`.

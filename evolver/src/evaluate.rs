@@ -4,8 +4,8 @@
 
 use std::collections::BTreeMap;
 
-use mavteam_core::fitness::TestSummary;
-use mavteam_core::{run_episode, Cause, Network, ScenarioSettings};
+use mavteam_core::fitness::{evaluate_tests, TestSummary};
+use mavteam_core::{run_episode, Cause, FitnessSettings, Network, ScenarioSettings};
 use rayon::prelude::*;
 use serde::Serialize;
 
@@ -27,6 +27,12 @@ pub struct HeldOut {
     pub mean_steps: f64,
     /// Mean hits on the target per episode (a robust or cooperative target needs several).
     pub mean_hits: f64,
+    /// Equation (1) over these episodes as one set of tests, with the settings' fitness section
+    /// (the paper's without one): the GA's score of this team on these seeds.
+    pub fitness: f64,
+    /// Its alpha (GU) and beta (FU).
+    pub alpha_gu: f64,
+    pub beta_fu: f64,
 }
 
 /// Wilson score interval for `k` successes in `n` trials at z = 1.96 (95%).
@@ -45,8 +51,9 @@ pub fn wilson95(k: u64, n: u64) -> [f64; 2] {
     [lo, hi]
 }
 
-/// Fly `episodes` tests from `first_seed` (in parallel, deterministic) and summarise.
-pub fn evaluate(settings: &ScenarioSettings, network: &Network, first_seed: u64, episodes: u64) -> HeldOut {
+/// Fly `episodes` tests from `first_seed` (in parallel, deterministic) and summarise; `fitness`
+/// scores them as one set of tests.
+pub fn evaluate(settings: &ScenarioSettings, fitness: &FitnessSettings, network: &Network, first_seed: u64, episodes: u64) -> HeldOut {
     let results: Vec<(TestSummary, u32)> = (0..episodes)
         .into_par_iter()
         .map(|i| {
@@ -60,6 +67,8 @@ pub fn evaluate(settings: &ScenarioSettings, network: &Network, first_seed: u64,
         causes.insert(c.as_str(), results.iter().map(|(t, _)| t.causes[c.index()] as u64).sum());
     }
     let closest: Vec<f64> = results.iter().filter_map(|(t, _)| t.closest.map(|(d, _)| d)).collect();
+    let tests: Vec<TestSummary> = results.iter().map(|(t, _)| *t).collect();
+    let score = evaluate_tests(&tests, fitness);
     HeldOut {
         episodes,
         first_seed,
@@ -71,6 +80,9 @@ pub fn evaluate(settings: &ScenarioSettings, network: &Network, first_seed: u64,
         mean_closest_detonation_gu: if closest.is_empty() { None } else { Some(closest.iter().sum::<f64>() / closest.len() as f64) },
         mean_steps: results.iter().map(|(_, s)| *s as f64).sum::<f64>() / episodes.max(1) as f64,
         mean_hits: results.iter().map(|(t, _)| t.hits as f64).sum::<f64>() / episodes.max(1) as f64,
+        fitness: score.fitness,
+        alpha_gu: score.alpha,
+        beta_fu: score.beta,
     }
 }
 

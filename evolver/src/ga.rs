@@ -6,7 +6,7 @@
 use mavteam_core::batch::{self, Isa, Job};
 use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::rng::{derive_seed, ModelRng};
-use mavteam_core::{evaluate_team, Cause, Network, TeamEvaluation};
+use mavteam_core::{evaluate_team, Cause, FitnessSettings, Network, ScenarioSettings, TeamEvaluation};
 use std::sync::atomic::AtomicUsize;
 
 use rayon::prelude::*;
@@ -89,18 +89,28 @@ pub fn evaluate_generation_with(
                 evaluate_team(&scenario, network, &seeds, &config.fitness)
             })
             .collect(),
-        EvalPath::Batched => {
-            let jobs: Vec<Job> =
-                networks.iter().enumerate().flat_map(|(team, network)| (0..tests).map(move |test| Job { network, seed: seed(team, test) })).collect();
-            // One lane pool per thread, each claiming the next episode whenever it has room: the
-            // threads stay busy to the end of the generation.
-            let next = AtomicUsize::new(0);
-            let ends =
-                (0..rayon::current_num_threads()).into_par_iter().flat_map_iter(|_| batch::run_claiming(isa, &scenario, &jobs, &next)).collect::<Vec<_>>();
-            let summaries: Vec<TestSummary> = batch::in_job_order(jobs.len(), ends).iter().map(|end| end.summary()).collect();
-            summaries.chunks(tests.max(1)).map(|team_tests| evaluate_tests(team_tests, &config.fitness)).collect()
-        }
+        EvalPath::Batched => evaluate_teams(isa, &scenario, &networks, tests, &seed, &config.fitness),
     }
+}
+
+/// Every team (clones of one of `networks`) through `tests` tests, test `t` of team `k` with the seed
+/// `seed(k, t)`, on the batched path on the current rayon pool, scored with equation (1): one
+/// evaluation per network, in order. The GA and the Python package evaluate through this.
+pub fn evaluate_teams(
+    isa: Isa,
+    scenario: &ScenarioSettings,
+    networks: &[Network],
+    tests: usize,
+    seed: &(dyn Fn(usize, usize) -> u64 + Sync),
+    fitness: &FitnessSettings,
+) -> Vec<TeamEvaluation> {
+    let jobs: Vec<Job> = networks.iter().enumerate().flat_map(|(team, network)| (0..tests).map(move |test| Job { network, seed: seed(team, test) })).collect();
+    // One lane pool per thread, each claiming the next episode whenever it has room: the threads
+    // stay busy to the end of the generation.
+    let next = AtomicUsize::new(0);
+    let ends = (0..rayon::current_num_threads()).into_par_iter().flat_map_iter(|_| batch::run_claiming(isa, scenario, &jobs, &next)).collect::<Vec<_>>();
+    let summaries: Vec<TestSummary> = batch::in_job_order(jobs.len(), ends).iter().map(|end| end.summary()).collect();
+    summaries.chunks(tests.max(1)).map(|team_tests| evaluate_tests(team_tests, fitness)).collect()
 }
 
 /// Team indices from best to worst fitness (ties: lower index first).

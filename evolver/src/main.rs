@@ -183,16 +183,22 @@ fn parse_vec3(s: &str) -> Result<DVec3, String> {
     Ok(DVec3::from_array(v))
 }
 
-fn scenario(settings: Option<&Path>, team_size: Option<usize>) -> Result<ScenarioSettings> {
-    let mut s = match settings {
-        Some(p) => mavteam_core::load_settings(p)?,
-        None => ScenarioSettings::default(),
+/// The run of `--settings` (a scenario settings file or an evolution config; none: the paper's)
+/// with `--team-size` applied.
+fn run_config(settings: Option<&Path>, team_size: Option<usize>) -> Result<EvolutionConfig> {
+    let mut c = match settings {
+        Some(p) => mavteam_core::load_config(p)?,
+        None => EvolutionConfig::default(),
     };
     if let Some(k) = team_size {
-        s.team_size = k;
+        c.scenario.team_size = k;
     }
-    s.validate().context("--team-size")?;
-    Ok(s)
+    c.scenario.validate().context("--team-size")?;
+    Ok(c)
+}
+
+fn scenario(settings: Option<&Path>, team_size: Option<usize>) -> Result<ScenarioSettings> {
+    Ok(run_config(settings, team_size)?.scenario)
 }
 
 /// One line on stdout; a closed pipe is an error to report, not a panic (println! would panic).
@@ -340,9 +346,9 @@ fn run(cli: Cli) -> Result<()> {
             if episodes == 0 {
                 bail!("--episodes: expected at least 1");
             }
-            let settings = scenario(settings.as_deref(), team_size)?;
+            let config = run_config(settings.as_deref(), team_size)?;
             let network = GenomeFile::load(&genome)?.network();
-            let held_out = evaluate::evaluate(&settings, &network, seed, episodes);
+            let held_out = evaluate::evaluate(&config.scenario, &config.fitness, &network, seed, episodes);
             if let Some(path) = save {
                 std::fs::write(&path, serde_json::to_string_pretty(&held_out)? + "\n").with_context(|| format!("--save {}", path.display()))?;
             }

@@ -208,14 +208,10 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     let mut last: Option<MavCommand> = None;
     let mut warned_no_target = false;
     loop {
-        // A pending genome is taken up between two steps: never while a step waits for its inputs.
-        if inbox.waiting_stamp().is_none() {
-            // (Declaring the parameter at start-up also passes through the set action: not news.)
-            if let Some(g) = pending.lock().ok().and_then(|mut p| p.take()).filter(|g| g.sha256 != genome.sha256 || g.path != genome.path) {
-                node.logger.info(&format!("genome_file now {} ({})", g.path, &g.sha256[..12]));
-                genome = g;
-                publish_genome(&genome);
-            }
+        if let Some(g) = swap_between_steps(&pending, &genome, inbox.waiting_stamp().is_some()) {
+            node.logger.info(&format!("genome_file now {} ({})", g.path, &g.sha256[..12]));
+            genome = g;
+            publish_genome(&genome);
         }
         // The settable parameters as they are now (a `ros2 param set` takes effect at the next message).
         let now: ControllerParameters = node.parameters()?;
@@ -358,6 +354,16 @@ pub fn validator(validated: Validated) -> crate::ros::ParamCallback {
     })
 }
 
+/// The genome that replaces `current` now, if any: a pending one is taken up only between two steps
+/// (never while a step waits for its inputs, `mid_step`), and one equal to `current` (same file,
+/// same bytes: declaring the parameter at start-up also passes through the set action) is not news.
+pub fn swap_between_steps(pending: &Mutex<Option<LoadedGenome>>, current: &LoadedGenome, mid_step: bool) -> Option<LoadedGenome> {
+    if mid_step {
+        return None;
+    }
+    pending.lock().ok().and_then(|mut p| p.take()).filter(|g| g.sha256 != current.sha256 || g.path != current.path)
+}
+
 /// The set action: the validated genome goes to the pending slot, taken up between two steps.
 pub fn on_set(validated: Validated, pending: Arc<Mutex<Option<LoadedGenome>>>) -> crate::ros::ParamCallback {
     Box::new(move |name, value| {
@@ -436,6 +442,21 @@ pub async fn run_container(members: Vec<(RosNode, Arc<Mutex<Option<LoadedGenome>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_swapped_genome_waits_for_the_end_of_the_step_and_the_same_one_is_not_news() {
+        let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/../params/genomes/default.genome.json");
+        let other = concat!(env!("CARGO_MANIFEST_DIR"), "/../params/genomes/paper.genome.json");
+        let current = load_genome(shipped).unwrap();
+        let pending = Mutex::new(Some(load_genome(other).unwrap()));
+        assert!(swap_between_steps(&pending, &current, true).is_none(), "not while a step waits");
+        let taken = swap_between_steps(&pending, &current, false).expect("between steps");
+        assert_eq!(taken.path, other);
+        assert!(swap_between_steps(&pending, &current, false).is_none(), "taken once");
+        *pending.lock().unwrap() = Some(current.clone());
+        assert!(swap_between_steps(&pending, &current, false).is_none(), "the genome already flying");
+        assert!(pending.lock().unwrap().is_none(), "and it is cleared");
+    }
 
     #[test]
     fn context_units_follow_our_answers_within_an_episode() {
