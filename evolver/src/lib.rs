@@ -9,6 +9,7 @@ pub mod ga;
 pub mod picture;
 pub mod plot;
 pub mod run;
+pub mod sweep;
 pub mod table;
 
 pub use config::{Curriculum, EvolutionConfig, GaSettings};

@@ -20,6 +20,7 @@ use mavteam_evolver::config::EvolutionConfig;
 use mavteam_evolver::ga::EvalPath;
 use mavteam_evolver::picture::{plot_episode, Tracks};
 use mavteam_evolver::run::{evolve, RunOptions};
+use mavteam_evolver::sweep::Sweep;
 use mavteam_evolver::{bench, evaluate, plot};
 
 #[derive(Parser)]
@@ -108,6 +109,39 @@ enum Command {
         /// Stop after this many generations, as if interrupted (for testing --resume).
         #[arg(long, hide = true)]
         stop_after: Option<u32>,
+    },
+    /// Run the tasks of a sweep manifest (configs x seeds x replications), each in its own
+    /// content-addressed folder; finished tasks are skipped (docs/evolution.md "Sweeps").
+    Sweep {
+        manifest: PathBuf,
+        /// Run only task K (0-based, as --list numbers them): what a job array runs per index.
+        #[arg(long)]
+        task: Option<usize>,
+        /// List the tasks (index, folder, config, seed, replication, finished) and run nothing.
+        #[arg(long)]
+        list: bool,
+        /// Write a Slurm batch script (a job array, one task per index) to this file and run nothing.
+        #[arg(long, value_name = "FILE")]
+        emit_slurm: Option<PathBuf>,
+        /// Print a GNU parallel command line running every task and run nothing.
+        #[arg(long)]
+        emit_parallel: bool,
+        /// Tasks at once, in the emitted script or command line.
+        #[arg(long, default_value_t = 8)]
+        concurrency: usize,
+        /// CPUs per task in the Slurm script (the GA's threads).
+        #[arg(long, default_value_t = 2)]
+        cpus_per_task: usize,
+        /// No progress bars.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Gather a sweep's finished tasks: OUT/sweep.csv and, per config, summary.csv and plots.
+    Merge {
+        manifest: PathBuf,
+        /// [default: the sweep's folder/merged]
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Held-out evaluation of a genome on episodes seed, seed+1, ...
     Evaluate {
@@ -341,6 +375,52 @@ fn run(cli: Cli) -> Result<()> {
             cfg.validate().context("settings after command-line overrides")?;
             let opts = RunOptions { out, resume, progress: !quiet, timing: !no_timing, stop_after, only_replication: replication };
             print_json(&evolve(&cfg, &opts)?)
+        }
+        Command::Sweep { manifest, task, list, emit_slurm, emit_parallel, concurrency, cpus_per_task, quiet } => {
+            let sweep = Sweep::load(&manifest)?;
+            if concurrency == 0 || cpus_per_task == 0 {
+                bail!("--concurrency and --cpus-per-task: expected at least 1");
+            }
+            let exe = std::env::current_exe().context("locating mav-evolve")?;
+            if let Some(path) = emit_slurm {
+                std::fs::write(&path, sweep.slurm_script(&exe, concurrency, cpus_per_task)?).with_context(|| format!("--emit-slurm {}", path.display()))?;
+                return emit(&format!("{} tasks: sbatch {}", sweep.tasks.len(), path.display()));
+            }
+            if emit_parallel {
+                return emit(&sweep.parallel_command(&exe, concurrency)?);
+            }
+            if list {
+                for t in &sweep.tasks {
+                    let done = sweep.record(t)?.is_some();
+                    emit(&format!(
+                        "{}\t{}\t{}\tseed {}\treplication {}\t{}",
+                        t.index,
+                        t.id,
+                        t.config_path.display(),
+                        t.config.ga.seed,
+                        t.replication,
+                        if done { "finished" } else { "to run" }
+                    ))?;
+                }
+                return Ok(());
+            }
+            let chosen: Vec<&mavteam_evolver::sweep::Task> = match task {
+                Some(k) => vec![sweep.tasks.get(k).with_context(|| format!("--task {k}: the sweep has tasks 0..={}", sweep.tasks.len() - 1))?],
+                None => sweep.tasks.iter().collect(),
+            };
+            for t in chosen {
+                let ran = sweep.run(t, !quiet)?;
+                emit(&format!("task {} {} {}", t.index, t.id, if ran { "finished" } else { "already finished: skipped" }))?;
+            }
+            Ok(())
+        }
+        Command::Merge { manifest, out } => {
+            let sweep = Sweep::load(&manifest)?;
+            let out = out.unwrap_or_else(|| sweep.root.join("merged"));
+            for f in sweep.merge(&out)? {
+                emit(&f.display().to_string())?;
+            }
+            Ok(())
         }
         Command::Evaluate { genome, episodes, seed, team_size, settings, save } => {
             if episodes == 0 {
