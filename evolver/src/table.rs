@@ -124,6 +124,19 @@ mod tests {
         GenerationStats { replication, generation, figures: Figures { fitness_max: x, mav_steps: 1000.0 * x, wall_s: 0.125, ..Default::default() } }
     }
 
+    /// `Figures::each_mut` names every figure once, so the summary's mean misses none.
+    #[test]
+    fn each_figure_is_averaged() {
+        let mut f = Figures::default();
+        for (i, v) in f.each_mut().into_iter().enumerate() {
+            *v = i as f64 + 1.0;
+        }
+        let values: Vec<f64> = serde_json::to_value(&f).unwrap().as_object().unwrap().values().map(|v| v.as_f64().unwrap()).collect();
+        let mut sorted = values.clone();
+        sorted.sort_by(f64::total_cmp);
+        assert_eq!(sorted, (1..=values.len()).map(|i| i as f64).collect::<Vec<_>>(), "every field set once: {values:?}");
+    }
+
     #[test]
     fn rows_round_trip_through_their_files_and_the_headers_are_the_field_names() {
         let dir = std::env::temp_dir().join(format!("mavteam-table-{}", std::process::id()));

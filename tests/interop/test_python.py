@@ -138,3 +138,16 @@ def test_the_optimiser_examples_evolve_genomes_mav_evolve_scores_alike(optimiser
     theirs = held_out(out, 1_000_000, 40)
     assert theirs["success_rate"] == result["held_out_success_rate"]
     assert theirs["fitness"] == result["held_out_fitness"]
+
+
+def test_the_type_stubs_ship_and_name_what_the_module_has():
+    import ast
+    from pathlib import Path
+
+    package = Path(mavteam.__file__).parent
+    assert (package / "py.typed").exists()
+    stub = ast.parse((package / "__init__.pyi").read_text())
+    named = {n.name for n in stub.body if isinstance(n, (ast.FunctionDef, ast.ClassDef))}
+    assert named == {"Settings", "evaluate", "episode", "load_genome", "save_genome"}
+    public = {n for n in dir(mavteam) if not n.startswith("_") and n != "mavteam"}
+    assert public == named, public ^ named
