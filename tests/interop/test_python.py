@@ -151,3 +151,10 @@ def test_the_type_stubs_ship_and_name_what_the_module_has():
     assert named == {"Settings", "evaluate", "episode", "load_genome", "save_genome"}
     public = {n for n in dir(mavteam) if not n.startswith("_") and n != "mavteam"}
     assert public == named, public ^ named
+
+
+def test_the_benchmark_prints_its_figures():
+    run = subprocess.run([sys.executable, str(REPO / "python" / "examples" / "bench.py"), "--population", "10", "--tests", "2", "--repeat", "1"],
+                         cwd=REPO, capture_output=True, text=True, check=True, timeout=120)
+    figures = [json.loads(line) for line in run.stdout.splitlines()]
+    assert figures and figures[0]["threads"] == 1 and all(f["mav_steps_per_s"] > 0 for f in figures), run.stdout

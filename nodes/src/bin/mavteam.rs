@@ -215,14 +215,25 @@ fn watch(mut child: Child, name: String, ended: Arc<Mutex<Option<Option<i32>>>>,
     std::thread::spawn(move || {
         let pid = child.id();
         let mut info: libc::siginfo_t = unsafe { std::mem::zeroed() };
-        // Wait without reaping; on an error (none expected) fall through to the reaping wait.
-        unsafe {
-            libc::waitid(libc::P_PID, pid, &mut info, libc::WEXITED | libc::WNOWAIT);
-        }
-        let code = {
+        // Wait for the exit without reaping (a signal may interrupt the wait: wait again).
+        let waited = loop {
+            if unsafe { libc::waitid(libc::P_PID, pid, &mut info, libc::WEXITED | libc::WNOWAIT) } == 0 {
+                break true;
+            }
+            if std::io::Error::last_os_error().raw_os_error() != Some(libc::EINTR) {
+                break false;
+            }
+        };
+        let code = if waited {
+            // The child is a zombie: reaping it under the lock cannot block.
             let mut slot = ended.lock().unwrap_or_else(|e| e.into_inner());
             let code = child.wait().ok().and_then(|s| s.code());
             *slot = Some(code);
+            code
+        } else {
+            // No WNOWAIT wait (none expected): reap outside the lock, never holding it while blocked.
+            let code = child.wait().ok().and_then(|s| s.code());
+            *ended.lock().unwrap_or_else(|e| e.into_inner()) = Some(code);
             code
         };
         let _ = stdout_reader.join();
