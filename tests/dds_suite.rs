@@ -1,5 +1,5 @@
 //! The node suite over real DDS between real processes (issue: node suite). Each test has its own ROS
-//! domain id (110..=155) and kills its processes on drop.
+//! domain id (110..=156) and kills its processes on drop.
 
 mod common;
 
@@ -1074,4 +1074,53 @@ fn a_killed_recorder_leaves_a_readable_file() {
         mavteam_nodes::ros::decode_sample::<mavteam_msgs::nav_msgs::Odometry>(payload).unwrap();
     }
     assert!(odometry.windows(2).all(|w| w[0].0 <= w[1].0), "log times are sim times, in order");
+}
+
+/// A `ros2 param set` on a running node takes effect: the tracker, fed the sim's settings and
+/// target states by the test, restarts its fix with the new noise and broadcasts noisy fixes
+/// (the node's parameter-change flag, `RosNode::take_parameter_change`, is what it reads).
+#[test]
+fn a_parameter_set_takes_effect_in_the_running_tracker() {
+    use mavteam_msgs::geometry_msgs::{Point, PointStamped};
+    use mavteam_msgs::mav_team_msgs::TargetState;
+    use mavteam_msgs::rcl_interfaces::Log;
+    let domain = 156;
+    let mut peer = Peer::new(domain);
+    let rosout = peer.subscribe::<Log>("/rosout");
+    let fixes = peer.subscribe::<PointStamped>("/target/position");
+    let settings = peer.node.publisher::<mavteam_msgs::std_msgs::String>("/sim/settings", qos_latched(1)).unwrap();
+    let states = peer.publisher::<TargetState>("/sim/target_state");
+    let mut procs = Procs::new(domain);
+    procs.start("target_tracker", "target_tracker", &[]);
+    settings.publish(mavteam_msgs::std_msgs::String { data: "{}".into() }).unwrap();
+    let truth = Point { x: 500.0, y: 375.0, z: 15.0 };
+    let mut step = 0;
+    let next_fix = |step: &mut u32| {
+        *step += 1;
+        let mut state = TargetState { episode: 0, seed: 7, step: *step, behaviour: "static".into(), position: truth, hits_required: 1, ..Default::default() };
+        state.header.stamp.sec = *step as i32;
+        states.publish(state).unwrap();
+        fixes.try_next(Duration::from_millis(200))
+    };
+    // The exact fix (the sim's settings have no `fix:`) until the parameter is set.
+    let deadline = Instant::now() + Duration::from_secs(30);
+    let exact = loop {
+        if let Some(f) = next_fix(&mut step) {
+            break f;
+        }
+        assert!(Instant::now() < deadline, "no broadcast from the tracker");
+    };
+    assert_eq!((exact.point.x, exact.point.y), (truth.x, truth.y));
+    let (ok, reason) = peer.set_parameter("/target_tracker", "noise_std_gu", ParamValue::Double(5.0));
+    assert!(ok, "{reason}");
+    let noisy = loop {
+        match next_fix(&mut step) {
+            Some(f) if f.point.x != truth.x || f.point.y != truth.y => break f,
+            _ => assert!(Instant::now() < deadline, "the broadcast stayed exact after noise_std_gu:=5.0"),
+        }
+    };
+    assert_eq!(noisy.point.z, truth.z, "noise is in x and y only");
+    rosout.until(Duration::from_secs(10), "the tracker says its fix restarts with the new noise", |l| {
+        l.name == "target_tracker" && l.msg.contains("parameters changed; the fix restarts with") && l.msg.contains("noise 5 GU")
+    });
 }

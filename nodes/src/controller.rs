@@ -175,11 +175,12 @@ pub fn mav_id(param: i64, namespace: &str) -> Result<usize> {
 }
 
 pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pending: Arc<Mutex<Option<LoadedGenome>>>) -> Result<()> {
-    let start: ControllerParameters = node.parameters()?;
-    let id = mav_id(start.mav_id, &node.namespace)?;
+    // Read again after every `ros2 param set` (below); the start-up-only ones never change.
+    let mut now: ControllerParameters = node.parameters()?;
+    let id = mav_id(now.mav_id, &node.namespace)?;
     let frame = convert::body_frame(id);
-    let settings = crate::sim::load_settings(&start.settings_file)?;
-    let mut genome = load_genome(&start.genome_file).map_err(|e| anyhow::anyhow!("parameter genome_file: {e}"))?;
+    let settings = crate::sim::load_settings(&now.settings_file)?;
+    let mut genome = load_genome(&now.genome_file).map_err(|e| anyhow::anyhow!("parameter genome_file: {e}"))?;
     node.spawn_background(&executor)?;
     let cmd_pub = node.publisher::<MavCommand>("cmd", qos_state())?;
     let genome_pub = node.publisher::<GenomeInfo>("genome", qos_latched(1))?;
@@ -213,8 +214,10 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
             genome = g;
             publish_genome(&genome);
         }
-        // The settable parameters as they are now (a `ros2 param set` takes effect at the next message).
-        let now: ControllerParameters = node.parameters()?;
+        // A `ros2 param set` takes effect at the next message.
+        if node.take_parameter_change() {
+            now = node.parameters()?;
+        }
         let wait_for_target = now.wait_for_target;
         let needs_sonar = genome.file.architecture().uses_sonar();
         inbox.needs_status = genome.file.architecture().uses_context();
@@ -274,7 +277,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                         match &d {
                             Some(field) => node.logger.log(
                                 crate::ros::Level::Error,
-                                &format!("settings differ from the sim's in {field} (our settings_file: {:?}); not flying until they agree", start.settings_file),
+                                &format!("settings differ from the sim's in {field} (our settings_file: {:?}); not flying until they agree", now.settings_file),
                             ),
                             None => node.logger.info("settings agree with the sim's"),
                         }

@@ -32,22 +32,13 @@ pub enum Mode {
     Realtime,
 }
 
-/// The sim's parameters (docs/parameters.md).
+/// What the sim runs with: its declared parameters, the mode they name, and the scenario settings
+/// they name, loaded and checked.
 #[derive(Debug, Clone)]
 pub struct SimParams {
     pub mode: Mode,
-    pub rate_hz: f64,
-    pub lockstep_timeout_ms: u64,
-    pub resend_ms: u64,
-    pub dropout_steps: u32,
-    pub episodes: u32,
-    pub seed: u64,
     pub settings: ScenarioSettings,
-    pub markers_every: u32,
-    pub startup_wait_s: f64,
-    /// Readers every topic of the sim must have matched before episode 0 (a recorder: 1).
-    pub wait_for_readers: usize,
-    pub publish_sonar: bool,
+    pub declared: SimParameters,
 }
 
 pub const ABOUT: &str = "mav_sim: the world of a MAV team. Steps it in lockstep with the controllers (default) or in real time, publishes odometry, battery, status, sonar ranges, /tf, /clock, markers and episode results.";
@@ -115,25 +106,12 @@ impl SimParams {
             settings.resolve_world(std::path::Path::new(".")).map_err(|e| anyhow::anyhow!("parameter world_file: {e}"))?;
         }
         settings.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
-        Ok(SimParams {
-            mode,
-            rate_hz: p.rate_hz,
-            lockstep_timeout_ms: p.lockstep_timeout_ms,
-            resend_ms: p.resend_ms,
-            dropout_steps: p.dropout_steps,
-            episodes: p.episodes,
-            seed: p.seed,
-            settings,
-            markers_every: p.markers_every,
-            startup_wait_s: p.startup_wait_s,
-            wait_for_readers: p.wait_for_readers,
-            publish_sonar: p.publish_sonar,
-        })
+        Ok(SimParams { mode, settings, declared: p })
     }
 
     /// Sim time per step, ns (1 / rate_hz, in both modes).
     pub fn step_period_ns(&self) -> u64 {
-        topics::step_period_ns(self.rate_hz)
+        topics::step_period_ns(self.declared.rate_hz)
     }
 }
 
@@ -237,7 +215,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
             odom: open(&mut node, Message::Odom { mav: i, msg: Default::default() })?,
             battery: open(&mut node, Message::Battery { mav: i, msg: Default::default() })?,
             status: open(&mut node, Message::Status { mav: i, msg: Default::default() })?,
-            sonar: if params.publish_sonar {
+            sonar: if params.declared.publish_sonar {
                 (0..mavteam_core::sonar::SONAR_COUNT).map(|k| open(&mut node, Message::Range { mav: i, k, msg: Default::default() })).collect::<Result<_>>()?
             } else {
                 Vec::new()
@@ -265,31 +243,31 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         commands: rx,
     };
     // Latched, once: the settings, the sonar frames and the buildings (late joiners still get them).
-    for m in topics::start_messages(&params.settings, params.publish_sonar)? {
+    for m in topics::start_messages(&params.settings, params.declared.publish_sonar)? {
         io.publish(&node, m);
     }
     node.logger.info(&format!(
         "{} MAVs, mode {:?}, {} episode(s) from seed {}, {} Hz sim time per step",
         n,
         params.mode,
-        if params.episodes == 0 { "endless".to_string() } else { params.episodes.to_string() },
-        params.seed,
-        params.rate_hz
+        if params.declared.episodes == 0 { "endless".to_string() } else { params.declared.episodes.to_string() },
+        params.declared.seed,
+        params.declared.rate_hz
     ));
     wait_for_controllers(&node, &io, &params).await;
     let gate = Gate::new(
         n,
         GateSettings {
-            timeout: Duration::from_millis(params.lockstep_timeout_ms),
-            resend: Duration::from_millis(params.resend_ms),
-            dropout_steps: params.dropout_steps,
+            timeout: Duration::from_millis(params.declared.lockstep_timeout_ms),
+            resend: Duration::from_millis(params.declared.resend_ms),
+            dropout_steps: params.declared.dropout_steps,
         },
         Instant::now(),
     );
     let cmd_topics = (0..n).map(|i| node.topic_name(&format!("/mav_{i}/cmd"))).collect();
     let mut sim = Sim { node, params, io, global_step: 0, last_commands: vec![None; n], episode_start: Time::default(), gate, cmd_topics };
     let mut episode = 0u32;
-    while sim.params.episodes == 0 || episode < sim.params.episodes {
+    while sim.params.declared.episodes == 0 || episode < sim.params.declared.episodes {
         let result = sim.run_episode(episode).await?;
         // stdout carries each episode's EpisodeResult as one JSON line, the launcher's typed channel
         // (its logs go to stderr); a closed pipe is logged.
@@ -309,27 +287,28 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
 /// ... and until every topic of the sim has `wait_for_readers` matched readers (so that a recorder
 /// started first misses nothing of episode 0).
 async fn wait_for_controllers(node: &RosNode, io: &Io, params: &SimParams) {
-    if params.startup_wait_s <= 0.0 {
+    if params.declared.startup_wait_s <= 0.0 {
         return;
     }
-    let deadline = Instant::now() + Duration::from_secs_f64(params.startup_wait_s);
+    let deadline = Instant::now() + Duration::from_secs_f64(params.declared.startup_wait_s);
     let n = params.settings.team_size;
     loop {
         let missing: Vec<usize> = (0..n).filter(|i| node.publisher_count(&format!("/mav_{i}/cmd")) == 0).collect();
-        let unread: Vec<&str> = io.reader_counts(node).into_iter().filter(|(_, k)| *k < params.wait_for_readers).map(|(t, _)| t).collect();
+        let unread: Vec<&str> = io.reader_counts(node).into_iter().filter(|(_, k)| *k < params.declared.wait_for_readers).map(|(t, _)| t).collect();
         if missing.is_empty() && unread.is_empty() {
             return;
         }
         if Instant::now() >= deadline {
             if !missing.is_empty() {
-                node.logger.warn(&format!("no controller publishes /mav_N/cmd for MAVs {missing:?} after {} s; starting anyway", params.startup_wait_s));
+                node.logger
+                    .warn(&format!("no controller publishes /mav_N/cmd for MAVs {missing:?} after {} s; starting anyway", params.declared.startup_wait_s));
             }
             if !unread.is_empty() {
                 node.logger.warn(&format!(
                     "fewer than {} readers on {} after {} s; starting anyway",
-                    params.wait_for_readers,
+                    params.declared.wait_for_readers,
                     unread.join(", "),
-                    params.startup_wait_s
+                    params.declared.startup_wait_s
                 ));
             }
             return;
@@ -364,18 +343,18 @@ impl Sim {
             stamp: self.stamp(),
             step_period_s: self.params.step_period_ns() as f64 * 1e-9,
             last_commands: &self.last_commands,
-            sonar: self.params.publish_sonar,
+            sonar: self.params.declared.publish_sonar,
         }
     }
 
     /// Everything about the current state ([`StateOf::all`]).
     fn publish_state(&self, world: &World, episode: u32) {
-        let markers = topics::markers_due(world, self.params.markers_every, self.params.mode == Mode::Realtime);
+        let markers = topics::markers_due(world, self.params.declared.markers_every, self.params.mode == Mode::Realtime);
         self.state(world, episode).all(markers, &mut |m| self.io.publish(&self.node, m));
     }
 
     async fn run_episode(&mut self, episode: u32) -> Result<EpisodeResult> {
-        let seed = self.params.seed.wrapping_add(episode as u64);
+        let seed = self.params.declared.seed.wrapping_add(episode as u64);
         let mut world = World::from_seed(&self.params.settings, seed);
         let n = world.mavs.len();
         self.last_commands = vec![None; n];
@@ -467,7 +446,7 @@ impl Sim {
     }
 
     fn log_notes(&mut self) {
-        let timeout = self.params.lockstep_timeout_ms;
+        let timeout = self.params.declared.lockstep_timeout_ms;
         for note in self.gate.take_notes() {
             let line = match note {
                 Note::Clamped { mav, what } => format!("/mav_{mav}/cmd: {what}"),

@@ -5,7 +5,7 @@
 //! team equals offline with any fix. Parameters can override each fix setting (then offline runs of
 //! the sim's settings fly another fix, which the start-up line says).
 
-use std::sync::{Arc, Mutex};
+use std::sync::Arc;
 
 use anyhow::Result;
 use futures::StreamExt;
@@ -147,14 +147,12 @@ fn describe(f: &FixSettings) -> String {
     format!("period {} steps, latency {} steps, noise {} GU, dropout {}", f.period_steps, f.latency_steps, f.noise_std_gu, f.dropout_probability)
 }
 
-pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, changed: Arc<Mutex<bool>>) -> Result<()> {
+pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> Result<()> {
     node.spawn_background(&executor)?;
     let publisher = node.publisher::<PointStamped>("/target/position", qos_state())?;
     let states = node.subscribe::<TargetState>("/sim/target_state", qos_state())?;
     let settings = node.subscribe::<RosString>("/sim/settings", qos_latched(1))?;
     let mut tracker = Tracker::new(Overrides::of(&node.parameters()?));
-    // Declaring the parameters at start-up ran the set action; nothing has changed since.
-    *changed.lock().unwrap_or_else(|e| e.into_inner()) = false;
     let o = &tracker.overrides;
     let show = |v: Option<String>| v.unwrap_or_else(|| "the sim's".into());
     node.logger.info(&format!(
@@ -168,7 +166,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, chan
     let mut settings = Box::pin(settings.stream()).fuse();
     let mut warned_waiting = false;
     loop {
-        if std::mem::take(&mut *changed.lock().unwrap_or_else(|e| e.into_inner())) {
+        if node.take_parameter_change() {
             if let Some(f) = tracker.on_overrides(Overrides::of(&node.parameters()?)) {
                 node.logger.info(&format!("parameters changed; the fix restarts with {}", describe(&f)));
             }

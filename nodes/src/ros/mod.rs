@@ -258,6 +258,8 @@ pub struct RosNode {
     pub logger: Logger,
     pub clock: SimClock,
     clock_sub: Option<Reader<Clock>>,
+    /// Set by every parameter change after start-up; [`RosNode::take_parameter_change`] clears it.
+    changed: Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl RosNode {
@@ -338,6 +340,8 @@ impl RosNode {
         let clock_for_set = clock.clone();
         let set_logger: Arc<Mutex<Option<Logger>>> = Arc::new(Mutex::new(None));
         let logger_slot = set_logger.clone();
+        let changed = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let changed_by_set = changed.clone();
         options = options.parameter_set_action(Box::new(move |n, v| {
             if n == "use_sim_time" {
                 if let ParameterValue::Boolean(b) = v {
@@ -351,6 +355,7 @@ impl RosNode {
             // Only changes after start-up are news (the slot is empty while declaring).
             if let (Ok(()), Ok(Some(logger))) = (&result, logger_slot.lock().as_deref()) {
                 logger.info(&format!("parameter {n} set to {v:?}"));
+                changed_by_set.store(true, std::sync::atomic::Ordering::SeqCst);
             }
             result
         }));
@@ -368,7 +373,7 @@ impl RosNode {
         if let Ok(mut slot) = set_logger.lock() {
             *slot = Some(logger.clone());
         }
-        let mut me = RosNode { node, participant, namespace, name, args, logger, clock, clock_sub: None };
+        let mut me = RosNode { node, participant, namespace, name, args, logger, clock, clock_sub: None, changed };
         me.clock_sub = Some(me.subscribe::<Clock>("/clock", qos_state())?);
         Ok(me)
     }
@@ -439,6 +444,12 @@ impl RosNode {
     pub fn param(&self, name: &str) -> std::result::Result<ParamValue, params::ParamError> {
         let v = self.node.get_parameter(name).ok_or_else(|| params::ParamError::Undeclared { name: name.into() })?;
         from_ros_value(&v).map_err(|got| params::ParamError::Type { name: name.into(), expected: "a declared value", got })
+    }
+
+    /// Whether a parameter was set (`ros2 param set`) since the last call: a node that acts on
+    /// settable parameters re-reads [`RosNode::parameters`] when this says so.
+    pub fn take_parameter_change(&self) -> bool {
+        self.changed.swap(false, std::sync::atomic::Ordering::SeqCst)
     }
 
     /// The node's parameters as their struct, with their current values.
