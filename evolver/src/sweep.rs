@@ -16,7 +16,7 @@ use sha2::{Digest, Sha256};
 
 use crate::config::EvolutionConfig;
 use crate::ga::GenerationStats;
-use crate::run::{evolve, RunOptions, RunSummary};
+use crate::run::{evolve, write_atomic, RunOptions, RunSummary};
 use crate::table;
 
 /// A sweep manifest (YAML).
@@ -163,17 +163,13 @@ impl Sweep {
             validation_fitness: r.validation_fitness,
         };
         // Written last, atomically: its presence is what "finished" means.
-        let path = out.join("task.json");
-        let tmp = out.join("task.json.tmp");
-        fs::write(&tmp, serde_json::to_string_pretty(&record)? + "\n").with_context(|| format!("writing {}", tmp.display()))?;
-        fs::rename(&tmp, &path).with_context(|| format!("writing {}", path.display()))?;
+        write_atomic(&out.join("task.json"), (serde_json::to_string_pretty(&record)? + "\n").as_bytes())?;
         Ok(true)
     }
 
     /// A Slurm batch script: one array task per sweep task, at most `concurrency` at once, each
     /// with `cpus` CPUs (the GA's threads).
     pub fn slurm_script(&self, exe: &Path, concurrency: usize, cpus: usize) -> Result<String> {
-        let manifest = fs::canonicalize(&self.manifest).with_context(|| format!("{}", self.manifest.display()))?;
         let root = absolute(&self.root)?;
         Ok(format!(
             "#!/bin/bash\n\
@@ -184,25 +180,28 @@ impl Sweep {
              #SBATCH --output={out}/slurm-%A_%a.out\n\
              set -euo pipefail\n\
              export RAYON_NUM_THREADS=\"${{SLURM_CPUS_PER_TASK:-{cpus}}}\"\n\
-             exec {exe} sweep {quoted} --task \"$SLURM_ARRAY_TASK_ID\" --quiet\n",
-            manifest = manifest.display(),
+             exec {command} --task \"$SLURM_ARRAY_TASK_ID\" --quiet\n",
+            manifest = self.manifest_path()?.display(),
             last = self.tasks.len() - 1,
             out = root.display(),
-            exe = quote(&fs::canonicalize(exe)?.display().to_string()),
-            quoted = quote(&manifest.display().to_string()),
+            command = self.command(exe)?,
         ))
     }
 
     /// A GNU parallel command line running every task, `concurrency` at once.
     pub fn parallel_command(&self, exe: &Path, concurrency: usize) -> Result<String> {
-        let manifest = fs::canonicalize(&self.manifest).with_context(|| format!("{}", self.manifest.display()))?;
         let indices: Vec<String> = (0..self.tasks.len()).map(|i| i.to_string()).collect();
-        Ok(format!(
-            "parallel --jobs {concurrency} {} sweep {} --task {{}} --quiet ::: {}",
-            quote(&fs::canonicalize(exe)?.display().to_string()),
-            quote(&manifest.display().to_string()),
-            indices.join(" ")
-        ))
+        Ok(format!("parallel --jobs {concurrency} {} --task {{}} --quiet ::: {}", self.command(exe)?, indices.join(" ")))
+    }
+
+    /// The manifest's absolute path (a scheduler's tasks run from any folder).
+    fn manifest_path(&self) -> Result<PathBuf> {
+        fs::canonicalize(&self.manifest).with_context(|| format!("{}", self.manifest.display()))
+    }
+
+    /// `'EXE' sweep 'MANIFEST'` with absolute paths, quoted for sh: what the emitted lines run.
+    fn command(&self, exe: &Path) -> Result<String> {
+        Ok(format!("{} sweep {}", quote(&fs::canonicalize(exe)?.display().to_string()), quote(&self.manifest_path()?.display().to_string())))
     }
 
     /// Gathers every task into `out`: `sweep.csv` (one row per task) and, per config, the mean over
