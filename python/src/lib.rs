@@ -141,15 +141,17 @@ fn evaluate<'py>(
     if seeds.is_empty() {
         return Err(PyValueError::new_err("seeds: expected at least one seed"));
     }
-    let threads = match threads {
-        Some(0) => return Err(PyValueError::new_err("threads: expected at least 1 (or None: one per core)")),
-        Some(n) => n,
-        None => std::thread::available_parallelism().map_or(1, |n| n.get()),
-    };
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(value_error)?;
-    let scores = py.detach(|| {
-        pool.install(|| mavteam_evolver::ga::evaluate_teams(Isa::detect(), &config.scenario, &networks, seeds.len(), &|_, test| seeds[test], &config.fitness))
+    if threads == Some(0) {
+        return Err(PyValueError::new_err("threads: expected at least 1 (or None: one per core)"));
+    }
+    let run = || mavteam_evolver::ga::evaluate_teams(Isa::detect(), &config.scenario, &networks, seeds.len(), &|_, test| seeds[test], &config.fitness);
+    // None: rayon's global pool (one thread per core), built once for the process; an optimiser
+    // calls this in a loop, so a pool of its own is built only when a count is asked for.
+    let scores = py.detach(|| match threads {
+        Some(n) => rayon::ThreadPoolBuilder::new().num_threads(n).build().map(|pool| pool.install(run)),
+        None => Ok(run()),
     });
+    let scores = scores.map_err(value_error)?;
     let out = PyDict::new(py);
     let column = |f: &dyn Fn(&mavteam_core::TeamEvaluation) -> f64| scores.iter().map(f).collect::<Vec<f64>>();
     out.set_item("fitness", column(&|e| e.fitness).into_pyarray(py))?;
