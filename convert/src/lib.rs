@@ -36,7 +36,7 @@ pub fn sonar_frame(mav: usize, k: usize) -> String {
 
 /// Topic of sonar `k` of MAV `mav`.
 pub fn sonar_topic(mav: usize, k: usize) -> String {
-    format!("/mav_{mav}/sonar_{k}")
+    topics::TopicName::Sonar { mav, k }.to_string()
 }
 
 /// The nine Range messages of MAV `i` at the current state ([`World::sonar_readings`], exact f32).

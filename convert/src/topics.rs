@@ -74,27 +74,77 @@ impl TopicInfo {
     }
 }
 
+/// A message's topic name, not yet written out: [`Message::name`] costs no allocation, so a
+/// node's per-step publishing can keep it for an error message (Display writes the name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TopicName {
+    Fixed(&'static str),
+    /// `/mav_{mav}/{leaf}`.
+    Mav {
+        mav: usize,
+        leaf: &'static str,
+    },
+    /// `/mav_{mav}/sonar_{k}`.
+    Sonar {
+        mav: usize,
+        k: usize,
+    },
+}
+
+impl std::fmt::Display for TopicName {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TopicName::Fixed(name) => f.write_str(name),
+            TopicName::Mav { mav, leaf } => write!(f, "/mav_{mav}/{leaf}"),
+            TopicName::Sonar { mav, k } => write!(f, "/mav_{mav}/sonar_{k}"),
+        }
+    }
+}
+
 impl Message {
+    /// The topic's name ([`Message::topic`] has its type and QoS too).
+    pub fn name(&self) -> TopicName {
+        use Message::*;
+        use TopicName::Fixed;
+        match self {
+            Clock(_) => Fixed("/clock"),
+            Settings(_) => Fixed("/sim/settings"),
+            TfStatic(_) => Fixed("/tf_static"),
+            Obstacles(_) => Fixed("/sim/obstacles"),
+            Target(_) => Fixed("/sim/target"),
+            TargetState(_) => Fixed("/sim/target_state"),
+            Tf(_) => Fixed("/tf"),
+            Range { mav, k, .. } => TopicName::Sonar { mav: *mav, k: *k },
+            Odom { mav, .. } => TopicName::Mav { mav: *mav, leaf: "odom" },
+            Battery { mav, .. } => TopicName::Mav { mav: *mav, leaf: "battery" },
+            Status { mav, .. } => TopicName::Mav { mav: *mav, leaf: "status" },
+            Markers(_) => Fixed("/sim/markers"),
+            Episode(_) => Fixed("/sim/episode"),
+            Command { mav, .. } => TopicName::Mav { mav: *mav, leaf: "cmd" },
+            Fix(_) => Fixed("/target/position"),
+        }
+    }
+
     /// The topic, its type and QoS.
     pub fn topic(&self) -> TopicInfo {
         use Message::*;
+        let name = self.name().to_string();
         let state = Qos::state();
         match self {
-            Clock(_) => TopicInfo::of::<mavteam_msgs::rosgraph_msgs::Clock>("/clock".into(), state),
-            Settings(_) => TopicInfo::of::<mavteam_msgs::std_msgs::String>("/sim/settings".into(), Qos::latched(1)),
-            TfStatic(_) => TopicInfo::of::<TFMessage>("/tf_static".into(), Qos::latched(1)),
-            Obstacles(_) => TopicInfo::of::<MarkerArray>("/sim/obstacles".into(), Qos::latched(1)),
-            Target(_) => TopicInfo::of::<PointStamped>("/sim/target".into(), state),
-            TargetState(_) => TopicInfo::of::<mavteam_msgs::mav_team_msgs::TargetState>("/sim/target_state".into(), state),
-            Tf(_) => TopicInfo::of::<TFMessage>("/tf".into(), state),
-            Range { mav, k, .. } => TopicInfo::of::<mavteam_msgs::sensor_msgs::Range>(crate::sonar_topic(*mav, *k), state),
-            Odom { mav, .. } => TopicInfo::of::<Odometry>(format!("/mav_{mav}/odom"), state),
-            Battery { mav, .. } => TopicInfo::of::<BatteryState>(format!("/mav_{mav}/battery"), state),
-            Status { mav, .. } => TopicInfo::of::<MavStatus>(format!("/mav_{mav}/status"), state),
-            Markers(_) => TopicInfo::of::<MarkerArray>("/sim/markers".into(), state),
-            Episode(_) => TopicInfo::of::<EpisodeResult>("/sim/episode".into(), Qos::latched(100)),
-            Command { mav, .. } => TopicInfo::of::<MavCommand>(format!("/mav_{mav}/cmd"), state),
-            Fix(_) => TopicInfo::of::<PointStamped>("/target/position".into(), state),
+            Clock(_) => TopicInfo::of::<mavteam_msgs::rosgraph_msgs::Clock>(name, state),
+            Settings(_) => TopicInfo::of::<mavteam_msgs::std_msgs::String>(name, Qos::latched(1)),
+            TfStatic(_) => TopicInfo::of::<TFMessage>(name, Qos::latched(1)),
+            Obstacles(_) => TopicInfo::of::<MarkerArray>(name, Qos::latched(1)),
+            Target(_) | Fix(_) => TopicInfo::of::<PointStamped>(name, state),
+            TargetState(_) => TopicInfo::of::<mavteam_msgs::mav_team_msgs::TargetState>(name, state),
+            Tf(_) => TopicInfo::of::<TFMessage>(name, state),
+            Range { .. } => TopicInfo::of::<mavteam_msgs::sensor_msgs::Range>(name, state),
+            Odom { .. } => TopicInfo::of::<Odometry>(name, state),
+            Battery { .. } => TopicInfo::of::<BatteryState>(name, state),
+            Status { .. } => TopicInfo::of::<MavStatus>(name, state),
+            Markers(_) => TopicInfo::of::<MarkerArray>(name, state),
+            Episode(_) => TopicInfo::of::<EpisodeResult>(name, Qos::latched(100)),
+            Command { .. } => TopicInfo::of::<MavCommand>(name, state),
         }
     }
 

@@ -177,7 +177,7 @@ impl Io {
 
     /// `m` on its topic; a failure is logged.
     fn publish(&self, node: &RosNode, m: Message) {
-        let what = m.topic().name;
+        let what = m.name();
         let r = match m {
             Message::Clock(m) => self.clock.publish(m),
             Message::Settings(m) => self.settings.publish(m),

@@ -229,6 +229,11 @@ impl SimClock {
 pub struct Dds {
     participant: rustdds::DomainParticipant,
     context: Context,
+    /// The latest `/clock` of the process, read by one subscription (the first node's) for every
+    /// node on this participant: a container of 64 controllers then takes each tick once, not 64
+    /// times (the swarm issue), and every node's sim time is the same.
+    sim_time: Arc<Mutex<Option<Time>>>,
+    clock_subscribed: Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl Dds {
@@ -244,7 +249,7 @@ impl Dds {
         }
         let participant = builder.build().with_context(|| format!("creating the DDS participant on domain {domain}"))?;
         let context = Context::from_domain_participant(participant.clone()).context("creating the ROS context")?;
-        Ok(Dds { participant, context })
+        Ok(Dds { participant, context, sim_time: Arc::default(), clock_subscribed: Arc::default() })
     }
 }
 
@@ -335,8 +340,7 @@ impl RosNode {
             // make the reply too large to deliver.
             check().map_err(|reason| mavteam_core::clip(&reason, MAX_REASON_BYTES).into_owned())
         }));
-        let clock = SimClock::default();
-        clock.use_sim_time.store(use_sim_time, std::sync::atomic::Ordering::Relaxed);
+        let clock = SimClock { sim: dds.sim_time.clone(), use_sim_time: Arc::new(use_sim_time.into()) };
         let clock_for_set = clock.clone();
         let set_logger: Arc<Mutex<Option<Logger>>> = Arc::new(Mutex::new(None));
         let logger_slot = set_logger.clone();
@@ -374,7 +378,9 @@ impl RosNode {
             *slot = Some(logger.clone());
         }
         let mut me = RosNode { node, participant, namespace, name, args, logger, clock, clock_sub: None, changed };
-        me.clock_sub = Some(me.subscribe::<Clock>("/clock", qos_state())?);
+        if !dds.clock_subscribed.swap(true, std::sync::atomic::Ordering::SeqCst) {
+            me.clock_sub = Some(me.subscribe::<Clock>("/clock", qos_state())?);
+        }
         Ok(me)
     }
 
@@ -404,7 +410,7 @@ impl RosNode {
     }
 
     /// Start the background work on `executor`: ros2-client's spinner (parameter services, graph) and
-    /// our `/clock` listener.
+    /// our `/clock` listener (if this node holds its process's, see [`Dds`]).
     pub fn spawn_background(&mut self, executor: &smol::Executor<'static>) -> Result<()> {
         let spinner = self.node.spinner().context("starting the node spinner")?;
         executor
