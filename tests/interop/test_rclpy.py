@@ -13,6 +13,7 @@ from rcl_interfaces.srv import (DescribeParameters, GetParameters, GetParameterT
                                 SetParametersAtomically)
 from rclpy.parameter import Parameter as RclpyParameter
 from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import BatteryState
 from visualization_msgs.msg import MarkerArray
@@ -220,10 +221,17 @@ def test_every_service_we_offer_is_callable(ros, procs):
 
 
 def test_rosout_carries_full_node_names(ros, procs):
-    rosout = ros.collect(Log, "/rosout", qos=1000)
-    procs.team(2, DEFAULT_GENOME, "-p", "episodes:=1")
+    # Transient local, as rqt_console reads /rosout: a node's start-up lines may be written before
+    # it has discovered this reader; its writer keeps them (1000 lines, 10 s, as rcl's does).
+    rosout = ros.collect(Log, "/rosout", qos=QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+    # Endless episodes: a sim done after one episode may be gone (and its lines with it) before
+    # rclpy has discovered it.
+    procs.team(2, DEFAULT_GENOME, "-p", "episodes:=0")
     names_wanted = {"mav_sim", "target_tracker", "mav_0.mav_controller", "mav_1.mav_controller"}
-    ros.wait_for(lambda: names_wanted <= {m.name for m in rosout}, 30, f"rosout lines from {names_wanted}")
+    try:
+        ros.wait_for(lambda: names_wanted <= {m.name for m in rosout}, 30, f"rosout lines from {names_wanted}")
+    except AssertionError:
+        raise AssertionError(f"rosout lines came from {sorted({m.name for m in rosout})}, expected {sorted(names_wanted)}")
     flying = [m for m in rosout if m.name == "mav_1.mav_controller" and "flying" in m.msg]
     assert flying and flying[0].level == 20
 

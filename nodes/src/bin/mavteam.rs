@@ -30,7 +30,8 @@ enum Mode {
     Realtime,
 }
 
-/// How the controllers run: one process per MAV, or all in one `controller_container`.
+/// How the controllers run: one process per MAV, or `controller_container`s of up to
+/// [`CONTAINER_MAX`] MAVs.
 #[derive(Clone, Copy, ValueEnum, PartialEq, Debug)]
 enum Controllers {
     /// A container above 8 MAVs, one process each up to 8.
@@ -42,6 +43,11 @@ enum Controllers {
 /// Above this many MAVs `--controllers auto` uses a container: 66 processes for 64 MAVs spend the
 /// two cores on discovery (each process is a DDS participant).
 const CONTAINER_ABOVE: usize = 8;
+
+/// MAVs per `controller_container` at most; larger teams get several. A member node holds ~200
+/// file descriptors (RustDDS's endpoints and their wakers): 256 in one process met a limit of
+/// 20 000 open files, and one participant's event loop is one core's work.
+const CONTAINER_MAX: usize = 64;
 
 #[derive(Subcommand)]
 enum Cmd {
@@ -67,6 +73,10 @@ enum Cmd {
         /// How the controllers run (see `run --controllers`).
         #[arg(long, value_enum, default_value_t = Controllers::Auto)]
         controllers: Controllers,
+        /// Scenario settings or evolution config of the lockstep runs (see `run --settings`), e.g.
+        /// params/evolution-swarm-256.yaml for 256 MAVs.
+        #[arg(long)]
+        settings: Option<PathBuf>,
     },
 }
 
@@ -109,8 +119,8 @@ struct RunArgs {
     /// protocol, sim time; open ws://HOST:PORT in the app, layout in params/foxglove/).
     #[arg(long, value_name = "HOST:PORT")]
     foxglove: Option<String>,
-    /// One `mav_controller` process per MAV, or every controller in one `controller_container`
-    /// (the same nodes, topics and results); auto: a container above 8 MAVs.
+    /// One `mav_controller` process per MAV, or the controllers in `controller_container`s of up
+    /// to 64 MAVs each (the same nodes, topics and results); auto: containers above 8 MAVs.
     #[arg(long, value_enum, default_value_t = Controllers::Auto)]
     controllers: Controllers,
 }
@@ -425,7 +435,7 @@ fn launch(a: &RunArgs) -> Result<Suite> {
         tx.clone(),
     )?);
     procs.push(spawn("target_tracker", &sibling("target_tracker")?, &with_args(vec!["--ros-args".into()]), a.verbose, tx.clone())?);
-    let controller_params = vec![
+    let controller_params: [String; 6] = [
         "-p".into(),
         format!("settings_file:={settings_file}"),
         "-p".into(),
@@ -439,9 +449,14 @@ fn launch(a: &RunArgs) -> Result<Suite> {
         Controllers::Container => true,
     };
     if container {
-        let mut args = vec!["--mavs".to_string(), format!("0-{}", team_size - 1), "--ros-args".into()];
-        args.extend(controller_params);
-        procs.push(spawn("controllers", &sibling("controller_container")?, &with_args(args), a.verbose, tx.clone())?);
+        let binary = sibling("controller_container")?;
+        for first in (0..team_size).step_by(CONTAINER_MAX) {
+            let last = (first + CONTAINER_MAX).min(team_size) - 1;
+            let mut args = vec!["--mavs".to_string(), format!("{first}-{last}"), "--ros-args".into()];
+            args.extend(controller_params.iter().cloned());
+            let tag = if team_size <= CONTAINER_MAX { "controllers".to_string() } else { format!("controllers_{first}-{last}") };
+            procs.push(spawn(&tag, &binary, &with_args(args), a.verbose, tx.clone())?);
+        }
     } else {
         let controller = sibling("mav_controller")?;
         for i in 0..team_size {
@@ -554,14 +569,18 @@ fn collect_episodes(suite: &Suite, n: u32, stop: &AtomicBool) -> Result<Vec<(std
     Ok(out)
 }
 
-fn bench(episodes: u32, genome: PathBuf, sizes: &[usize], controllers: Controllers) -> Result<ExitCode> {
+fn bench(episodes: u32, genome: PathBuf, sizes: &[usize], controllers: Controllers, settings: Option<PathBuf>) -> Result<ExitCode> {
     let stop = install_stop_flag()?;
     if episodes < 2 {
         bail!("--episodes: expected at least 2 (the first is not timed)");
     }
-    out(&format!("lockstep over DDS, genome {}, {episodes} episodes per team size (first untimed), controllers {controllers:?}:", genome.display()))?;
+    let scenario = settings.as_ref().map_or_else(|| "the paper's scenario".to_string(), |p| p.display().to_string());
+    out(&format!(
+        "lockstep over DDS, genome {}, {scenario}, {episodes} episodes per team size (first untimed), controllers {controllers:?}:",
+        genome.display()
+    ))?;
     for &team_size in sizes {
-        let a = RunArgs { genome: Some(genome.clone()), team_size: Some(team_size), episodes, controllers, ..RunArgs::default() };
+        let a = RunArgs { genome: Some(genome.clone()), team_size: Some(team_size), episodes, controllers, settings: settings.clone(), ..RunArgs::default() };
         let suite = launch(&a)?;
         let lines = collect_episodes(&suite, episodes, &stop)?;
         drop(suite);
@@ -716,7 +735,7 @@ fn main() -> ExitCode {
         Some(Cmd::Run(a)) => run(a),
         None => run(RunArgs::default()),
         Some(Cmd::Bench { soak_s: Some(seconds), team_size, genome, .. }) => soak(seconds, team_size, genome),
-        Some(Cmd::Bench { episodes, genome, sizes, controllers, .. }) => bench(episodes, genome, &sizes, controllers),
+        Some(Cmd::Bench { episodes, genome, sizes, controllers, settings, .. }) => bench(episodes, genome, &sizes, controllers, settings),
     };
     match result {
         Ok(code) => code,

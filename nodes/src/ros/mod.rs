@@ -721,6 +721,7 @@ where
         print!("{help}");
         return;
     }
+    raise_open_file_limit();
     let executor = Arc::new(smol::Executor::new());
     let result = start(executor.clone()).and_then(|main| {
         let dds_threads = thread_names("self", DDS_THREAD_PREFIX);
@@ -734,6 +735,20 @@ where
     if let Err(e) = result {
         eprintln!("{binary}: error: {}", mavteam_core::clip(&format!("{e:#}"), MAX_LOG_BYTES));
         std::process::exit(1);
+    }
+}
+
+/// Raise the soft limit of open files to the hard one (as Go's runtime does for every program):
+/// RustDDS holds several descriptors per endpoint, ~200 per node, so a container of 64 controllers
+/// needs ~13 000, far above the usual soft limit of 1024. Left as it is if that fails.
+fn raise_open_file_limit() {
+    let mut limit = libc::rlimit { rlim_cur: 0, rlim_max: 0 };
+    // SAFETY: getrlimit/setrlimit only read and write the struct passed.
+    unsafe {
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit) == 0 && limit.rlim_cur < limit.rlim_max {
+            limit.rlim_cur = limit.rlim_max;
+            libc::setrlimit(libc::RLIMIT_NOFILE, &limit);
+        }
     }
 }
 
