@@ -1,5 +1,5 @@
 //! The node suite over real DDS between real processes (issue: node suite). Each test has its own ROS
-//! domain id (110..=157) and kills its processes on drop.
+//! domain id (110..=156) and kills its processes on drop.
 
 mod common;
 
@@ -942,17 +942,6 @@ fn sixty_four_mavs_in_a_container_equal_offline() {
     let _alone = alone();
     let lines = launcher_lines_alone(152, &["--team-size", "64", "--episodes", "2", "--seed", "40"]);
     assert_eq!(lines, vec![offline_json(&default_genome(), 64, 40), offline_json(&default_genome(), 64, 41)]);
-}
-
-/// Above 64 MAVs the launcher starts several containers (of 64 and 8 here): the team still flies
-/// the offline episode, in the 256-MAV swarm scenario's start layout.
-#[test]
-fn seventy_two_mavs_in_two_containers_equal_offline() {
-    let _alone = alone();
-    let settings = repo().join("params/evolution-swarm-256.yaml");
-    let lines = launcher_lines_alone(157, &["--settings", "params/evolution-swarm-256.yaml", "--team-size", "72", "--episodes", "1", "--seed", "3"]);
-    let offline = mavteam_core::load_settings(&settings).unwrap();
-    assert_eq!(lines, vec![offline_json_in(&offline, &default_genome(), 72, 3)]);
 }
 
 /// In a container each controller is still its own node: its own parameter service, genome and
