@@ -36,8 +36,9 @@ def evaluate(
 
 def episode(genome: npt.NDArray[np.float64], seed: int, settings: SettingsLike = None) -> dict[str, Any]:
     """One episode's trace: position (T+1, N, 3), attitude (T+1, N, 4) w, x, y, z, energy (T+1, N),
-    flying (T+1, N), command (T, N, 4) yaw, pitch, roll, detonate; outcome: the dict `mav-evolve
-    episode` prints."""
+    flying (T+1, N), command (T, N, 4) yaw, pitch, roll, detonate; signal (T, N) the self-organised
+    signal output, heard (T, N) the mean signal heard; target (T+1, 3) the target's true centre;
+    outcome: the dict `mav-evolve episode` prints."""
 
 def load_genome(path: str | PathLike[str]) -> tuple[npt.NDArray[np.float64], str, dict[str, Any]]:
     """(genes, architecture, provenance) of a genome file."""

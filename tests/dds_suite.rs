@@ -1,5 +1,5 @@
 //! The node suite over real DDS between real processes (issue: node suite). Each test has its own ROS
-//! domain id (110..=156) and kills its processes on drop.
+//! domain id (110..=158) and kills its processes on drop.
 
 mod common;
 
@@ -871,6 +871,51 @@ fn lockstep_jordan_genome_team_of_four_equals_offline() {
         .find(|&seed| run_episode(&settings, &jordan, seed, None).outcome() != run_episode(&settings, &urban, seed, None).outcome())
         .expect("a seed the context changes");
     lockstep_matches_offline_in(Some(&urban_settings()), 150, 4, &path, first, 2);
+}
+
+/// The urban genome as `a`, with strong weights on what it hears (and a signal unit saying how
+/// close the target is): teammates steer it.
+fn steered_by_teammates(a: mavteam_core::Architecture) -> mavteam_core::Network {
+    let mut genes = GenomeFile::load(&urban_genome()).unwrap().network().widened(a).unwrap().genes().to_vec();
+    let (g, inputs) = (a.gene_layout(), a.input_layout());
+    let heard = inputs.explicit.or(inputs.heard).unwrap();
+    for (block, w) in [(g.yaw, 0.9), (g.pitch, -0.5), (g.roll, 0.4)] {
+        for k in heard..inputs.count {
+            genes[block + k] = w * (1.0 + (k - heard) as f64);
+        }
+        if let Some(c) = inputs.context {
+            genes[block + c] = -w;
+        }
+    }
+    if g.signals == 1 {
+        genes[g.signal + 7] = 3.0;
+        genes[g.signal + g.inputs] = -2.0;
+    }
+    mavteam_core::Network::with_architecture(a, genes).unwrap()
+}
+
+/// Signalling genomes in the city over DDS, in lockstep: each controller publishes its signal on
+/// /mav_N/signal and hears its teammates' (the sim relays nothing), with the cooperative task's
+/// settings (range 400 GU, 10% of the messages lost, seeded): the episodes equal offline, for the
+/// explicit protocol and for memory with a self-organised signal. The seeds are ones the signals
+/// change (a controller that heard nothing, or every message, fails the test).
+#[test]
+fn lockstep_signalling_genomes_team_of_four_equal_offline() {
+    use mavteam_core::{Architecture, Provenance};
+    let dir = TempDir::new("signals");
+    let settings_path = repo().join("params/signals/evolution-cooperative-selforg.yaml");
+    let settings = mavteam_core::load_settings(&settings_path).unwrap();
+    let deaf =
+        mavteam_core::ScenarioSettings { signals: mavteam_core::signal::SignalSettings { loss_probability: 1.0, ..settings.signals }, ..settings.clone() };
+    for (a, domain) in [(Architecture::ExplicitSonar9, 157), (Architecture::JordanSelfOrgSonar9, 158)] {
+        let network = steered_by_teammates(a);
+        let path = dir.0.join(format!("{a}.genome.json"));
+        GenomeFile::of_network(&network, Provenance::default()).save(&path).unwrap();
+        let first = (300..500)
+            .find(|&seed| run_episode(&settings, &network, seed, None).outcome() != run_episode(&deaf, &network, seed, None).outcome())
+            .expect("a seed the signals change");
+        lockstep_matches_offline_in(Some(&settings_path), domain, 4, &path, first, 2);
+    }
 }
 
 // ---- The DDS layer itself. ----

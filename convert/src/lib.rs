@@ -16,7 +16,7 @@ use mavteam_core::worldmap::WorldMap;
 use mavteam_core::{Cause, Command};
 use mavteam_msgs::builtin_interfaces::{Duration, Time};
 use mavteam_msgs::geometry_msgs::{Point, PointStamped, Pose, Quaternion, Transform, TransformStamped, Vector3};
-use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavResult, MavStatus, TargetState};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavResult, MavStatus, Signal, TargetState};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::sensor_msgs::{BatteryState, Range};
 use mavteam_msgs::std_msgs::{ColorRGBA, Header};
@@ -133,6 +133,40 @@ pub fn odometry(world: &World, i: usize, stamp: Time, step_period_s: f64, last: 
 /// A controller's answer for the step stamped `stamp` (frame `mav_N/base_link`).
 pub fn command(c: &Command, stamp: Time, frame: &str, inputs_stale: bool) -> MavCommand {
     MavCommand { header: header(stamp, frame), yaw: c.yaw, pitch: c.pitch, roll: c.roll, detonate: c.detonate, inputs_stale }
+}
+
+/// `/mav_N/signal` of an announcement ([`mavteam_core::signal`]) sent at the step of `status` (the
+/// sender's MavStatus of that step), stamped with the step's stamp.
+pub fn signal(a: &mavteam_core::signal::Announcement, status: &MavStatus, stamp: Time) -> Signal {
+    Signal {
+        header: header(stamp, "map"),
+        mav_id: a.mav as u32,
+        episode: status.episode,
+        seed: status.seed,
+        step: status.step,
+        position: point(a.position),
+        attacking: a.attacking,
+        values: a.values.to_vec(),
+    }
+}
+
+/// The announcement a `/mav_N/signal` message carries; refused (with why) when it is not one a
+/// teammate of a team of `team_size` could send.
+pub fn announcement_of(s: &Signal, team_size: usize) -> Result<mavteam_core::signal::Announcement, String> {
+    use mavteam_core::signal::SELF_ORGANISED_OUTPUTS;
+    if s.mav_id as usize >= team_size {
+        return Err(format!("mav_id {} is not in a team of {team_size}", s.mav_id));
+    }
+    let p = s.position;
+    if ![p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
+        return Err("non-finite position".into());
+    }
+    let values: [f64; SELF_ORGANISED_OUTPUTS] =
+        s.values.as_slice().try_into().map_err(|_| format!("expected {SELF_ORGANISED_OUTPUTS} values, found {}", s.values.len()))?;
+    if !values.iter().all(|v| (-1.0..=1.0).contains(v)) {
+        return Err(format!("values {values:?}: expected each in [-1, 1]"));
+    }
+    Ok(mavteam_core::signal::Announcement { mav: s.mav_id as usize, position: DVec3::new(p.x, p.y, p.z), attacking: s.attacking, values })
 }
 
 /// Whether an odometry message is of a MAV still flying: every flying MAV moves forward at the
@@ -443,7 +477,7 @@ mod tests {
     #[test]
     fn command_rates_are_flu() {
         let world = World::from_seed(&ScenarioSettings::default(), 9);
-        let c = Command { yaw: 1.0, pitch: 1.0, roll: 1.0, detonate: false };
+        let c = Command { yaw: 1.0, pitch: 1.0, roll: 1.0, detonate: false, signal: 0.0 };
         let w = odometry(&world, 0, Time::default(), 1.0, Some(&c)).twist.twist.angular;
         // + paper yaw (nose right) = negative rotation about FLU z; + pitch (nose up) = negative about y.
         assert!(w.z < 0.0 && w.y < 0.0 && w.x > 0.0);

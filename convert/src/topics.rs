@@ -6,7 +6,7 @@ use mavteam_core::episode::World;
 use mavteam_core::{Command, ScenarioSettings};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
-use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus, TargetState};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus, Signal, TargetState};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::rosgraph_msgs::Clock;
 use mavteam_msgs::sensor_msgs::{BatteryState, Range};
@@ -58,6 +58,11 @@ pub enum Message {
     },
     /// `/target/position`: the tracker's satellite fix.
     Fix(PointStamped),
+    /// `/mav_N/signal`: what a signalling controller says to its teammates.
+    Signal {
+        mav: usize,
+        msg: Signal,
+    },
 }
 
 /// A topic of a run: its name, ROS type and the QoS its writer offers.
@@ -122,6 +127,7 @@ impl Message {
             Episode(_) => Fixed("/sim/episode"),
             Command { mav, .. } => TopicName::Mav { mav: *mav, leaf: "cmd" },
             Fix(_) => Fixed("/target/position"),
+            Signal { mav, .. } => TopicName::Mav { mav: *mav, leaf: "signal" },
         }
     }
 
@@ -145,6 +151,8 @@ impl Message {
             Markers(_) => TopicInfo::of::<MarkerArray>(name, state),
             Episode(_) => TopicInfo::of::<EpisodeResult>(name, Qos::latched(100)),
             Command { .. } => TopicInfo::of::<MavCommand>(name, state),
+            // Transient local: a teammate whose reader matches late still hears the last steps.
+            Signal { .. } => TopicInfo::of::<mavteam_msgs::mav_team_msgs::Signal>(name, Qos::latched(SIGNAL_DEPTH)),
         }
     }
 
@@ -164,9 +172,14 @@ impl Message {
             Status { msg, .. } => cdr(msg),
             Episode(m) => cdr(m),
             Command { msg, .. } => cdr(msg),
+            Signal { msg, .. } => cdr(msg),
         }
     }
 }
+
+/// History of `/mav_N/signal` (transient local): the steps a teammate whose reader matched late
+/// can still hear.
+pub const SIGNAL_DEPTH: u32 = 8;
 
 /// Every topic a run of `team_size` MAVs has (with or without sonar ranges), in the order the sim
 /// creates them: what `mavteam run --record` asks the recorder for.
@@ -190,6 +203,7 @@ pub fn run_topics(team_size: usize, sonar: bool) -> Vec<TopicInfo> {
         out.push(Message::Battery { mav, msg: Default::default() });
         out.push(Message::Status { mav, msg: Default::default() });
         out.push(Message::Command { mav, msg: Default::default() });
+        out.push(Message::Signal { mav, msg: Default::default() });
         if sonar {
             out.extend((0..mavteam_core::sonar::SONAR_COUNT).map(|k| Message::Range { mav, k, msg: Range::default() }));
         }
@@ -287,13 +301,16 @@ pub struct RunShape {
     pub step_period_ns: u64,
     pub markers_every: u32,
     pub sonar: bool,
+    /// The controllers publish `/mav_N/signal` (a signalling genome).
+    pub signals: bool,
 }
 
 impl RunShape {
     /// The sim's defaults for a team flying `genome` in `settings`, as `mavteam run` starts it: sonar
     /// ranges on, unless a network that reads none flies in a world without buildings.
     pub fn of(genome: &mavteam_core::GenomeFile, settings: &ScenarioSettings) -> Self {
-        RunShape { sonar: genome.architecture().uses_sonar() || !settings.world.map().is_empty(), ..Default::default() }
+        let a = genome.architecture();
+        RunShape { sonar: a.uses_sonar() || !settings.world.map().is_empty(), signals: a.uses_signals(), ..Default::default() }
     }
 }
 
@@ -309,7 +326,7 @@ pub fn step_period_ns(rate_hz: f64) -> u64 {
 
 impl Default for RunShape {
     fn default() -> Self {
-        RunShape { step_period_ns: step_period_ns(DEFAULT_RATE_HZ), markers_every: DEFAULT_MARKERS_EVERY, sonar: true }
+        RunShape { step_period_ns: step_period_ns(DEFAULT_RATE_HZ), markers_every: DEFAULT_MARKERS_EVERY, sonar: true, signals: false }
     }
 }
 
@@ -369,6 +386,11 @@ impl<W: std::io::Write + std::io::Seek> Export<W> {
         match commands {
             Some(commands) => {
                 for (i, c) in commands.iter().enumerate().filter(|(i, _)| world.mavs[*i].flying()) {
+                    if self.shape.signals {
+                        // What its controller says with the command, as over DDS.
+                        let said = mavteam_core::episode::announcement(i, world.mavs[i].position, world.broadcast(), c, &world.settings.signals);
+                        out.push(Message::Signal { mav: i, msg: crate::signal(&said, &crate::status(world, i, self.episode, state.stamp), state.stamp) });
+                    }
                     out.push(Message::Command { mav: i, msg: crate::command(c, state.stamp, &crate::body_frame(i), false) });
                 }
                 for (last, c) in self.last_commands.iter_mut().zip(commands) {

@@ -2,13 +2,17 @@
 //! them: for I inputs (the paper's 8 first, then any extra ones), three blocks of I weights (yaw,
 //! pitch, roll), the detonation weight (from the distance input, input 7, as in the paper), then the
 //! four biases (yaw, pitch, roll, detonation). For I = 8 that is the paper's 29-gene layout (section
-//! III.A, Fig. 3).
+//! III.A, Fig. 3). An architecture with a self-organised signal output (a fourth tanh unit) has its
+//! I weights and its bias after those.
 //!
 //! | architecture         | inputs                                   | genes |
 //! |----------------------|------------------------------------------|-------|
 //! | `paper3d-8in-4out`   | the paper's 8 (Tables I-IV)              | 29    |
 //! | `perceptron-sonar-9` | the paper's 8, then the nine sonar levels | 56    |
 //! | `jordan-sonar-9`     | those 17, then 3 context units: the previous step's yaw, pitch, roll outputs | 65 |
+//! | `explicit-sonar-9`   | those 17, then the nearest heard teammate's bearing, distance level, attacking ([`crate::signal`]) | 65 |
+//! | `selforg-sonar-9`    | those 17, then the mean heard signal; one signal output | 78 |
+//! | `jordan-selforg-sonar-9` | `jordan-sonar-9`'s 20, then the mean heard signal; one signal output | 90 |
 //!
 //! The context units (paper section VI.B: "a Jordan network ... context units ... reintroducing at
 //! time t+1 the values produced by the output units at time t") start each test at 0. The detonation
@@ -16,12 +20,17 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::signal::{EXPLICIT_INPUTS, SELF_ORGANISED_INPUTS, SELF_ORGANISED_OUTPUTS};
+use crate::sonar::SONAR_COUNT;
+
 /// The paper's input count (Tables I-IV).
 pub const PAPER_INPUTS: usize = 8;
 /// Index of the distance input (Table I), the only input of the detonation unit.
 pub const DISTANCE_INPUT: usize = 7;
 /// Context units of a Jordan network: the previous yaw, pitch and roll outputs.
 pub const CONTEXT_INPUTS: usize = 3;
+/// More inputs than any architecture has (every kind once).
+pub const MAX_INPUTS: usize = PAPER_INPUTS + SONAR_COUNT + CONTEXT_INPUTS + EXPLICIT_INPUTS + SELF_ORGANISED_INPUTS;
 
 /// A controller architecture.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -36,10 +45,58 @@ pub enum Architecture {
     /// Beyond the paper (section VI.B): `perceptron-sonar-9` with three context units, inputs 17..=19.
     #[serde(rename = "jordan-sonar-9")]
     JordanSonar9,
+    /// Beyond the paper (section VI.C, explicit protocol): `perceptron-sonar-9` with what the nearest
+    /// heard teammate announced ([`crate::signal`]) as inputs 17..=19.
+    #[serde(rename = "explicit-sonar-9")]
+    ExplicitSonar9,
+    /// Beyond the paper (section VI.C, self-organised signals): `perceptron-sonar-9` with one signal
+    /// output, whose heard mean is input 17.
+    #[serde(rename = "selforg-sonar-9")]
+    SelfOrgSonar9,
+    /// `jordan-sonar-9` with the self-organised signal: context units 17..=19, heard signal 20.
+    #[serde(rename = "jordan-selforg-sonar-9")]
+    JordanSelfOrgSonar9,
+}
+
+/// What an architecture's inputs are, in order after the paper's 8.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Block {
+    Sonar,
+    Context,
+    Explicit,
+    Heard,
+}
+
+impl Block {
+    const fn len(self) -> usize {
+        match self {
+            Block::Sonar => SONAR_COUNT,
+            Block::Context => CONTEXT_INPUTS,
+            Block::Explicit => EXPLICIT_INPUTS,
+            Block::Heard => SELF_ORGANISED_INPUTS,
+        }
+    }
+}
+
+/// Where each kind of input starts in an architecture's input vector (`None`: not read).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct InputLayout {
+    pub sonar: Option<usize>,
+    pub context: Option<usize>,
+    pub explicit: Option<usize>,
+    pub heard: Option<usize>,
+    pub count: usize,
 }
 
 impl Architecture {
-    pub const ALL: [Architecture; 3] = [Architecture::Paper, Architecture::Sonar9, Architecture::JordanSonar9];
+    pub const ALL: [Architecture; 6] = [
+        Architecture::Paper,
+        Architecture::Sonar9,
+        Architecture::JordanSonar9,
+        Architecture::ExplicitSonar9,
+        Architecture::SelfOrgSonar9,
+        Architecture::JordanSelfOrgSonar9,
+    ];
 
     /// The name genome files carry.
     pub fn name(self) -> &'static str {
@@ -47,6 +104,9 @@ impl Architecture {
             Architecture::Paper => "paper3d-8in-4out",
             Architecture::Sonar9 => "perceptron-sonar-9",
             Architecture::JordanSonar9 => "jordan-sonar-9",
+            Architecture::ExplicitSonar9 => "explicit-sonar-9",
+            Architecture::SelfOrgSonar9 => "selforg-sonar-9",
+            Architecture::JordanSelfOrgSonar9 => "jordan-selforg-sonar-9",
         }
     }
 
@@ -54,37 +114,74 @@ impl Architecture {
         Architecture::ALL.into_iter().find(|a| a.name() == name)
     }
 
-    pub fn inputs(self) -> usize {
+    fn blocks(self) -> &'static [Block] {
         match self {
-            Architecture::Paper => PAPER_INPUTS,
-            Architecture::Sonar9 => PAPER_INPUTS + crate::sonar::SONAR_COUNT,
-            Architecture::JordanSonar9 => PAPER_INPUTS + crate::sonar::SONAR_COUNT + CONTEXT_INPUTS,
+            Architecture::Paper => &[],
+            Architecture::Sonar9 => &[Block::Sonar],
+            Architecture::JordanSonar9 => &[Block::Sonar, Block::Context],
+            Architecture::ExplicitSonar9 => &[Block::Sonar, Block::Explicit],
+            Architecture::SelfOrgSonar9 => &[Block::Sonar, Block::Heard],
+            Architecture::JordanSelfOrgSonar9 => &[Block::Sonar, Block::Context, Block::Heard],
         }
     }
 
+    /// Where its inputs are.
+    pub fn input_layout(self) -> InputLayout {
+        let mut layout = InputLayout { count: PAPER_INPUTS, ..Default::default() };
+        for b in self.blocks() {
+            let at = Some(layout.count);
+            match b {
+                Block::Sonar => layout.sonar = at,
+                Block::Context => layout.context = at,
+                Block::Explicit => layout.explicit = at,
+                Block::Heard => layout.heard = at,
+            }
+            layout.count += b.len();
+        }
+        layout
+    }
+
+    pub fn inputs(self) -> usize {
+        self.input_layout().count
+    }
+
+    /// Self-organised signal outputs (beside yaw, pitch, roll and detonation).
+    pub fn signal_outputs(self) -> usize {
+        if self.input_layout().heard.is_some() {
+            SELF_ORGANISED_OUTPUTS
+        } else {
+            0
+        }
+    }
+
+    pub fn gene_layout(self) -> GeneLayout {
+        GeneLayout::with_signals(self.inputs(), self.signal_outputs())
+    }
+
     pub fn genes(self) -> usize {
-        GeneLayout::of(self.inputs()).count
+        self.gene_layout().count
     }
 
     /// Does the network read the sonars?
     pub fn uses_sonar(self) -> bool {
-        matches!(self, Architecture::Sonar9 | Architecture::JordanSonar9)
+        self.input_layout().sonar.is_some()
     }
 
     /// Does the network read its previous outputs (context units)?
     pub fn uses_context(self) -> bool {
-        self == Architecture::JordanSonar9
+        self.input_layout().context.is_some()
     }
 
-    /// Are `self`'s inputs the first inputs of `to` (so a `self` genome seeds `to` with zero weights
-    /// for the rest)?
+    /// Does the network read its teammates' signals (either kind)?
+    pub fn uses_signals(self) -> bool {
+        let l = self.input_layout();
+        l.explicit.is_some() || l.heard.is_some()
+    }
+
+    /// Are `self`'s inputs the first inputs of `to`, and its outputs some of `to`'s (so a `self`
+    /// genome seeds `to` with zero weights for the rest)?
     pub fn is_prefix_of(self, to: Architecture) -> bool {
-        matches!(
-            (self, to),
-            (Architecture::Paper, _)
-                | (Architecture::Sonar9, Architecture::Sonar9 | Architecture::JordanSonar9)
-                | (Architecture::JordanSonar9, Architecture::JordanSonar9)
-        )
+        to.blocks().starts_with(self.blocks()) && self.signal_outputs() <= to.signal_outputs()
     }
 
     pub fn is_paper(&self) -> bool {
@@ -101,17 +198,83 @@ impl std::fmt::Display for Architecture {
 /// First gene of each block for `inputs` inputs.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct GeneLayout {
+    pub inputs: usize,
     pub yaw: usize,
     pub pitch: usize,
     pub roll: usize,
     pub detonation: usize,
     /// Biases of yaw, pitch, roll, detonation, in that order.
     pub biases: usize,
+    /// The self-organised signal outputs, after all of the above: for each, `inputs` weights and
+    /// then its bias.
+    pub signal: usize,
+    pub signals: usize,
     pub count: usize,
 }
 
 impl GeneLayout {
+    /// The layout with no signal output.
     pub const fn of(inputs: usize) -> GeneLayout {
-        GeneLayout { yaw: 0, pitch: inputs, roll: 2 * inputs, detonation: 3 * inputs, biases: 3 * inputs + 1, count: 3 * inputs + 5 }
+        GeneLayout::with_signals(inputs, 0)
+    }
+
+    pub const fn with_signals(inputs: usize, signals: usize) -> GeneLayout {
+        let signal = 3 * inputs + 5;
+        GeneLayout {
+            inputs,
+            yaw: 0,
+            pitch: inputs,
+            roll: 2 * inputs,
+            detonation: 3 * inputs,
+            biases: 3 * inputs + 1,
+            signal,
+            signals,
+            count: signal + signals * (inputs + 1),
+        }
+    }
+
+    /// The layout of `genes` genes on `inputs` inputs (the signal outputs are what the genes beyond
+    /// the plain layout make).
+    pub const fn of_genes(inputs: usize, genes: usize) -> GeneLayout {
+        GeneLayout::with_signals(inputs, (genes - GeneLayout::of(inputs).count) / (inputs + 1))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layouts_of_every_architecture() {
+        let table: Vec<(&str, usize, usize)> = Architecture::ALL.iter().map(|a| (a.name(), a.inputs(), a.genes())).collect();
+        assert_eq!(
+            table,
+            [
+                ("paper3d-8in-4out", 8, 29),
+                ("perceptron-sonar-9", 17, 56),
+                ("jordan-sonar-9", 20, 65),
+                ("explicit-sonar-9", 20, 65),
+                ("selforg-sonar-9", 18, 78),
+                ("jordan-selforg-sonar-9", 21, 90),
+            ]
+        );
+        let l = Architecture::JordanSelfOrgSonar9.input_layout();
+        assert_eq!((l.sonar, l.context, l.explicit, l.heard), (Some(8), Some(17), None, Some(20)));
+        assert_eq!(Architecture::ExplicitSonar9.input_layout().explicit, Some(17));
+        let g = Architecture::SelfOrgSonar9.gene_layout();
+        assert_eq!((g.signal, g.signals, g.count), (59, 1, 78), "18 weights and a bias after the plain 59");
+        assert_eq!(GeneLayout::of_genes(18, 78), g);
+        assert!(Architecture::ALL.iter().all(|a| a.inputs() <= MAX_INPUTS));
+    }
+
+    #[test]
+    fn which_genome_seeds_which() {
+        use Architecture::*;
+        for a in Architecture::ALL {
+            assert!(Paper.is_prefix_of(a) && a.is_prefix_of(a));
+        }
+        assert!(Sonar9.is_prefix_of(SelfOrgSonar9) && Sonar9.is_prefix_of(ExplicitSonar9) && JordanSonar9.is_prefix_of(JordanSelfOrgSonar9));
+        assert!(!SelfOrgSonar9.is_prefix_of(JordanSelfOrgSonar9), "its heard input is where the context units go");
+        assert!(!JordanSelfOrgSonar9.is_prefix_of(JordanSonar9) && !ExplicitSonar9.is_prefix_of(SelfOrgSonar9));
     }
 }

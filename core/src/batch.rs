@@ -17,15 +17,16 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::{DQuat, DVec3};
 
-use crate::architecture::{Architecture, CONTEXT_INPUTS, PAPER_INPUTS};
-use crate::controller::{Network, GENE_COUNT, JORDAN_GENE_COUNT, JORDAN_INPUTS, SONAR_GENE_COUNT, SONAR_INPUTS};
-use crate::episode::{Cause, Detonation, Mav, World};
+use crate::architecture::{Architecture, InputLayout, CONTEXT_INPUTS, MAX_INPUTS, PAPER_INPUTS};
+use crate::controller::*;
+use crate::episode::{self, Cause, Detonation, Mav, World};
 use crate::fitness::TestSummary;
 use crate::kernel::{self, Axes, Quat, V3};
 use crate::lanes::{LaneMask, Lanes, Mask, Real};
 use crate::rules::{Event, Progress, Team};
 use crate::scenario::ScenarioSettings;
 use crate::sensors::TableEdges;
+use crate::signal::{self, Announcement, Heard};
 use crate::sonar::{self, SONAR_COUNT};
 use crate::worldmap::WorldMap;
 
@@ -177,13 +178,16 @@ fn run_lanes_claiming<const N: usize>(settings: &ScenarioSettings, jobs: &[Job],
         Architecture::Paper => run_pool::<N, GENE_COUNT, PAPER_INPUTS>(settings, jobs, next),
         Architecture::Sonar9 => run_pool::<N, SONAR_GENE_COUNT, SONAR_INPUTS>(settings, jobs, next),
         Architecture::JordanSonar9 => run_pool::<N, JORDAN_GENE_COUNT, JORDAN_INPUTS>(settings, jobs, next),
+        Architecture::ExplicitSonar9 => run_pool::<N, EXPLICIT_GENE_COUNT, EXPLICIT_INPUTS>(settings, jobs, next),
+        Architecture::SelfOrgSonar9 => run_pool::<N, SELFORG_GENE_COUNT, SELFORG_INPUTS>(settings, jobs, next),
+        Architecture::JordanSelfOrgSonar9 => run_pool::<N, JORDAN_SELFORG_GENE_COUNT, JORDAN_SELFORG_INPUTS>(settings, jobs, next),
     }
 }
 
 /// The pool loop of one architecture: G genes, I inputs.
 #[inline(always)]
 fn run_pool<const N: usize, const G: usize, const I: usize>(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
-    let mut pool = Pool::<N, G, I>::new(settings);
+    let mut pool = Pool::<N, G, I>::new(settings, jobs[0].network.architecture());
     let mut ends = Vec::new();
     let mut drained = false;
     loop {
@@ -230,6 +234,8 @@ struct Vector<const N: usize, const G: usize, const I: usize> {
     remembered: LaneMask<N>,
     /// A Jordan network's context units: the lane's outputs of the previous step (0 at the start).
     context: [Lanes<N>; CONTEXT_INPUTS],
+    /// The self-organised signal output of the lane's last evaluation (0 without one).
+    signal: Lanes<N>,
     detonate: LaneMask<N>,
     turn: [Quat<Lanes<N>>; 3],
 }
@@ -245,6 +251,8 @@ struct Running {
     progress: Progress,
     /// This step's events from the vector pass (MAV, event).
     events: Vec<(usize, Event)>,
+    /// What its MAVs flying at the start of the last step announced ([`World::said`]).
+    said: Vec<Announcement>,
 }
 
 struct Pool<'s, const N: usize, const G: usize, const I: usize> {
@@ -261,6 +269,11 @@ struct Pool<'s, const N: usize, const G: usize, const I: usize> {
     /// Sonar levels of every lane at the start of the step, `lane * SONAR_COUNT + k` (sonar
     /// architectures only).
     sonar: Vec<f64>,
+    /// Where the architecture's inputs are.
+    layout: InputLayout,
+    signals: bool,
+    /// What every lane hears at the start of the step (signalling architectures only).
+    heard: Vec<Heard>,
 }
 
 /// The lanes of one episode, as the rules see its team.
@@ -315,7 +328,7 @@ fn set_mask<const N: usize>(m: &mut LaneMask<N>, lane: usize, v: bool) {
 }
 
 impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
-    fn new(settings: &'s ScenarioSettings) -> Self {
+    fn new(settings: &'s ScenarioSettings, architecture: Architecture) -> Self {
         let lanes = lane_count::<N>(settings.team_size);
         // Free lanes hold a harmless pose (finite numbers) and never count.
         let idle = Vector {
@@ -330,6 +343,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             last_inputs: [Lanes::splat(0.0); I],
             remembered: LaneMask::splat(false),
             context: [Lanes::splat(0.0); CONTEXT_INPUTS],
+            signal: Lanes::splat(0.0),
             detonate: LaneMask::splat(false),
             turn: [Quat { x: Lanes::splat(0.0), y: Lanes::splat(0.0), z: Lanes::splat(0.0), w: Lanes::splat(1.0) }; 3],
         };
@@ -342,6 +356,9 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             running: Vec::new(),
             spare: Vec::new(),
             sonar: if I > PAPER_INPUTS { vec![0.0; lanes * SONAR_COUNT] } else { Vec::new() },
+            layout: architecture.input_layout(),
+            signals: architecture.uses_signals(),
+            heard: if architecture.uses_signals() { vec![Heard::default(); lanes] } else { Vec::new() },
         }
     }
 
@@ -382,6 +399,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             for c in &mut v.context {
                 set(c, l, 0.0);
             }
+            set(&mut v.signal, l, 0.0);
             self.owner[lane] = (episode, m);
             lanes.push(Some(lane));
         }
@@ -390,7 +408,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             .iter()
             .map(|s| Mav { position: s.position, attitude: s.attitude, energy: self.settings.energy_fu, cause: None, steps: 0 })
             .collect();
-        self.running.push(Running { job: index, seed: job.seed, mavs, lanes, progress, events: Vec::new() });
+        self.running.push(Running { job: index, seed: job.seed, mavs, lanes, progress, events: Vec::new(), said: Vec::new() });
     }
 
     /// Every flying lane's sonar levels, from the start-of-step positions of it and its teammates
@@ -413,6 +431,36 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
         }
     }
 
+    /// What every flying lane hears of its teammates' announcements of the last step
+    /// ([`World::heard`], lane by lane).
+    fn sense_signals(&mut self) {
+        let s = self.settings;
+        for run in &self.running {
+            for (m, lane) in run.lanes.iter().enumerate() {
+                let Some(lane) = *lane else { continue };
+                let (v, l) = (&self.vectors[lane / N], lane % N);
+                self.heard[lane] = match run.progress.step {
+                    0 => Heard::default(),
+                    step => signal::heard(m, get_v3(&v.position, l), get_quat(&v.attitude, l), &run.said, run.seed, step - 1, &s.signals),
+                };
+            }
+        }
+    }
+
+    /// What every running episode's flying MAVs announce at this step, from their lanes at the start
+    /// of it ([`episode::announcement`]).
+    fn announce(&mut self) {
+        for run in &mut self.running {
+            run.said.clear();
+            for (m, lane) in run.lanes.iter().enumerate() {
+                let Some(lane) = *lane else { continue };
+                let (v, l) = (&self.vectors[lane / N], lane % N);
+                let command = crate::Command { signal: v.signal.0[l], ..Default::default() };
+                run.said.push(episode::announcement(m, get_v3(&v.before, l), get_v3(&v.target, l), &command, &self.settings.signals));
+            }
+        }
+    }
+
     /// One step of every running episode; returns the episodes it ended.
     #[inline(always)]
     fn step(&mut self) -> Vec<(usize, EpisodeEnd)> {
@@ -422,8 +470,11 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
         let map: &WorldMap = s.world.map();
         let may_crash = !map.is_empty();
         let dynamic = crate::target::TargetState::dynamic(s);
-        if I > PAPER_INPUTS {
+        if self.layout.sonar.is_some() {
             self.sense_sonar();
+        }
+        if self.signals {
+            self.sense_signals();
         }
         // The vector pass: sense, act, detonate, turn, fly, exit, for every flying lane at once; then
         // per lane, the rare events and (in a world with buildings) the crash test.
@@ -436,14 +487,18 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             let mut x = [Lanes::splat(0.0); I];
             x[..PAPER_INPUTS].copy_from_slice(&paper);
             if I > PAPER_INPUTS {
-                for (k, input) in x[PAPER_INPUTS..SONAR_INPUTS].iter_mut().enumerate() {
-                    for l in 0..N {
-                        input.0[l] = self.sonar[(index * N + l) * SONAR_COUNT + k];
+                // Lane by lane, as the scalar path arranges them.
+                for l in 0..N {
+                    let lane = index * N + l;
+                    let levels = std::array::from_fn(|k| self.sonar.get(lane * SONAR_COUNT + k).copied().unwrap_or(0.0));
+                    let context = v.context.map(|c| c.0[l]);
+                    let heard = self.heard.get(lane).copied().unwrap_or_default();
+                    let mut all = [0.0; MAX_INPUTS];
+                    episode::extra_inputs(&self.layout, &levels, &context, &heard, &mut all);
+                    for (input, value) in x[PAPER_INPUTS..].iter_mut().zip(&all[PAPER_INPUTS..I]) {
+                        input.0[l] = *value;
                     }
                 }
-            }
-            if I == JORDAN_INPUTS {
-                x[SONAR_INPUTS..].copy_from_slice(&v.context);
             }
             let mut unchanged = v.remembered;
             for (now, before) in x.iter().zip(&v.last_inputs) {
@@ -452,13 +507,14 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             let changed = !unchanged;
             if (changed & flying).any() {
                 let out = kernel::act(&v.genes, &x);
-                if I == JORDAN_INPUTS {
-                    // What these outputs leave for the next step (unchanged lanes keep theirs: the
-                    // same inputs gave the same outputs).
+                // What these outputs leave for the next step (unchanged lanes keep theirs: the same
+                // inputs gave the same outputs).
+                if self.layout.context.is_some() {
                     for (kept, new) in v.context.iter_mut().zip([out.yaw, out.pitch, out.roll]) {
                         *kept = Lanes::select(changed, new, *kept);
                     }
                 }
+                v.signal = Lanes::select(changed, out.signal, v.signal);
                 let (about_x, about_y, about_z) = kernel::flu_rotation(&out, s.max_turn_deg);
                 let turn = kernel::turn(about_x, about_y, about_z);
                 for (kept, new) in v.turn.iter_mut().zip(turn) {
@@ -507,6 +563,9 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
                     self.running[episode].events.push((m, event));
                 }
             }
+        }
+        if self.signals {
+            self.announce();
         }
         // The rules, episode by episode, on its events.
         let mut any_ended = false;

@@ -18,10 +18,11 @@
 //! three context units (the previous yaw, pitch, roll outputs) as inputs 17..=19: 65 genes, yaw
 //! weights 0..=19, pitch 20..=39, roll 40..=59, detonation weight 60, biases 61..=64.
 
-use crate::architecture::{Architecture, GeneLayout, CONTEXT_INPUTS, PAPER_INPUTS};
+use crate::architecture::{Architecture, GeneLayout, CONTEXT_INPUTS, MAX_INPUTS, PAPER_INPUTS};
 use crate::flight::PaperRotation;
 use crate::kernel;
 use crate::sensors::Inputs;
+use crate::signal::{SELF_ORGANISED_INPUTS, SELF_ORGANISED_OUTPUTS};
 use crate::sonar::SONAR_COUNT;
 
 /// Architecture name recorded in genome files for the paper's network.
@@ -34,6 +35,15 @@ pub const SONAR_INPUTS: usize = PAPER_INPUTS + SONAR_COUNT;
 /// Inputs and genes of `jordan-sonar-9`.
 pub const JORDAN_INPUTS: usize = SONAR_INPUTS + CONTEXT_INPUTS;
 pub const JORDAN_GENE_COUNT: usize = GeneLayout::of(JORDAN_INPUTS).count;
+/// Inputs and genes of `explicit-sonar-9`.
+pub const EXPLICIT_INPUTS: usize = SONAR_INPUTS + crate::signal::EXPLICIT_INPUTS;
+pub const EXPLICIT_GENE_COUNT: usize = GeneLayout::of(EXPLICIT_INPUTS).count;
+/// Inputs and genes of `selforg-sonar-9`.
+pub const SELFORG_INPUTS: usize = SONAR_INPUTS + SELF_ORGANISED_INPUTS;
+pub const SELFORG_GENE_COUNT: usize = GeneLayout::with_signals(SELFORG_INPUTS, SELF_ORGANISED_OUTPUTS).count;
+/// Inputs and genes of `jordan-selforg-sonar-9`.
+pub const JORDAN_SELFORG_INPUTS: usize = JORDAN_INPUTS + SELF_ORGANISED_INPUTS;
+pub const JORDAN_SELFORG_GENE_COUNT: usize = GeneLayout::with_signals(JORDAN_SELFORG_INPUTS, SELF_ORGANISED_OUTPUTS).count;
 
 /// One step's motor output: rotations in [-1, 1] (paper signs, degrees at the default scale) and the
 /// detonation decision.
@@ -46,6 +56,8 @@ pub struct Command {
     /// + right wing down.
     pub roll: f64,
     pub detonate: bool,
+    /// The self-organised signal output in [-1, 1] (section VI.C; 0 for an architecture without it).
+    pub signal: f64,
 }
 
 impl Command {
@@ -90,13 +102,25 @@ impl Network {
         if !self.architecture.is_prefix_of(to) {
             return Err(format!("a {} genome cannot seed {to}", self.architecture));
         }
-        let (old, new) = (self.architecture.inputs(), to.inputs());
-        let mut genes = Vec::with_capacity(to.genes());
-        for block in 0..3 {
-            genes.extend_from_slice(&self.genes[block * old..(block + 1) * old]);
-            genes.extend(std::iter::repeat_n(0.0, new - old));
+        let (old, new) = (self.architecture.gene_layout(), to.gene_layout());
+        let widen = |genes: &mut Vec<f64>, first: usize| {
+            genes.extend_from_slice(&self.genes[first..first + old.inputs]);
+            genes.extend(std::iter::repeat_n(0.0, new.inputs - old.inputs));
+        };
+        let mut genes = Vec::with_capacity(new.count);
+        for block in [old.yaw, old.pitch, old.roll] {
+            widen(&mut genes, block);
         }
-        genes.extend_from_slice(&self.genes[3 * old..]);
+        genes.extend_from_slice(&self.genes[old.detonation..old.signal]);
+        for k in 0..new.signals {
+            if k < old.signals {
+                let first = old.signal + k * (old.inputs + 1);
+                widen(&mut genes, first);
+                genes.push(self.genes[first + old.inputs]);
+            } else {
+                genes.extend(std::iter::repeat_n(0.0, new.inputs + 1));
+            }
+        }
         Network::with_architecture(to, genes)
     }
 
@@ -107,7 +131,7 @@ impl Network {
     /// Forward pass of the paper's network (or of any architecture whose extra inputs are all 0).
     pub fn act(&self, inputs: &Inputs) -> Command {
         let x = inputs.as_array();
-        let mut all = [0.0; JORDAN_INPUTS];
+        let mut all = [0.0; MAX_INPUTS];
         all[..PAPER_INPUTS].copy_from_slice(&x);
         self.act_on(&all[..self.architecture.inputs()])
     }
@@ -119,8 +143,11 @@ impl Network {
             Architecture::Paper => kernel::act::<f64, GENE_COUNT, PAPER_INPUTS>(fixed(&self.genes), fixed(x)),
             Architecture::Sonar9 => kernel::act::<f64, SONAR_GENE_COUNT, SONAR_INPUTS>(fixed(&self.genes), fixed(x)),
             Architecture::JordanSonar9 => kernel::act::<f64, JORDAN_GENE_COUNT, JORDAN_INPUTS>(fixed(&self.genes), fixed(x)),
+            Architecture::ExplicitSonar9 => kernel::act::<f64, EXPLICIT_GENE_COUNT, EXPLICIT_INPUTS>(fixed(&self.genes), fixed(x)),
+            Architecture::SelfOrgSonar9 => kernel::act::<f64, SELFORG_GENE_COUNT, SELFORG_INPUTS>(fixed(&self.genes), fixed(x)),
+            Architecture::JordanSelfOrgSonar9 => kernel::act::<f64, JORDAN_SELFORG_GENE_COUNT, JORDAN_SELFORG_INPUTS>(fixed(&self.genes), fixed(x)),
         };
-        Command { yaw: out.yaw, pitch: out.pitch, roll: out.roll, detonate: out.detonate }
+        Command { yaw: out.yaw, pitch: out.pitch, roll: out.roll, detonate: out.detonate, signal: out.signal }
     }
 }
 

@@ -11,13 +11,14 @@ use std::fmt;
 use glam::{DQuat, DVec3};
 use serde::Serialize;
 
-use crate::architecture::{CONTEXT_INPUTS, PAPER_INPUTS};
-use crate::controller::{Command, Network, JORDAN_INPUTS, SONAR_INPUTS};
+use crate::architecture::{InputLayout, CONTEXT_INPUTS, MAX_INPUTS, PAPER_INPUTS};
+use crate::controller::{Command, Network};
 use crate::flight::{body_axes, horizontal_angle_deg, pitch_deg, roll_deg};
 use crate::kernel::{self, V3};
 use crate::rules::{Event, Progress, Team};
 use crate::scenario::{Scenario, ScenarioSettings};
 use crate::sensors::{GrayCode, Inputs, RawInputs, TableEdges};
+use crate::signal::{self, Announcement, Heard, SignalSettings};
 use crate::sonar::{self, SonarSettings, SONAR_COUNT};
 
 /// How a MAV's test ended.
@@ -111,25 +112,42 @@ pub fn inputs(position: DVec3, attitude: DQuat, target: DVec3, code: GrayCode) -
 }
 
 /// A network's command from the paper's inputs, the sonar readings (asked for only where the
-/// architecture reads them) and its context units (the previous step's outputs, [`context_of`];
-/// read only by a Jordan network): the one function offline and the DDS controller use.
+/// architecture reads them), its context units (the previous step's outputs, [`context_of`]; read
+/// only by a Jordan network) and what it heard of its teammates (asked for only by a signalling
+/// one): the one function offline and the DDS controller use.
 pub fn command_of(
     network: &Network,
     inputs: &Inputs,
     readings: impl FnOnce() -> [f32; SONAR_COUNT],
     sonar: &SonarSettings,
     context: [f64; CONTEXT_INPUTS],
+    heard: impl FnOnce() -> Heard,
 ) -> Command {
     let a = network.architecture();
-    if !a.uses_sonar() {
+    if a.is_paper() {
         return network.act(inputs);
     }
-    let mut x = [0.0; JORDAN_INPUTS];
-    x[..SONAR_INPUTS].copy_from_slice(&sonar_inputs(inputs, &readings(), sonar));
-    if a.uses_context() {
-        x[SONAR_INPUTS..].copy_from_slice(&context);
-    }
-    network.act_on(&x[..a.inputs()])
+    let layout = a.input_layout();
+    let levels = if layout.sonar.is_some() { sonar_levels(&readings(), sonar) } else { [0.0; SONAR_COUNT] };
+    let heard = if a.uses_signals() { heard() } else { Heard::default() };
+    let mut x = [0.0; MAX_INPUTS];
+    x[..PAPER_INPUTS].copy_from_slice(&inputs.as_array());
+    extra_inputs(&layout, &levels, &context, &heard, &mut x);
+    network.act_on(&x[..layout.count])
+}
+
+/// The inputs after the paper's 8, each kind where the architecture's layout puts it: the one
+/// arrangement the scalar, batched and DDS paths use.
+pub fn extra_inputs(layout: &InputLayout, levels: &[f64; SONAR_COUNT], context: &[f64; CONTEXT_INPUTS], heard: &Heard, x: &mut [f64; MAX_INPUTS]) {
+    let mut put = |at: Option<usize>, values: &[f64]| {
+        if let Some(at) = at {
+            x[at..at + values.len()].copy_from_slice(values);
+        }
+    };
+    put(layout.sonar, levels);
+    put(layout.context, context);
+    put(layout.explicit, &heard.explicit);
+    put(layout.heard, &heard.mean);
 }
 
 /// The context units a command leaves for the next step: its yaw, pitch and roll outputs (0 at the
@@ -138,15 +156,15 @@ pub fn context_of(c: &Command) -> [f64; CONTEXT_INPUTS] {
     [c.yaw, c.pitch, c.roll]
 }
 
-/// The input vector of `perceptron-sonar-9`: the paper's 8 inputs, then the sonar levels. The DDS
-/// controller builds it with this function from its topics.
-pub fn sonar_inputs(inputs: &Inputs, readings: &[f32; SONAR_COUNT], settings: &SonarSettings) -> [f64; SONAR_INPUTS] {
-    let mut x = [0.0; SONAR_INPUTS];
-    x[..PAPER_INPUTS].copy_from_slice(&inputs.as_array());
-    for (k, r) in readings.iter().enumerate() {
-        x[PAPER_INPUTS + k] = settings.level(*r);
-    }
-    x
+/// The network inputs of nine sonar readings ([`SonarSettings::level`]).
+pub fn sonar_levels(readings: &[f32; SONAR_COUNT], settings: &SonarSettings) -> [f64; SONAR_COUNT] {
+    readings.map(|r| settings.level(r))
+}
+
+/// What MAV `mav` at `position`, flying at `broadcast`, announces with `command` ([`crate::signal`]).
+pub fn announcement(mav: usize, position: DVec3, broadcast: DVec3, command: &Command, signals: &SignalSettings) -> Announcement {
+    let attacking = signals.attacking(kernel::distance(position.into(), broadcast.into()));
+    Announcement { mav, position, attacking, values: [command.signal] }
 }
 
 /// The world of one test.
@@ -161,6 +179,9 @@ pub struct World {
     pub progress: Progress,
     /// Each MAV's context units: its previous step's outputs ([`context_of`]).
     pub context: Vec<[f64; CONTEXT_INPUTS]>,
+    /// What the MAVs flying at the start of the last step announced then, in MAV order (heard at
+    /// this step, [`crate::signal`]).
+    pub said: Vec<Announcement>,
     /// Scratch of the step: each MAV's position at its start, the motion pass's events.
     before: Vec<DVec3>,
     events: Vec<(usize, Event)>,
@@ -191,6 +212,7 @@ impl World {
             progress: Progress::new(settings, scenario),
             before: mavs.iter().map(|m| m.position).collect(),
             context: vec![[0.0; CONTEXT_INPUTS]; mavs.len()],
+            said: Vec::new(),
             mavs,
             detonations: Vec::new(),
             events: Vec::new(),
@@ -237,9 +259,18 @@ impl World {
         sonar::readings(m.position, m.attitude, &s.surroundings(&teammates), &s.sonar)
     }
 
+    /// What MAV `i` hears at the current state: its teammates' announcements of the last step.
+    pub fn heard(&self, i: usize) -> Heard {
+        let (m, step) = (&self.mavs[i], self.progress.step);
+        if step == 0 {
+            return Heard::default();
+        }
+        signal::heard(i, m.position, m.attitude, &self.said, self.seed, step - 1, &self.settings.signals)
+    }
+
     /// Command of MAV `i` from `network` at the current state.
     pub fn command(&self, i: usize, network: &Network) -> Command {
-        command_of(network, &self.inputs(i), || self.sonar_readings(i), &self.settings.sonar, self.context[i])
+        command_of(network, &self.inputs(i), || self.sonar_readings(i), &self.settings.sonar, self.context[i], || self.heard(i))
     }
 
     /// Advance one step. `commands[i]` is MAV i's command for this step (ignored for MAVs no longer
@@ -253,6 +284,8 @@ impl World {
         let step_index = self.progress.step + 1;
         let min_energy = s.move_cost_fu.max(1);
         self.events.clear();
+        let broadcast = self.progress.target.broadcast;
+        self.said.clear();
         // The motion pass (the kernel's arithmetic, as the batched path's vector pass).
         for (i, mav) in self.mavs.iter_mut().enumerate() {
             if !mav.flying() {
@@ -261,6 +294,7 @@ impl World {
             mav.steps = step_index;
             let command = commands.get(i).copied().unwrap_or_default();
             self.context[i] = context_of(&command);
+            self.said.push(announcement(i, mav.position, broadcast, &command, &s.signals));
             if command.detonate {
                 let distance_gu = kernel::distance(mav.position.into(), self.progress.target.position.into());
                 let d = Detonation { mav: i, step: step_index, position: mav.position, distance_gu, energy_fu: mav.energy };
@@ -269,7 +303,7 @@ impl World {
                 continue;
             }
             let before = mav.position;
-            let outputs = kernel::Outputs { yaw: command.yaw, pitch: command.pitch, roll: command.roll, detonate: false };
+            let outputs = kernel::Outputs { yaw: command.yaw, pitch: command.pitch, roll: command.roll, detonate: false, signal: 0.0 };
             let (about_x, about_y, about_z) = kernel::flu_rotation(&outputs, s.max_turn_deg);
             let attitude = kernel::rotate_body(mav.attitude.into(), about_x, about_y, about_z);
             let forward = kernel::axes(attitude).forward;

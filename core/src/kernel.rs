@@ -389,34 +389,38 @@ pub fn sense<R: Real>(position: V3<R>, axes: &Axes<R>, target: V3<R>, tables: &T
     )
 }
 
-/// Network outputs of one step: yaw, pitch, roll in [-1, 1] (paper signs) and the detonation mask.
+/// Network outputs of one step: yaw, pitch, roll in [-1, 1] (paper signs), the detonation mask and
+/// the self-organised signal in [-1, 1] (0 for an architecture without it).
 #[derive(Debug, Clone, Copy)]
 pub struct Outputs<R: Real> {
     pub yaw: R,
     pub pitch: R,
     pub roll: R,
     pub detonate: R::Mask,
+    pub signal: R,
 }
 
 /// The paper's network (Fig. 3) on G genes and I inputs (layout in [`crate::architecture`]; G = 29,
 /// I = 8 is the paper's): yaw, pitch, roll = tanh(0 + w0 x0 + ... + w(I-1) x(I-1) + bias), summed in
-/// that order; detonate when w x7 + bias > 0 (the distance input).
+/// that order; detonate when w x7 + bias > 0 (the distance input). Genes beyond the plain layout
+/// are the signal unit's (section VI.C), summed the same way.
 #[inline(always)]
 pub fn act<R: Real, const G: usize, const I: usize>(genes: &[R; G], x: &[R; I]) -> Outputs<R> {
-    let layout = const { GeneLayout::of(I) };
-    const { assert!(G == GeneLayout::of(I).count, "gene count of the layout") };
+    let layout = const { GeneLayout::of_genes(I, G) };
+    const { assert!(G == GeneLayout::of_genes(I, G).count && GeneLayout::of_genes(I, G).signals <= 1, "gene count of the layout") };
     let weighted = |first: usize, bias: usize| {
         let mut sum = R::splat(0.0);
         for i in 0..I {
             sum = sum + genes[first + i] * x[i];
         }
-        sum + genes[layout.biases + bias]
+        sum + genes[bias]
     };
     Outputs {
-        yaw: tanh(weighted(layout.yaw, 0)),
-        pitch: tanh(weighted(layout.pitch, 1)),
-        roll: tanh(weighted(layout.roll, 2)),
+        yaw: tanh(weighted(layout.yaw, layout.biases)),
+        pitch: tanh(weighted(layout.pitch, layout.biases + 1)),
+        roll: tanh(weighted(layout.roll, layout.biases + 2)),
         detonate: (genes[layout.detonation] * x[DISTANCE_INPUT] + genes[layout.biases + 3]).gt(R::splat(0.0)),
+        signal: if layout.signals == 1 { tanh(weighted(layout.signal, layout.signal + I)) } else { R::splat(0.0) },
     }
 }
 

@@ -6,6 +6,7 @@
 //! - [`scenario`]: settings, target placement, start poses.
 //! - [`worldmap`]: worlds as data: buildings from world files or generated, and their grid.
 //! - [`rules`]: the end-of-step rules, written once for every path.
+//! - [`signal`]: what teammates say to each other and hear (paper VI.C).
 //! - [`sonar`]: the nine range sensors (paper VI.A, Fig. 9), ray-cast.
 //! - [`target`]: the 2D study's target behaviours and the satellite fix.
 //! - [`episode`]: world state and the scalar step (the evolver's reference path and the sim node).
@@ -30,6 +31,7 @@ pub mod rng;
 pub mod rules;
 pub mod scenario;
 pub mod sensors;
+pub mod signal;
 pub mod sonar;
 pub mod target;
 pub mod worldmap;

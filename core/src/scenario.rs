@@ -8,6 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::flight::level_attitude;
 use crate::rng::ModelRng;
 use crate::sensors::GrayCode;
+use crate::signal::SignalSettings;
 use crate::sonar::{SonarSettings, Surroundings};
 use crate::target::{FixSettings, TargetSettings};
 use crate::worldmap::{Layout, WorldSetting};
@@ -86,6 +87,10 @@ pub struct ScenarioSettings {
     /// every step.
     #[serde(skip_serializing_if = "FixSettings::is_exact")]
     pub fix: FixSettings,
+    /// Beyond the paper (section VI.C): how teammates hear each other's signals
+    /// ([`crate::signal`]); read only by the signalling architectures. Defaults there.
+    #[serde(skip_serializing_if = "SignalSettings::is_default")]
+    pub signals: SignalSettings,
 }
 
 fn is_default_sonar(s: &SonarSettings) -> bool {
@@ -131,6 +136,7 @@ impl Default for ScenarioSettings {
             sonar: SonarSettings::default(),
             target: TargetSettings::default(),
             fix: FixSettings::default(),
+            signals: SignalSettings::default(),
         }
     }
 }
@@ -219,6 +225,7 @@ impl ScenarioSettings {
             return Err(ModelError::setting("target_radius_gu", "a moving target must fit the arena".into()));
         }
         self.fix.validate()?;
+        self.signals.validate()?;
         self.validate_world()
     }
 

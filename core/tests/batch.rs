@@ -326,3 +326,73 @@ fn context_units_feed_the_previous_outputs_back() {
     let differs = (0..5).any(|seed| run_episode(&s, steered, seed, None).outcome() != run_episode(&s, &zeroed, seed, None).outcome());
     assert!(differs, "context weights change the flights");
 }
+
+/// Signalling networks of `a`: the shipped urban genome widened (zero signal weights), random ones,
+/// and the urban genome with strong weights on what it hears (and, for a self-organised signal, a
+/// signal unit that says how close the target is), whose teammates steer it.
+fn signal_genomes(a: Architecture) -> Vec<Network> {
+    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/urban.genome.json")).unwrap().network();
+    let mut all = vec![urban.widened(a).unwrap()];
+    all.extend(random_networks(a, 96));
+    all.push(steered_by_teammates(&urban, a));
+    all
+}
+
+/// [`signal_genomes`]'s last one.
+fn steered_by_teammates(urban: &Network, a: Architecture) -> Network {
+    let mut genes = urban.widened(a).unwrap().genes().to_vec();
+    let (g, inputs) = (a.gene_layout(), a.input_layout());
+    let heard = inputs.explicit.or(inputs.heard).unwrap();
+    for (block, w) in [(g.yaw, 0.9), (g.pitch, -0.5), (g.roll, 0.4)] {
+        for k in heard..inputs.count {
+            genes[block + k] = w * (1.0 + (k - heard) as f64);
+        }
+    }
+    if g.signals == 1 {
+        genes[g.signal + 7] = 3.0;
+        genes[g.signal + g.inputs] = -2.0;
+    }
+    Network::with_architecture(a, genes).unwrap()
+}
+
+const SIGNALLING: [Architecture; 3] = [Architecture::ExplicitSonar9, Architecture::SelfOrgSonar9, Architecture::JordanSelfOrgSonar9];
+
+fn lossy(s: ScenarioSettings) -> ScenarioSettings {
+    ScenarioSettings { signals: mavteam_core::signal::SignalSettings { range_gu: 300.0, loss_probability: 0.3, attack_radius_gu: 150.0 }, ..s }
+}
+
+#[test]
+fn signalling_networks_every_lane_width_and_batch_size() {
+    for a in SIGNALLING {
+        let genomes = signal_genomes(a);
+        check(&lossy(built_up(5)), &jobs(&genomes, 3));
+        let cooperative = ScenarioSettings { target: TargetSettings { behaviour: Behaviour::Cooperative, ..Default::default() }, ..built_up(6) };
+        check(&cooperative, &jobs(&genomes, 2));
+        check(&lossy(crowded_city()), &jobs(&genomes, 3));
+    }
+}
+
+/// A widened genome (zero weights on what it hears) flies exactly as before; weights on what it
+/// hears change flights, unless nothing is heard: every message lost, or no teammate in range.
+#[test]
+fn what_a_mav_hears_steers_it_unless_the_signals_are_lost() {
+    let s = lossy(built_up(5));
+    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/urban.genome.json")).unwrap().network();
+    let end = |s: &ScenarioSettings, n: &Network, seed| format!("{:?}", EpisodeEnd::of(&run_episode(s, n, seed, None)));
+    for a in SIGNALLING {
+        let steered = steered_by_teammates(&urban, a);
+        for seed in 0..3 {
+            assert_eq!(end(&s, &urban, seed), end(&s, &urban.widened(a).unwrap(), seed), "{a}: zero weights fly as before");
+        }
+        assert!((0..5).any(|seed| end(&s, &urban, seed) != end(&s, &steered, seed)), "{a}: what it hears changes the flights");
+        let deaf = |signals| ScenarioSettings { signals, ..s.clone() };
+        for silent in [
+            deaf(mavteam_core::signal::SignalSettings { loss_probability: 1.0, ..s.signals }),
+            deaf(mavteam_core::signal::SignalSettings { range_gu: 0.0, ..s.signals }),
+        ] {
+            for seed in 0..3 {
+                assert_eq!(end(&silent, &urban, seed), end(&silent, &steered, seed), "{a}: nothing heard, nothing changed");
+            }
+        }
+    }
+}

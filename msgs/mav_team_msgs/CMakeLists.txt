@@ -13,6 +13,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/EpisodeResult.msg"
   "msg/GenomeInfo.msg"
   "msg/TargetState.msg"
+  "msg/Signal.msg"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

@@ -36,6 +36,7 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
     ("mav_team_msgs/msg/MavCommand", include_str!("../mav_team_msgs/msg/MavCommand.msg")),
     ("mav_team_msgs/msg/MavResult", include_str!("../mav_team_msgs/msg/MavResult.msg")),
     ("mav_team_msgs/msg/MavStatus", include_str!("../mav_team_msgs/msg/MavStatus.msg")),
+    ("mav_team_msgs/msg/Signal", include_str!("../mav_team_msgs/msg/Signal.msg")),
     ("mav_team_msgs/msg/TargetState", include_str!("../mav_team_msgs/msg/TargetState.msg")),
 ];
 

@@ -490,5 +490,23 @@ pub mod mav_team_msgs {
         pub provenance_json: String,
     }
 
-    ros_message!("mav_team_msgs", MavCommand, MavStatus, MavResult, EpisodeResult, GenomeInfo, TargetState);
+    /// mav_team_msgs/msg/Signal: what a MAV says to its teammates at one step (section VI.C).
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct Signal {
+        /// stamp = stamp of the odometry the step's command answers; frame_id = `map`.
+        pub header: Header,
+        pub mav_id: u32,
+        pub episode: u32,
+        pub seed: u64,
+        /// Steps completed when it was sent (its MavStatus of that step).
+        pub step: u32,
+        /// Where it was at the start of the step, map frame, GU.
+        pub position: Point,
+        /// Within `signals.attack_radius_gu` of the fix it flew at.
+        pub attacking: bool,
+        /// Self-organised signal outputs, [-1, 1].
+        pub values: Vec<f64>,
+    }
+
+    ros_message!("mav_team_msgs", MavCommand, MavStatus, MavResult, EpisodeResult, GenomeInfo, TargetState, Signal);
 }

@@ -243,6 +243,23 @@ fn mav_status_layout() {
 }
 
 #[test]
+fn signal_layout() {
+    let m = Signal {
+        header: header(4, "map"),
+        mav_id: 2,
+        episode: 1,
+        seed: 1 << 40,
+        step: 9,
+        position: Point { x: 1.0, y: -2.0, z: 3.5 },
+        attacking: true,
+        values: vec![-0.5],
+    };
+    let e = Cdr::default().header(4, 500, "map").u32(2).u32(1).u64(1 << 40).u32(9).f64(1.0).f64(-2.0).f64(3.5).u8(1).u32(1).f64(-0.5).0;
+    assert_eq!(encode(&m), e);
+    round_trip(&m);
+}
+
+#[test]
 fn episode_result_layout() {
     let m = EpisodeResult {
         header: header(9, "map"),
@@ -332,6 +349,7 @@ fn msg_files_match_the_structs() {
             "MavResult" => serde_names::<MavResult>(),
             "EpisodeResult" => serde_names::<EpisodeResult>(),
             "TargetState" => serde_names::<TargetState>(),
+            "Signal" => serde_names::<Signal>(),
             _ => serde_names::<GenomeInfo>(),
         };
         check(name, rust, serde)
@@ -358,6 +376,7 @@ fn msg_files_match_the_structs() {
     );
     expect("TargetState", &["header", "episode", "seed", "step", "behaviour", "position", "hits", "hits_required", "neutralised"]);
     expect("GenomeInfo", &["header", "genome_file", "architecture", "genes", "sha256", "provenance_json"]);
+    expect("Signal", &["header", "mav_id", "episode", "seed", "step", "position", "attacking", "values"]);
     assert_eq!(MavCommand::ros_type(), "mav_team_msgs/msg/MavCommand");
     assert_eq!(Odometry::ros_type(), "nav_msgs/msg/Odometry");
     assert_eq!(Clock::ros_type(), "rosgraph_msgs/msg/Clock");

@@ -1,7 +1,9 @@
 //! `mav_controller` (one process per MAV, node `/mav_N/mav_controller`): reads its odometry, the
 //! tracker's broadcast and (for a genome that reads them) its nine sonar ranges, computes the inputs
 //! with the core's code, applies the genome and publishes the command. What it waits for before it
-//! answers a step is [`crate::inbox`]. Genome swaps through the `genome_file` parameter are validated first (a bad
+//! answers a step is [`crate::inbox`]. A signalling genome also hears its teammates' `/mav_j/signal`
+//! ([`crate::teammates`]) and publishes its own on `signal` (docs/model.md "Signals between
+//! teammates"). Genome swaps through the `genome_file` parameter are validated first (a bad
 //! file is refused with the reason and the old genome keeps flying) and take effect between two steps.
 
 use std::path::Path;
@@ -11,15 +13,17 @@ use std::time::{Duration, Instant};
 use anyhow::{bail, Context as _, Result};
 use futures::{FutureExt, StreamExt};
 use mavteam_core::architecture::CONTEXT_INPUTS;
-use mavteam_core::episode::{command_of, inputs};
+use mavteam_core::episode::{announcement, command_of, inputs};
+use mavteam_core::signal::{self, Heard};
 use mavteam_core::{GenomeFile, ScenarioSettings};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
-use mavteam_msgs::mav_team_msgs::{GenomeInfo, MavCommand, MavStatus};
+use mavteam_msgs::mav_team_msgs::{GenomeInfo, MavCommand, MavStatus, Signal};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::sensor_msgs::Range;
 use sha2::{Digest, Sha256};
 
+use crate::convert::topics::SIGNAL_DEPTH;
 use crate::convert::{self, header};
 use crate::inbox::{Event as InboxEvent, Inbox, Ready};
 use crate::ros::{self, qos_latched, qos_state, NodeSpec, ParamValue, RosNode};
@@ -98,14 +102,33 @@ fn genome_info(g: &LoadedGenome, stamp: Time) -> GenomeInfo {
     }
 }
 
-/// The pure part: the command for one odometry message with its target position and sonar ranges
-/// (read only by a sonar architecture): [`command_of`], as offline.
-pub fn command_for(genome: &GenomeFile, settings: &ScenarioSettings, ready: &Ready, context: [f64; CONTEXT_INPUTS], frame: &str) -> MavCommand {
+/// The pure part: the command of MAV `id` for one odometry message with its target position, sonar
+/// ranges (read only by a sonar architecture) and what it heard of its teammates (read only by a
+/// signalling one): [`command_of`], as offline. With the step's status, also the signal it sends.
+pub fn command_for(
+    genome: &GenomeFile,
+    settings: &ScenarioSettings,
+    ready: &Ready,
+    context: [f64; CONTEXT_INPUTS],
+    id: usize,
+    frame: &str,
+) -> (MavCommand, Option<Signal>) {
     let (position, attitude) = convert::pose_of(&ready.odom);
     let t = ready.target.point;
-    let x = inputs(position, attitude, glam::DVec3::new(t.x, t.y, t.z), settings.gray_code);
-    let c = command_of(&genome.network(), &x, || ready.sonar, &settings.sonar, context);
-    convert::command(&c, ready.odom.header.stamp, frame, ready.stale)
+    let broadcast = glam::DVec3::new(t.x, t.y, t.z);
+    let x = inputs(position, attitude, broadcast, settings.gray_code);
+    let heard = || match &ready.status {
+        Some(s) if s.step > 0 => signal::heard(id, position, attitude, &ready.said, s.seed, s.step - 1, &settings.signals),
+        _ => Heard::default(),
+    };
+    let network = genome.network();
+    let c = command_of(&network, &x, || ready.sonar, &settings.sonar, context, heard);
+    let stamp = ready.odom.header.stamp;
+    let said = match &ready.status {
+        Some(s) if network.architecture().uses_signals() => Some(convert::signal(&announcement(id, position, broadcast, &c, &settings.signals), s, stamp)),
+        _ => None,
+    };
+    (convert::command(&c, stamp, frame, ready.stale), said)
 }
 
 /// A Jordan genome's context units over DDS: the outputs this controller sent for the previous step
@@ -141,8 +164,8 @@ impl Memory {
 }
 
 /// The settings fields a controller computes with (the others are the sim's business): the Gray
-/// code of the inputs and the sonar levels.
-const CONTROLLER_FIELDS: [&str; 2] = ["gray_code", "sonar"];
+/// code of the inputs, the sonar levels and how signals are heard.
+const CONTROLLER_FIELDS: [&str; 3] = ["gray_code", "sonar", "signals"];
 
 /// The first field, as a path (`sonar.levels`), in which the sim's settings (`/sim/settings`, JSON)
 /// differ from ours where a controller depends on them; `None` when they agree.
@@ -160,6 +183,12 @@ pub fn settings_difference(sim_json: &str, ours: &ScenarioSettings) -> Result<Op
         }
     }
     Ok(CONTROLLER_FIELDS.iter().find_map(|f| first(sim.get(*f), ours.get(*f), f.to_string())))
+}
+
+/// The team size in the sim's settings (`/sim/settings`, JSON).
+pub fn team_size_of(sim_json: &str) -> Option<usize> {
+    let v: serde_json::Value = serde_json::from_str(sim_json).ok()?;
+    v.get("team_size")?.as_u64().and_then(|n| usize::try_from(n).ok()).filter(|&n| (1..=mavteam_core::scenario::MAX_TEAM_SIZE).contains(&n))
 }
 
 /// MAV id from `mav_id` or, when it is -1, from a namespace `/mav_N`.
@@ -189,9 +218,10 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     let sonar_subs = (0..mavteam_core::sonar::SONAR_COUNT).map(|k| node.subscribe::<Range>(&format!("sonar_{k}"), qos_state())).collect::<Result<Vec<_>>>()?;
     let settings_sub = node.subscribe::<mavteam_msgs::std_msgs::String>("/sim/settings", qos_latched(1))?;
     let status_sub = node.subscribe::<MavStatus>("status", qos_state())?;
+    let (clock, logger) = (node.clock.clone(), node.logger.clone());
     let publish_genome = |g: &LoadedGenome| {
-        if let Err(e) = genome_pub.publish(genome_info(g, node.clock.now())) {
-            node.logger.warn(&format!("publishing genome info failed: {e}"));
+        if let Err(e) = genome_pub.publish(genome_info(g, clock.now())) {
+            logger.warn(&format!("publishing genome info failed: {e}"));
         }
     };
     publish_genome(&genome);
@@ -202,6 +232,12 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     let mut sonars = futures::stream::select_all(sonar_subs.iter().enumerate().map(|(k, sub)| Box::pin(sub.stream().map(move |m| (k, m)))));
     let mut sim_settings = Box::pin(settings_sub.stream());
     let mut statuses = Box::pin(status_sub.stream());
+    // The teammates' signals and statuses, subscribed when a signalling genome first flies.
+    let (mate_tx, mate_rx) = smol::channel::unbounded::<MateMessage>();
+    let mut mates = Box::pin(mate_rx);
+    let mut signal_pub: Option<ros::Writer<Signal>> = None;
+    // The sim's team size, from its /sim/settings.
+    let mut sim_team: Option<usize> = None;
     let mut memory = Memory::default();
     // Set while the sim's settings differ from ours where they matter: we do not fly then.
     let mut mismatch: Option<String> = None;
@@ -219,8 +255,18 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
             now = node.parameters()?;
         }
         let wait_for_target = now.wait_for_target;
-        let needs_sonar = genome.file.architecture().uses_sonar();
-        inbox.needs_status = genome.file.architecture().uses_context();
+        let architecture = genome.file.architecture();
+        let needs_sonar = architecture.uses_sonar();
+        inbox.needs_status = architecture.uses_context() || architecture.uses_signals();
+        // The team is the sim's (its /sim/settings): a signalling genome listens once it is known.
+        if let (true, None, Some(team)) = (architecture.uses_signals(), &signal_pub, sim_team) {
+            signal_pub = Some(listen_to_teammates(&mut node, &executor, id, team, &mate_tx)?);
+        }
+        match (architecture.uses_signals(), sim_team, inbox.teammates.as_ref().map(|t| t.team_size())) {
+            (true, Some(team), had) if had != Some(team) => inbox.teammates = Some(crate::teammates::Teammates::new(id, team)),
+            (false, _, Some(_)) => inbox.teammates = None,
+            _ => {}
+        }
         let timeout = Duration::from_millis(now.target_timeout_ms);
         let wake = inbox.deadline().unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
         let mut ready: Option<Ready> = None;
@@ -271,8 +317,19 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                 Some(Err(e)) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name("status"))),
                 None => break,
             },
+            m = mates.next().fuse() => match m {
+                Some(MateMessage::Signal(j, Ok(s))) => match convert::announcement_of(&s, sim_team.unwrap_or(0)) {
+                    Ok(a) if a.mav == j => ready = inbox.on_signal(&s, a, wait_for_target, needs_sonar),
+                    Ok(a) => node.logger.warn(&format!("/mav_{j}/signal: message of mav_id {} dropped (not mav_{j}'s)", a.mav)),
+                    Err(e) => node.logger.warn(&format!("/mav_{j}/signal: message dropped: {e}")),
+                },
+                Some(MateMessage::Status(_, Ok(s))) => ready = inbox.on_teammate_status(&s, wait_for_target, needs_sonar),
+                Some(MateMessage::Signal(j, Err(e))) => node.logger.warn(&format!("/mav_{j}/signal: malformed message dropped: {e}")),
+                Some(MateMessage::Status(j, Err(e))) => node.logger.warn(&format!("/mav_{j}/status: malformed message dropped: {e}")),
+                None => break,
+            },
             m = sim_settings.next().fuse() => match m {
-                Some(Ok(s)) => match settings_difference(&s.data, &settings) {
+                Some(Ok(s)) => match settings_difference(&s.data, &settings).inspect(|_| sim_team = team_size_of(&s.data)) {
                     Ok(d) if d != mismatch => {
                         match &d {
                             Some(field) => node.logger.log(
@@ -312,7 +369,11 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
         if mismatch.is_some() {
             continue;
         }
-        // A re-sent odometry gets the same answer.
+        if architecture.uses_signals() && inbox.teammates.is_none() {
+            node.logger.warn("a signalling genome needs the sim's team (/sim/settings), which has not come: step not answered");
+            continue;
+        }
+        // A re-sent odometry gets the same answer (its signal went out with the first).
         let cmd = match &last {
             Some(c) if c.header.stamp == ready.odom.header.stamp => c.clone(),
             _ => {
@@ -327,8 +388,13 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                 } else {
                     [0.0; CONTEXT_INPUTS]
                 };
-                let cmd = command_for(&genome.file, &settings, &ready, context, &frame);
+                let (cmd, said) = command_for(&genome.file, &settings, &ready, context, id, &frame);
                 memory.answered(ready.status.as_ref(), &cmd);
+                if let (Some(said), Some(publisher)) = (said, &signal_pub) {
+                    if let Err(e) = publisher.publish(said) {
+                        node.logger.warn(&format!("publishing the signal failed: {e}"));
+                    }
+                }
                 cmd
             }
         };
@@ -338,6 +404,46 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
         last = Some(cmd);
     }
     Ok(())
+}
+
+/// A teammate's message, by MAV index.
+enum MateMessage {
+    Signal(usize, std::result::Result<Signal, String>),
+    Status(usize, std::result::Result<MavStatus, String>),
+}
+
+/// Subscribe every teammate's `/mav_j/signal` and `/mav_j/status` (forwarded to `tx`) and open our
+/// own `signal` topic: what a signalling genome needs.
+fn listen_to_teammates(
+    node: &mut RosNode,
+    executor: &smol::Executor<'static>,
+    id: usize,
+    team_size: usize,
+    tx: &smol::channel::Sender<MateMessage>,
+) -> Result<ros::Writer<Signal>> {
+    for j in (0..team_size).filter(|&j| j != id) {
+        let (signals, bad_signal) = (tx.clone(), tx.clone());
+        let sub = node.subscribe::<Signal>(&format!("/mav_{j}/signal"), qos_latched(SIGNAL_DEPTH))?;
+        ros::spawn_forward(
+            executor,
+            sub,
+            move |m| signals.try_send(MateMessage::Signal(j, Ok(m))).is_ok(),
+            move |e| {
+                let _ = bad_signal.try_send(MateMessage::Signal(j, Err(e)));
+            },
+        );
+        let (statuses, bad_status) = (tx.clone(), tx.clone());
+        let sub = node.subscribe::<MavStatus>(&format!("/mav_{j}/status"), qos_state())?;
+        ros::spawn_forward(
+            executor,
+            sub,
+            move |m| statuses.try_send(MateMessage::Status(j, Ok(m))).is_ok(),
+            move |e| {
+                let _ = bad_status.try_send(MateMessage::Status(j, Err(e)));
+            },
+        );
+    }
+    node.publisher::<Signal>("signal", qos_latched(SIGNAL_DEPTH))
 }
 
 /// A genome the validator loaded, for the set action that follows (the file is read once, and what
@@ -492,6 +598,9 @@ mod tests {
         both.sonar.levels += 1;
         assert_eq!(settings_difference(&theirs, &both).unwrap().as_deref(), Some("sonar.levels"));
         assert!(settings_difference("{", &ours).unwrap_err().contains("/sim/settings"));
+        assert_eq!(team_size_of(&same), Some(7), "a signalling controller hears the sim's team");
+        assert_eq!(team_size_of(r#"{"team_size": 0}"#), None);
+        assert_eq!(team_size_of("{"), None);
     }
 
     #[test]

@@ -60,7 +60,7 @@ pub fn sanitise(c: &MavCommand) -> Result<(Command, Option<String>), String> {
         return Err(format!("{name} = {v} is not finite"));
     }
     let clamped: Vec<&str> = values.iter().filter(|(_, v)| v.abs() > 1.0).map(|(n, _)| *n).collect();
-    let cmd = Command { yaw: c.yaw.clamp(-1.0, 1.0), pitch: c.pitch.clamp(-1.0, 1.0), roll: c.roll.clamp(-1.0, 1.0), detonate: c.detonate };
+    let cmd = Command { yaw: c.yaw.clamp(-1.0, 1.0), pitch: c.pitch.clamp(-1.0, 1.0), roll: c.roll.clamp(-1.0, 1.0), detonate: c.detonate, signal: 0.0 };
     let note = (!clamped.is_empty()).then(|| format!("{} outside [-1, 1], clamped", clamped.join(", ")));
     Ok((cmd, note))
 }

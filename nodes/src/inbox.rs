@@ -3,7 +3,8 @@
 //! to answer when the target broadcast is at least as new as it (unless `wait_for_target` is off)
 //! and, for a genome that reads sonars, every sonar reading carries its stamp (and, for a Jordan
 //! genome, `needs_status`, the MAV's status too: its episode and step tell where the context units
-//! start). An odometry that is
+//! start; for a signalling genome, `teammates` too: each teammate's signal of the step before, or
+//! word that it did not fly then, [`crate::teammates`]). An odometry that is
 //! not ready waits until `timeout` after its first arrival (a re-sent copy of the same step, or a
 //! newer step arriving while it waits, keeps that deadline), then is answered with the latest of
 //! everything, flagged stale.
@@ -23,10 +24,11 @@
 
 use std::time::{Duration, Instant};
 
+use mavteam_core::signal::Announcement;
 use mavteam_core::sonar::SONAR_COUNT;
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
-use mavteam_msgs::mav_team_msgs::MavStatus;
+use mavteam_msgs::mav_team_msgs::{MavStatus, Signal};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::sensor_msgs::Range;
 
@@ -41,6 +43,8 @@ pub struct Ready {
     pub status: Option<MavStatus>,
     /// Answered after the timeout with an older target or sonar reading (or none: +inf).
     pub stale: bool,
+    /// What this step hears of its teammates (with `teammates`; missing signals are not heard).
+    pub said: Vec<Announcement>,
 }
 
 /// What the inbox is waiting for, for log lines.
@@ -49,6 +53,8 @@ pub enum Missing {
     Target,
     Sonar(Vec<usize>),
     Status,
+    /// The teammates whose signal of the step before is due.
+    Signals(Vec<usize>),
 }
 
 /// Something the controller logs.
@@ -67,8 +73,10 @@ pub struct Inbox {
     target: Option<PointStamped>,
     sonar: [Option<Range>; SONAR_COUNT],
     status: Option<MavStatus>,
-    /// Wait for the MAV's status of each step too (a Jordan genome).
+    /// Wait for the MAV's status of each step too (a Jordan or signalling genome).
     pub needs_status: bool,
+    /// Wait for the teammates' signals too (a signalling genome).
+    pub teammates: Option<crate::teammates::Teammates>,
     waiting: Option<(Odometry, Instant)>,
     /// The tracker missed a step's deadline and has not caught up since.
     tracker_silent: bool,
@@ -108,8 +116,15 @@ impl Inbox {
         if needs_sonar && !late.is_empty() {
             return Some(Missing::Sonar(late));
         }
-        if self.needs_status && self.status.as_ref().is_none_or(|s| s.header.stamp != stamp) {
+        let status = self.status.as_ref().filter(|s| s.header.stamp == stamp);
+        if self.needs_status && status.is_none() {
             return Some(Missing::Status);
+        }
+        if let (Some(t), Some(s)) = (&self.teammates, status) {
+            let due = t.missing(s);
+            if !due.is_empty() {
+                return Some(Missing::Signals(due));
+            }
         }
         None
     }
@@ -119,7 +134,11 @@ impl Inbox {
         let stale = stale || self.tracker_silent && target.header.stamp < odom.header.stamp;
         let sonar = std::array::from_fn(|k| self.sonar[k].as_ref().map_or(f32::INFINITY, |r| r.range));
         let status = self.status.clone().filter(|s| s.header.stamp == odom.header.stamp);
-        Some(Ready { odom, target, sonar, status, stale })
+        let said = match (&self.teammates, &status) {
+            (Some(t), Some(s)) => t.said(s),
+            _ => Vec::new(),
+        };
+        Some(Ready { odom, target, sonar, status, stale, said })
     }
 
     /// An odometry message arrived at `now`.
@@ -134,6 +153,9 @@ impl Inbox {
                 self.target = self.target.take().filter(|t| t.header.stamp <= stamp);
                 self.sonar.iter_mut().for_each(|r| *r = r.take().filter(|r| r.header.stamp <= stamp));
                 self.status = self.status.take().filter(|s| s.header.stamp <= stamp);
+                if let Some(t) = &mut self.teammates {
+                    t.new_run(stamp);
+                }
                 self.waiting = None;
                 self.tracker_silent = false;
                 self.newest_odom = Some(stamp);
@@ -189,6 +211,18 @@ impl Inbox {
     /// The MAV's status arrived.
     pub fn on_status(&mut self, status: MavStatus, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
         self.status = Some(status);
+        self.recheck(wait_for_target, needs_sonar)
+    }
+
+    /// A teammate's signal arrived (checked: [`crate::convert::announcement_of`]).
+    pub fn on_signal(&mut self, signal: &Signal, said: Announcement, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
+        self.teammates.as_mut()?.on_signal(signal, said);
+        self.recheck(wait_for_target, needs_sonar)
+    }
+
+    /// A teammate's status arrived.
+    pub fn on_teammate_status(&mut self, status: &MavStatus, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
+        self.teammates.as_mut()?.on_status(status);
         self.recheck(wait_for_target, needs_sonar)
     }
 

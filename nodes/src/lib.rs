@@ -14,4 +14,5 @@ pub mod inbox;
 pub mod recorder;
 pub mod ros;
 pub mod sim;
+pub mod teammates;
 pub mod tracker;

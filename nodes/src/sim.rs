@@ -195,7 +195,7 @@ impl Io {
             Message::Odom { mav, msg } => self.mavs[mav].odom.publish(*msg),
             Message::Battery { mav, msg } => self.mavs[mav].battery.publish(msg),
             Message::Status { mav, msg } => self.mavs[mav].status.publish(msg),
-            Message::Command { .. } | Message::Fix(_) => Err(RosError("not a topic of the sim's".into())),
+            Message::Command { .. } | Message::Fix(_) | Message::Signal { .. } => Err(RosError("not a topic of the sim's".into())),
         };
         if let Err(e) = r {
             node.logger.warn(&format!("publishing {what} failed: {e}"));

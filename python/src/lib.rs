@@ -176,6 +176,11 @@ struct Trace {
     energy: Vec<u32>,
     flying: Vec<bool>,
     command: Vec<f64>,
+    /// The signal output of each command, and the mean signal each MAV heard at the step.
+    signal: Vec<f64>,
+    heard: Vec<f64>,
+    /// The target's true centre at each state.
+    target: Vec<f64>,
     states: usize,
 }
 
@@ -190,8 +195,11 @@ impl StepObserver for Trace {
             if let Some(c) = commands {
                 let c = c[i];
                 self.command.extend([c.yaw, c.pitch, c.roll, c.detonate as u8 as f64]);
+                self.signal.push(c.signal);
+                self.heard.push(if m.flying() { world.heard(i).mean[0] } else { 0.0 });
             }
         }
+        self.target.extend(world.target().to_array());
         self.states += 1;
     }
 }
@@ -199,7 +207,10 @@ impl StepObserver for Trace {
 /// Fly one episode of `genome`'s team (the scalar path, as the sim node) and return its trace:
 /// `position` (T+1, N, 3) GU in the world's ENU frame, `attitude` (T+1, N, 4) quaternions w, x, y, z
 /// (body FLU to world), `energy` (T+1, N) FU, `flying` (T+1, N), `command` (T, N, 4) yaw, pitch,
-/// roll (paper's signs, -1..1) and detonate (0/1) chosen at each step, and `outcome`: the dict
+/// roll (paper's signs, -1..1) and detonate (0/1) chosen at each step, `signal` (T, N) its
+/// self-organised signal output (0 without one), `heard` (T, N) the mean signal the MAV heard at the
+/// step (docs/model.md "Signals between teammates"), `target` (T+1, 3) the target's true centre,
+/// and `outcome`: the dict
 /// `mav-evolve episode` prints. Row 0 is the start; row T the end.
 #[pyfunction]
 #[pyo3(signature = (genome, seed, settings=None))]
@@ -222,6 +233,10 @@ fn episode<'py>(py: Python<'py>, genome: PyReadonlyArray1<'py, f64>, seed: u64, 
     out.set_item("position", shaped3(trace.position, t, 3)?)?;
     out.set_item("attitude", shaped3(trace.attitude, t, 4)?)?;
     out.set_item("command", shaped3(trace.command, t.saturating_sub(1), 4)?)?;
+    out.set_item("target", numpy::ndarray::Array2::from_shape_vec((t, 3), trace.target).map_err(value_error)?.into_pyarray(py))?;
+    for (key, values) in [("signal", trace.signal), ("heard", trace.heard)] {
+        out.set_item(key, numpy::ndarray::Array2::from_shape_vec((t.saturating_sub(1), n), values).map_err(value_error)?.into_pyarray(py))?;
+    }
     let energy: Bound<'py, PyArray2<u32>> = numpy::ndarray::Array2::from_shape_vec((t, n), trace.energy).map_err(value_error)?.into_pyarray(py);
     out.set_item("energy", energy)?;
     let flying: Bound<'py, PyArray2<bool>> = numpy::ndarray::Array2::from_shape_vec((t, n), trace.flying).map_err(value_error)?.into_pyarray(py);
