@@ -422,28 +422,31 @@ fn listen_to_teammates(
     tx: &smol::channel::Sender<MateMessage>,
 ) -> Result<ros::Writer<Signal>> {
     for j in (0..team_size).filter(|&j| j != id) {
-        let (signals, bad_signal) = (tx.clone(), tx.clone());
         let sub = node.subscribe::<Signal>(&format!("/mav_{j}/signal"), qos_latched(SIGNAL_DEPTH))?;
-        ros::spawn_forward(
-            executor,
-            sub,
-            move |m| signals.try_send(MateMessage::Signal(j, Ok(m))).is_ok(),
-            move |e| {
-                let _ = bad_signal.try_send(MateMessage::Signal(j, Err(e)));
-            },
-        );
-        let (statuses, bad_status) = (tx.clone(), tx.clone());
+        forward_to(executor, sub, tx, j, MateMessage::Signal);
         let sub = node.subscribe::<MavStatus>(&format!("/mav_{j}/status"), qos_state())?;
-        ros::spawn_forward(
-            executor,
-            sub,
-            move |m| statuses.try_send(MateMessage::Status(j, Ok(m))).is_ok(),
-            move |e| {
-                let _ = bad_status.try_send(MateMessage::Status(j, Err(e)));
-            },
-        );
+        forward_to(executor, sub, tx, j, MateMessage::Status);
     }
     node.publisher::<Signal>("signal", qos_latched(SIGNAL_DEPTH))
+}
+
+/// Every message of teammate `j`'s `sub` (or what was wrong with it) to `tx`, as `wrap` makes it.
+fn forward_to<M: mavteam_msgs::RosMessage>(
+    executor: &smol::Executor<'static>,
+    sub: ros::Reader<M>,
+    tx: &smol::channel::Sender<MateMessage>,
+    j: usize,
+    wrap: fn(usize, std::result::Result<M, String>) -> MateMessage,
+) {
+    let (good, bad) = (tx.clone(), tx.clone());
+    ros::spawn_forward(
+        executor,
+        sub,
+        move |m| good.try_send(wrap(j, Ok(m))).is_ok(),
+        move |e| {
+            let _ = bad.try_send(wrap(j, Err(e)));
+        },
+    );
 }
 
 /// A genome the validator loaded, for the set action that follows (the file is read once, and what
