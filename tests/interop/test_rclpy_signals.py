@@ -53,7 +53,11 @@ def test_rclpy_echoes_the_signals_and_a_signal_it_injects_is_heard_next_step(ros
     own_status = ros.collect(MavStatus, "/mav_0/status", STATE)
     own_odom = ros.collect(Odometry, "/mav_0/odom", STATE)
     echoed = ros.collect(Signal, "/mav_0/signal", SIGNALS)
-    procs.team(2, g, "-p", "episodes:=1", "-p", "seed:=21", controllers=[0], settings=settings)
+    # Generous timeouts: a slow machine must not make a step stale (rclpy answers from Python).
+    shared = ("-p", f"settings_file:={settings}")
+    procs.start("mav_sim", "mav_sim", "-p", "team_size:=2", "-p", "episodes:=1", "-p", "seed:=21", "-p", "lockstep_timeout_ms:=20000", *shared)
+    procs.start("target_tracker", "target_tracker")
+    procs.start("mav_0", "mav_controller", "-r", "__ns:=/mav_0", "-p", f"genome_file:={g}", "-p", "target_timeout_ms:=20000", *shared)
 
     def fly_mav_1():
         # Answer every step of MAV 1 whose status has come: its signal first, then its command.
