@@ -388,7 +388,7 @@ impl<W: std::io::Write + std::io::Seek> Export<W> {
                 for (i, c) in commands.iter().enumerate().filter(|(i, _)| world.mavs[*i].flying()) {
                     if self.shape.signals {
                         // What its controller says with the command, as over DDS.
-                        let said = mavteam_core::episode::announcement(i, world.mavs[i].position, world.broadcast(), c, &world.settings.signals);
+                        let said = mavteam_core::episode::announcement(i, world.mavs[i].position, world.broadcast(), c.signal, &world.settings.signals);
                         out.push(Message::Signal { mav: i, msg: crate::signal(&said, &crate::status(world, i, self.episode, state.stamp), state.stamp) });
                     }
                     out.push(Message::Command { mav: i, msg: crate::command(c, state.stamp, &crate::body_frame(i), false) });

@@ -439,10 +439,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             for (m, lane) in run.lanes.iter().enumerate() {
                 let Some(lane) = *lane else { continue };
                 let (v, l) = (&self.vectors[lane / N], lane % N);
-                self.heard[lane] = match run.progress.step {
-                    0 => Heard::default(),
-                    step => signal::heard(m, get_v3(&v.position, l), get_quat(&v.attitude, l), &run.said, run.seed, step - 1, &s.signals),
-                };
+                self.heard[lane] = signal::heard(m, get_v3(&v.position, l), get_quat(&v.attitude, l), &run.said, run.seed, run.progress.step, &s.signals);
             }
         }
     }
@@ -455,8 +452,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             for (m, lane) in run.lanes.iter().enumerate() {
                 let Some(lane) = *lane else { continue };
                 let (v, l) = (&self.vectors[lane / N], lane % N);
-                let command = crate::Command { signal: v.signal.0[l], ..Default::default() };
-                run.said.push(episode::announcement(m, get_v3(&v.before, l), get_v3(&v.target, l), &command, &self.settings.signals));
+                run.said.push(episode::announcement(m, get_v3(&v.before, l), get_v3(&v.target, l), v.signal.0[l], &self.settings.signals));
             }
         }
     }

@@ -161,10 +161,11 @@ pub fn sonar_levels(readings: &[f32; SONAR_COUNT], settings: &SonarSettings) -> 
     readings.map(|r| settings.level(r))
 }
 
-/// What MAV `mav` at `position`, flying at `broadcast`, announces with `command` ([`crate::signal`]).
-pub fn announcement(mav: usize, position: DVec3, broadcast: DVec3, command: &Command, signals: &SignalSettings) -> Announcement {
+/// What MAV `mav` at `position`, flying at `broadcast`, announces with its command's `signal` output
+/// ([`crate::signal`]).
+pub fn announcement(mav: usize, position: DVec3, broadcast: DVec3, signal: f64, signals: &SignalSettings) -> Announcement {
     let attacking = signals.attacking(kernel::distance(position.into(), broadcast.into()));
-    Announcement { mav, position, attacking, values: [command.signal] }
+    Announcement { mav, position, attacking, values: [signal] }
 }
 
 /// The world of one test.
@@ -261,11 +262,8 @@ impl World {
 
     /// What MAV `i` hears at the current state: its teammates' announcements of the last step.
     pub fn heard(&self, i: usize) -> Heard {
-        let (m, step) = (&self.mavs[i], self.progress.step);
-        if step == 0 {
-            return Heard::default();
-        }
-        signal::heard(i, m.position, m.attitude, &self.said, self.seed, step - 1, &self.settings.signals)
+        let m = &self.mavs[i];
+        signal::heard(i, m.position, m.attitude, &self.said, self.seed, self.progress.step, &self.settings.signals)
     }
 
     /// Command of MAV `i` from `network` at the current state.
@@ -294,7 +292,7 @@ impl World {
             mav.steps = step_index;
             let command = commands.get(i).copied().unwrap_or_default();
             self.context[i] = context_of(&command);
-            self.said.push(announcement(i, mav.position, broadcast, &command, &s.signals));
+            self.said.push(announcement(i, mav.position, broadcast, command.signal, &s.signals));
             if command.detonate {
                 let distance_gu = kernel::distance(mav.position.into(), self.progress.target.position.into());
                 let d = Detonation { mav: i, step: step_index, position: mav.position, distance_gu, energy_fu: mav.energy };

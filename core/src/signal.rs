@@ -100,9 +100,11 @@ pub struct Heard {
     pub count: usize,
 }
 
-/// What MAV `me` at `position`/`attitude` hears of `said`, its teammates' announcements of step
-/// `sent_step` of the episode `seed` (in any order; its own, if there, is skipped).
-pub fn heard(me: usize, position: DVec3, attitude: DQuat, said: &[Announcement], seed: u64, sent_step: u32, s: &SignalSettings) -> Heard {
+/// What MAV `me` at `position`/`attitude` hears at step `step` of the episode `seed` of `said`, its
+/// teammates' announcements of the step before (in any order; its own, if there, is skipped).
+/// Nothing at step 0: nobody has spoken yet.
+pub fn heard(me: usize, position: DVec3, attitude: DQuat, said: &[Announcement], seed: u64, step: u32, s: &SignalSettings) -> Heard {
+    let Some(sent_step) = step.checked_sub(1) else { return Heard::default() };
     let mut order: Vec<&Announcement> = said.iter().filter(|a| a.mav != me).collect();
     order.sort_by_key(|a| a.mav);
     let mut out = Heard::default();
@@ -148,17 +150,18 @@ mod tests {
         let s = SignalSettings { range_gu: 300.0, ..Default::default() };
         let all = [said(2, 0.0, 100.0, true, 0.5), said(0, 0.0, 0.0, false, 1.0), said(3, 1000.0, 0.0, false, -1.0), said(1, 200.0, 0.0, false, -0.25)];
         // Me (0) skipped, 3 out of range: heard 1 and 2, mean 0.125; nearest is 2 (100 GU to the left).
-        let h = heard(0, p, q, &all, 7, 3, &s);
+        let h = heard(0, p, q, &all, 7, 4, &s);
+        assert_eq!(heard(0, p, q, &all, 7, 0, &s), Heard::default(), "step 0 hears nothing");
         assert_eq!(h.count, 2);
         assert_eq!(h.mean, [0.125]);
         assert_eq!(h.explicit, [0.5, discretise_distance(100.0), 1.0]);
         // To the right and behind: bearing -135 degrees is -0.7 (toward 0).
-        let h = heard(0, p, q, &[said(4, -100.0, -100.0, false, 0.0)], 7, 3, &s);
+        let h = heard(0, p, q, &[said(4, -100.0, -100.0, false, 0.0)], 7, 4, &s);
         assert_eq!(h.explicit[0], -0.7);
-        assert_eq!(heard(0, p, q, &[], 7, 3, &s), Heard::default(), "nobody heard: all 0");
+        assert_eq!(heard(0, p, q, &[], 7, 4, &s), Heard::default(), "nobody heard: all 0");
         // Ties go to the lower index, whatever the order.
         let tie = [said(5, 0.0, -50.0, false, 0.0), said(4, 0.0, 50.0, true, 0.0)];
-        assert_eq!(heard(0, p, q, &tie, 7, 3, &s).explicit[2], 1.0);
+        assert_eq!(heard(0, p, q, &tie, 7, 4, &s).explicit[2], 1.0);
     }
 
     #[test]

@@ -118,14 +118,16 @@ pub fn command_for(
     let broadcast = glam::DVec3::new(t.x, t.y, t.z);
     let x = inputs(position, attitude, broadcast, settings.gray_code);
     let heard = || match &ready.status {
-        Some(s) if s.step > 0 => signal::heard(id, position, attitude, &ready.said, s.seed, s.step - 1, &settings.signals),
-        _ => Heard::default(),
+        Some(s) => signal::heard(id, position, attitude, &ready.said, s.seed, s.step, &settings.signals),
+        None => Heard::default(),
     };
     let network = genome.network();
     let c = command_of(&network, &x, || ready.sonar, &settings.sonar, context, heard);
     let stamp = ready.odom.header.stamp;
     let said = match &ready.status {
-        Some(s) if network.architecture().uses_signals() => Some(convert::signal(&announcement(id, position, broadcast, &c, &settings.signals), s, stamp)),
+        Some(s) if network.architecture().uses_signals() => {
+            Some(convert::signal(&announcement(id, position, broadcast, c.signal, &settings.signals), s, stamp))
+        }
         _ => None,
     };
     (convert::command(&c, stamp, frame, ready.stale), said)
