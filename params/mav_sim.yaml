@@ -12,7 +12,7 @@
     team_size: 4              # MAVs (topics /mav_0 .. /mav_{N-1})
     settings_file: ""         # scenario settings or evolution config YAML; "" = the paper's scenario
     markers_every: 10         # lockstep: publish /sim/markers every this many steps (and at episode ends)
-    startup_wait_s: 10.0      # wait up to this long for every /mav_N/cmd publisher before episode 0
+    startup_wait_s: 10.0      # wait up to this long for every /mav_N/cmd publisher before episode 0, and for each MAV's very first command
     world_file: ""            # world file (buildings) replacing the settings' world; "" = the settings' world
     publish_sonar: true       # publish /mav_N/sonar_0..8 (sensor_msgs/Range) every step and their frames on /tf_static
     wait_for_readers: 0       # before episode 0, wait (up to startup_wait_s) until every topic of the sim has this many matched readers (mavteam run --record: 1)

@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use mavteam_core::{run_episode, GenomeFile, ScenarioSettings};
-use mavteam_msgs::mav_team_msgs::{EpisodeResult, GenomeInfo, MavCommand, MavStatus};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, GenomeInfo, MavCommand, MavStatus, TeamCommand};
 use mavteam_msgs::rosgraph_msgs::Clock;
 use mavteam_nodes::convert::outcome_of;
 use mavteam_nodes::ros::{qos_latched, ParamValue};
@@ -238,8 +238,14 @@ fn assert_all_stopped(kids: &[u32], when: &str) {
     assert!(left.is_empty(), "children still running {when}: {left:?}");
 }
 
+/// A launcher of two MAVs in one process each (the tests stop or kill one MAV's controller).
 fn start_launcher(domain: u16) -> std::process::Child {
-    command(&bin("mavteam"), domain).args(["run", "--episodes", "1000", "--team-size", "2"]).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap()
+    command(&bin("mavteam"), domain)
+        .args(["run", "--episodes", "1000", "--team-size", "2", "--controllers", "process"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
 }
 
 fn wait_for_children(pid: u32, n: usize) -> Vec<u32> {
@@ -594,7 +600,7 @@ fn launcher_exits_3_when_an_episode_is_not_the_models() {
     let params = dir.0.join("short-timeout.yaml");
     std::fs::write(&params, "mav_sim:\n  ros__parameters:\n    lockstep_timeout_ms: 100\n").unwrap();
     let mut launcher = command(&bin("mavteam"), 137)
-        .args(["run", "--team-size", "2", "--episodes", "30", "--params-file"])
+        .args(["run", "--team-size", "2", "--controllers", "process", "--episodes", "30", "--params-file"])
         .arg(&params)
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -627,7 +633,8 @@ fn group_ctrl_c_stops_the_launcher_with_130() {
             Ok(())
         });
     }
-    let mut launcher = cmd.args(["run", "--episodes", "1000", "--team-size", "2"]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
+    let mut launcher =
+        cmd.args(["run", "--episodes", "1000", "--team-size", "2", "--controllers", "process"]).stdout(Stdio::null()).stderr(Stdio::piped()).spawn().unwrap();
     let kids = wait_for_children(launcher.id(), 4);
     std::thread::sleep(Duration::from_millis(500));
     unsafe {
@@ -999,8 +1006,10 @@ fn controllers_in_a_container_are_nodes_of_their_own() {
     let yaw = dir.genome("yaw.genome.json", &[(25, 30.0)]);
     let pitch = dir.genome("pitch.genome.json", &[(26, 30.0)]);
     let mut peer = Peer::new(domain);
-    let cmds: Vec<_> = (0..2).map(|i| peer.subscribe::<MavCommand>(&format!("/mav_{i}/cmd"))).collect();
+    // The members answer together on the team topic (docs/topics.md, "Team topics").
+    let team = peer.subscribe_qos::<TeamCommand>("/sim/team_cmd", mavteam_nodes::convert::record::Qos::team());
     let infos: Vec<_> = (0..2).map(|i| peer.subscribe_qos::<GenomeInfo>(&format!("/mav_{i}/genome"), qos_latched(1))).collect();
+    let of = |t: &TeamCommand, i: u32| t.mav_ids.iter().zip(&t.commands).find(|(id, _)| **id == i).map(|(_, c)| c.clone());
     let mut procs = Procs::new(domain);
     procs.start("mav_sim", "mav_sim", &["-p", "team_size:=2", "-p", "episodes:=0"]);
     procs.start("target_tracker", "target_tracker", &[]);
@@ -1011,19 +1020,37 @@ fn controllers_in_a_container_are_nodes_of_their_own() {
     for (i, info) in infos.iter().enumerate() {
         let g = info.next(Duration::from_secs(30), "the latched genome info of each member");
         assert!(g.genome_file.ends_with("yaw.genome.json"), "mav_{i}: {}", g.genome_file);
-        cmds[i].until(Duration::from_secs(30), "a command with yaw = +1", |c| c.yaw == 1.0 && c.pitch == 0.0);
+        team.until(Duration::from_secs(30), "a command with yaw = +1", |t| of(t, i as u32).is_some_and(|c| c.yaw == 1.0 && c.pitch == 0.0));
     }
     let (ok, reason) = peer.set_parameter("/mav_1/mav_controller", "genome_file", ParamValue::String(pitch.display().to_string()));
     assert!(ok, "{reason}");
-    cmds[1].until(Duration::from_secs(10), "mav_1 flies the new genome", |c| c.pitch == 1.0 && c.yaw == 0.0);
+    team.until(Duration::from_secs(10), "mav_1 flies the new genome", |t| of(t, 1).is_some_and(|c| c.pitch == 1.0 && c.yaw == 0.0));
     infos[1].until(Duration::from_secs(10), "mav_1's genome info names pitch.genome.json", |g| g.genome_file.ends_with("pitch.genome.json"));
-    for _ in 0..20 {
-        let c = cmds[0].next(Duration::from_secs(10), "mav_0's commands after mav_1's swap");
-        assert!(c.yaw == 1.0 && c.pitch == 0.0, "mav_0 keeps its genome: {c:?}");
+    let mut seen = 0;
+    while seen < 20 {
+        let t = team.next(Duration::from_secs(10), "mav_0's commands after mav_1's swap");
+        assert_eq!(t.mav_ids.len(), t.commands.len());
+        if let Some(c) = of(&t, 0) {
+            assert!(c.yaw == 1.0 && c.pitch == 0.0, "mav_0 keeps its genome: {c:?}");
+            seen += 1;
+        }
     }
     assert!(infos[0].try_next(Duration::from_millis(300)).is_none(), "no new genome info for mav_0");
     let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "mav_id", ParamValue::Integer(3));
     assert!(!ok && reason.contains("start-up"), "each member refuses as a process would: {reason}");
+    // A malformed team command is dropped whole, and said so.
+    let bad = peer.publisher::<TeamCommand>("/sim/team_cmd");
+    let stray = MavCommand { yaw: -1.0, ..Default::default() };
+    let mut logged = false;
+    for _ in 0..40 {
+        bad.publish(TeamCommand { mav_ids: vec![0, 7], commands: vec![stray.clone(), stray.clone()] }).unwrap();
+        if procs.log("mav_sim").contains("/sim/team_cmd: mav_id 7 is not one of the team's 2 MAVs; message dropped") {
+            logged = true;
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(250));
+    }
+    assert!(logged, "the sim logs the refused team command");
     drop(procs);
     let lines = launcher_lines(153, &["--team-size", "4", "--episodes", "2", "--seed", "11", "--controllers", "container"]);
     assert_eq!(lines, launcher_lines(153, &["--team-size", "4", "--episodes", "2", "--seed", "11", "--controllers", "process"]));

@@ -153,6 +153,45 @@ fn target_state_from_arbitrary_bytes() {
         .unwrap();
 }
 
+/// The team topics (`/sim/team_state`, `/sim/team_cmd`) and what a container and the sim make of
+/// any that decodes: entries and commands, or a reason.
+#[test]
+fn team_state_and_team_command_from_arbitrary_bytes() {
+    use mavteam_msgs::mav_team_msgs::{MavState, TeamCommand, TeamState};
+    let mut entry = MavState { mav_id: 1, forward_speed: 150.0, energy_fu: 900, ranges: vec![f32::INFINITY; 9], ..Default::default() };
+    entry.pose.orientation.w = 1.0;
+    let state =
+        TeamState { header: header(), seed: 4, step: 7, mavs: vec![entry.clone(), MavState { mav_id: 0, ranges: vec![], ..entry }], ..Default::default() };
+    fuzz_message(state.clone());
+    runner()
+        .run(&payloads(encode(&state)), |b| {
+            if let Ok(team) = decode_sample::<TeamState>(&b) {
+                for entry in &team.mavs {
+                    if let Ok((odom, status, ranges)) = mavteam_nodes::convert::per_mav_of(&team, entry) {
+                        prop_assert!(ranges.is_empty() || ranges.len() == 9);
+                        prop_assert_eq!(status.mav_id, entry.mav_id);
+                        prop_assert!(odom.pose.pose.position.x.is_finite());
+                    }
+                }
+            }
+            Ok(())
+        })
+        .unwrap();
+    let command = MavCommand { header: header(), yaw: 0.5, ..Default::default() };
+    let team = TeamCommand { mav_ids: vec![1, 0], commands: vec![command.clone(), command] };
+    fuzz_message(team.clone());
+    runner()
+        .run(&payloads(encode(&team)), |b| {
+            if let Ok(team) = decode_sample::<TeamCommand>(&b) {
+                if let Ok(commands) = mavteam_nodes::convert::commands_of(team, 4) {
+                    prop_assert!(commands.iter().all(|(i, _)| *i < 4));
+                }
+            }
+            Ok(())
+        })
+        .unwrap();
+}
+
 /// Text: a valid file with a piece replaced by something arbitrary (JSON/YAML punctuation,
 /// numbers, long runs), or fully arbitrary text.
 fn texts(valid: String) -> impl Strategy<Value = String> {

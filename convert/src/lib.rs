@@ -16,7 +16,7 @@ use mavteam_core::worldmap::WorldMap;
 use mavteam_core::{Cause, Command};
 use mavteam_msgs::builtin_interfaces::{Duration, Time};
 use mavteam_msgs::geometry_msgs::{Point, PointStamped, Pose, Quaternion, Transform, TransformStamped, Vector3};
-use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavResult, MavStatus, Signal, TargetState};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavResult, MavState, MavStatus, Signal, TargetState, TeamCommand, TeamState};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::sensor_msgs::{BatteryState, Range};
 use mavteam_msgs::std_msgs::{ColorRGBA, Header};
@@ -173,6 +173,68 @@ pub fn announcement_of(s: &Signal, team_size: usize) -> Result<mavteam_core::sig
 /// model's constant speed, an ended one not at all ([`odometry`]'s twist).
 pub fn flying(odom: &Odometry) -> bool {
     odom.twist.twist.linear.x > 0.0
+}
+
+/// MAV `i`'s entry of `/sim/team_state`: the fields of its odometry, status and sonar ranges
+/// (`ranges` when the sim publishes them and it flies) that a controller reads, copied bit for bit.
+pub fn mav_state(odom: &Odometry, status: &MavStatus, ranges: Option<&[Range]>) -> MavState {
+    MavState {
+        mav_id: status.mav_id,
+        pose: odom.pose.pose,
+        forward_speed: odom.twist.twist.linear.x,
+        state: status.state,
+        energy_fu: status.energy_fu,
+        ranges: ranges.map(|r| r.iter().map(|r| r.range).collect()).unwrap_or_default(),
+    }
+}
+
+/// What one entry of a `/sim/team_state` message stands for: MAV `mav_id`'s odometry, status and
+/// sonar ranges as a controller reads them (pose, forward speed, stamp; the status; each range).
+/// Fields a controller does not read are left at their defaults (the twist's rates, covariances,
+/// a range's field of view and limits). An entry that no controller could fly is refused with
+/// what is wrong: a non-finite pose, or a number of ranges other than 0 or nine.
+pub fn per_mav_of(team: &TeamState, entry: &MavState) -> Result<(Odometry, MavStatus, Vec<Range>), String> {
+    let id = entry.mav_id as usize;
+    let (p, q) = (entry.pose.position, entry.pose.orientation);
+    if ![p.x, p.y, p.z, q.x, q.y, q.z, q.w, entry.forward_speed].iter().all(|v| v.is_finite()) {
+        return Err(format!("mav_id {id}: non-finite pose or forward_speed"));
+    }
+    if !(entry.ranges.is_empty() || entry.ranges.len() == SONAR_COUNT) {
+        return Err(format!("mav_id {id}: {} sonar ranges, expected 0 or {SONAR_COUNT}", entry.ranges.len()));
+    }
+    let stamp = team.header.stamp;
+    let mut odom = Odometry { header: header(stamp, MAP_FRAME), child_frame_id: body_frame(id), ..Default::default() };
+    odom.pose.pose = entry.pose;
+    odom.twist.twist.linear.x = entry.forward_speed;
+    let status = MavStatus {
+        header: header(stamp, MAP_FRAME),
+        mav_id: entry.mav_id,
+        episode: team.episode,
+        seed: team.seed,
+        step: team.step,
+        state: entry.state,
+        energy_fu: entry.energy_fu,
+    };
+    let ranges = entry
+        .ranges
+        .iter()
+        .enumerate()
+        .map(|(k, &range)| Range { header: header(stamp, &sonar_frame(id, k)), radiation_type: Range::ULTRASOUND, range, ..Default::default() })
+        .collect();
+    Ok((odom, status, ranges))
+}
+
+/// The (MAV index, command) pairs of a `/sim/team_cmd` message, each as if it had come on that
+/// MAV's `/mav_N/cmd`; refused when its two lists differ in length or an index is not below
+/// `team_size`.
+pub fn commands_of(team: TeamCommand, team_size: usize) -> Result<Vec<(usize, MavCommand)>, String> {
+    if team.mav_ids.len() != team.commands.len() {
+        return Err(format!("{} mav_ids but {} commands", team.mav_ids.len(), team.commands.len()));
+    }
+    if let Some(id) = team.mav_ids.iter().find(|&&id| id as usize >= team_size) {
+        return Err(format!("mav_id {id} is not one of the team's {team_size} MAVs"));
+    }
+    Ok(team.mav_ids.into_iter().map(|id| id as usize).zip(team.commands).collect())
 }
 
 /// Battery of MAV `i`: energy as charge (FU in place of Ah) and percentage (0..1).

@@ -39,6 +39,15 @@ impl Qos {
         Qos { reliable: true, transient_local: false, depth: 100 }
     }
 
+    /// Best effort, volatile, keep last 100: the team topics (topics::TEAM_STATE_TOPIC). A lost
+    /// sample is not repaired by DDS (a reliable reader holds every later one back until the
+    /// writer's next heartbeat, up to 1 s: longer than a lockstep step may wait); the sim re-sends
+    /// a step's state every `resend_ms` until each MAV has answered, and a controller answers a
+    /// re-sent state again.
+    pub fn team() -> Self {
+        Qos { reliable: false, transient_local: false, depth: 100 }
+    }
+
     /// Reliable, transient local, keep last `depth`: latched topics (nodes' `qos_latched`).
     pub fn latched(depth: u32) -> Self {
         Qos { reliable: true, transient_local: true, depth }

@@ -6,7 +6,7 @@ use mavteam_core::episode::World;
 use mavteam_core::{Command, ScenarioSettings};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
-use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus, Signal, TargetState};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus, Signal, TargetState, TeamState};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::rosgraph_msgs::Clock;
 use mavteam_msgs::sensor_msgs::{BatteryState, Range};
@@ -181,6 +181,14 @@ impl Message {
 /// can still hear.
 pub const SIGNAL_DEPTH: u32 = 8;
 
+/// The team topics (docs/topics.md, "Team topics"): many MAVs' state in one message per step
+/// (`mav_team_msgs/TeamState`, the sim's) and many MAVs' commands in one
+/// (`mav_team_msgs/TeamCommand`, a controller container's), with [`Qos::team`]. They carry what
+/// the per-MAV topics carry, for a process hosting many controllers; a run's recording has the
+/// per-MAV topics, not these.
+pub const TEAM_STATE_TOPIC: &str = "/sim/team_state";
+pub const TEAM_COMMAND_TOPIC: &str = "/sim/team_cmd";
+
 /// Every topic a run of `team_size` MAVs has (with or without sonar ranges), in the order the sim
 /// creates them: what `mavteam run --record` asks the recorder for.
 pub fn run_topics(team_size: usize, sonar: bool) -> Vec<TopicInfo> {
@@ -264,6 +272,21 @@ impl StateOf<'_> {
         out(Message::Odom { mav: i, msg: Box::new(crate::odometry(w, i, self.stamp, self.step_period_s, self.last_commands[i].as_ref())) });
         out(Message::Battery { mav: i, msg: crate::battery(w, i, self.stamp) });
         out(Message::Status { mav: i, msg: crate::status(w, i, self.episode, self.stamp) });
+    }
+
+    /// `/sim/team_state` for the MAVs `mavs`: their entries built from the same messages [`Self::mav`]
+    /// publishes.
+    pub fn team(&self, mavs: impl IntoIterator<Item = usize>) -> TeamState {
+        let w = self.world;
+        let mavs = mavs
+            .into_iter()
+            .map(|i| {
+                let odom = crate::odometry(w, i, self.stamp, self.step_period_s, None);
+                let ranges = (self.sonar && w.mavs[i].flying()).then(|| crate::ranges(w, i, self.stamp));
+                crate::mav_state(&odom, &crate::status(w, i, self.episode, self.stamp), ranges.as_ref().map(|r| &r[..]))
+            })
+            .collect();
+        TeamState { header: crate::header(self.stamp, crate::MAP_FRAME), episode: self.episode, seed: w.seed, step: w.steps(), mavs }
     }
 
     /// The target's truth and state (the tracker's input).
@@ -443,6 +466,75 @@ mod tests {
         assert_eq!(run_topic("/mav_255/sonar_8").map(|t| t.ros_type), Some("sensor_msgs/msg/Range".to_string()));
         assert_eq!(run_topic("/mav_256/odom"), None);
         assert_eq!(run_topic("/chatter"), None);
+    }
+
+    /// Each entry of `/sim/team_state` stands for exactly what the per-MAV topics of the same step
+    /// carry where a controller reads them, at every step of an urban episode with sonars, ended MAVs
+    /// too; a resend's subset keeps its MAVs' entries; bad entries are refused by name.
+    #[test]
+    fn team_state_entries_are_the_per_mav_messages() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+        let genome = GenomeFile::load(&root.join("params/genomes/urban.genome.json")).unwrap();
+        let settings: ScenarioSettings = serde_json::from_value(genome.provenance.settings.clone().unwrap()["scenario"].clone()).unwrap();
+        let mut settings = settings;
+        settings.resolve_world(&root).unwrap();
+        let (mut checked, mut ended) = (0, 0);
+        let mut observe = |world: &World, _: Option<&[mavteam_core::Command]>| {
+            let last = vec![None; world.mavs.len()];
+            let state =
+                StateOf { world, episode: 2, stamp: crate::sim_time(world.steps() as u64, 20_000_000), step_period_s: 0.02, last_commands: &last, sonar: true };
+            let team = state.team(0..world.mavs.len());
+            let mut published = Vec::new();
+            for i in 0..world.mavs.len() {
+                state.mav(i, &mut |m| published.push(m));
+            }
+            for entry in &team.mavs {
+                let i = entry.mav_id as usize;
+                let (odom, status, ranges) = crate::per_mav_of(&team, entry).unwrap();
+                let mut sent_odom = None;
+                let mut sent_ranges = Vec::new();
+                for m in &published {
+                    match m {
+                        Message::Odom { mav, msg } if *mav == i => sent_odom = Some(msg.as_ref().clone()),
+                        Message::Status { mav, msg } if *mav == i => assert_eq!(&status, msg),
+                        Message::Range { mav, msg, .. } if *mav == i => sent_ranges.push(msg.range.to_bits()),
+                        _ => {}
+                    }
+                }
+                let sent = sent_odom.unwrap();
+                assert_eq!((&odom.header, &odom.child_frame_id, odom.pose.pose), (&sent.header, &sent.child_frame_id, sent.pose.pose));
+                assert_eq!(odom.twist.twist.linear.x.to_bits(), sent.twist.twist.linear.x.to_bits());
+                assert_eq!(crate::flying(&odom), crate::flying(&sent));
+                assert_eq!(ranges.iter().map(|r| r.range.to_bits()).collect::<Vec<_>>(), sent_ranges);
+                assert_eq!(
+                    ranges.iter().map(|r| r.header.frame_id.clone()).collect::<Vec<_>>(),
+                    (0..ranges.len()).map(|k| crate::sonar_frame(i, k)).collect::<Vec<_>>()
+                );
+                checked += 1;
+                ended += usize::from(!crate::flying(&odom));
+            }
+        };
+        let world = run_episode(&settings, &genome.network(), 5, Some(&mut observe));
+        assert!(checked > 100 && ended > 0, "{checked} entries, {ended} of ended MAVs");
+        let state = StateOf { world: &world, episode: 2, stamp: Time::default(), step_period_s: 0.02, last_commands: &[], sonar: false };
+        let resend = state.team([2, 0]);
+        assert_eq!(resend.mavs.iter().map(|m| m.mav_id).collect::<Vec<_>>(), [2, 0]);
+        let mut bad = resend.mavs[0].clone();
+        bad.ranges = vec![1.0; 3];
+        assert_eq!(crate::per_mav_of(&resend, &bad).unwrap_err(), "mav_id 2: 3 sonar ranges, expected 0 or 9");
+        bad.ranges.clear();
+        bad.pose.position.y = f64::NAN;
+        assert!(crate::per_mav_of(&resend, &bad).unwrap_err().contains("non-finite"));
+    }
+
+    #[test]
+    fn team_commands_are_refused_whole_when_malformed() {
+        use mavteam_msgs::mav_team_msgs::TeamCommand;
+        let cmd = |yaw| MavCommand { yaw, ..Default::default() };
+        let ok = crate::commands_of(TeamCommand { mav_ids: vec![3, 1], commands: vec![cmd(0.5), cmd(-0.5)] }, 4).unwrap();
+        assert_eq!(ok, vec![(3, cmd(0.5)), (1, cmd(-0.5))]);
+        assert_eq!(crate::commands_of(TeamCommand { mav_ids: vec![3], commands: vec![] }, 4).unwrap_err(), "1 mav_ids but 0 commands");
+        assert_eq!(crate::commands_of(TeamCommand { mav_ids: vec![4], commands: vec![cmd(0.0)] }, 4).unwrap_err(), "mav_id 4 is not one of the team's 4 MAVs");
     }
 
     /// An exported episode reads back as rosbag2 writes MCAP: profile ros2, ros2msg schemas, cdr

@@ -65,9 +65,9 @@ fn check(settings: &ScenarioSettings, jobs: &[Job]) {
         }
         assert_eq!(expected.len(), got.len());
     };
+    // Widths 1, 8 and 16 here; 4, the baseline's and AVX2's, with the instruction sets below (each
+    // width is a compilation of the whole pool for every architecture: CI's time).
     compare("1 lane", batch::run_lanes::<1>(settings, jobs));
-    compare("2 lanes", batch::run_lanes::<2>(settings, jobs));
-    compare("4 lanes", batch::run_lanes::<4>(settings, jobs));
     compare("8 lanes", batch::run_lanes::<8>(settings, jobs));
     compare("16 lanes", batch::run_lanes::<16>(settings, jobs));
     compare(&format!("dispatched ({:?})", Isa::detect()), batch::run(settings, jobs));

@@ -14,6 +14,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/GenomeInfo.msg"
   "msg/TargetState.msg"
   "msg/Signal.msg"
+  "msg/MavState.msg"
+  "msg/TeamState.msg"
+  "msg/TeamCommand.msg"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

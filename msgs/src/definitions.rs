@@ -35,9 +35,12 @@ pub const DEFINITIONS: &[(&str, &str)] = &[
     ("mav_team_msgs/msg/GenomeInfo", include_str!("../mav_team_msgs/msg/GenomeInfo.msg")),
     ("mav_team_msgs/msg/MavCommand", include_str!("../mav_team_msgs/msg/MavCommand.msg")),
     ("mav_team_msgs/msg/MavResult", include_str!("../mav_team_msgs/msg/MavResult.msg")),
+    ("mav_team_msgs/msg/MavState", include_str!("../mav_team_msgs/msg/MavState.msg")),
     ("mav_team_msgs/msg/MavStatus", include_str!("../mav_team_msgs/msg/MavStatus.msg")),
     ("mav_team_msgs/msg/Signal", include_str!("../mav_team_msgs/msg/Signal.msg")),
     ("mav_team_msgs/msg/TargetState", include_str!("../mav_team_msgs/msg/TargetState.msg")),
+    ("mav_team_msgs/msg/TeamCommand", include_str!("../mav_team_msgs/msg/TeamCommand.msg")),
+    ("mav_team_msgs/msg/TeamState", include_str!("../mav_team_msgs/msg/TeamState.msg")),
 ];
 
 /// The definition of `ros_type` (`pkg/msg/Name`; `pkg/Name` is accepted too).

@@ -383,7 +383,7 @@ pub mod visualization_msgs {
 
 /// Our own interfaces: the ROS package `mav_team_msgs` (msgs/mav_team_msgs/msg/*.msg), field for field.
 pub mod mav_team_msgs {
-    use super::geometry_msgs::Point;
+    use super::geometry_msgs::{Point, Pose};
     use super::std_msgs::Header;
     use super::*;
 
@@ -508,5 +508,38 @@ pub mod mav_team_msgs {
         pub values: Vec<f64>,
     }
 
-    ros_message!("mav_team_msgs", MavCommand, MavStatus, MavResult, EpisodeResult, GenomeInfo, TargetState, Signal);
+    /// mav_team_msgs/msg/MavState: one MAV's state at one step, compact (an element of TeamState).
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct MavState {
+        pub mav_id: u32,
+        /// /mav_N/odom's pose.pose, map frame, GU.
+        pub pose: Pose,
+        /// /mav_N/odom's twist.twist.linear.x, GU/s.
+        pub forward_speed: f64,
+        /// MavStatus::STATE_*.
+        pub state: u8,
+        pub energy_fu: u32,
+        /// The nine sonar ranges, GU, or none.
+        pub ranges: Vec<f32>,
+    }
+
+    /// mav_team_msgs/msg/TeamState: many MAVs' state at one step (/sim/team_state).
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct TeamState {
+        /// stamp = the step's; frame_id = `map`.
+        pub header: Header,
+        pub episode: u32,
+        pub seed: u64,
+        pub step: u32,
+        pub mavs: Vec<MavState>,
+    }
+
+    /// mav_team_msgs/msg/TeamCommand: many MAVs' commands (/sim/team_cmd); `commands[i]` is `mav_ids[i]`'s.
+    #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+    pub struct TeamCommand {
+        pub mav_ids: Vec<u32>,
+        pub commands: Vec<MavCommand>,
+    }
+
+    ros_message!("mav_team_msgs", MavCommand, MavStatus, MavResult, EpisodeResult, GenomeInfo, TargetState, Signal, MavState, TeamState, TeamCommand);
 }

@@ -260,6 +260,28 @@ fn signal_layout() {
 }
 
 #[test]
+fn team_state_layout() {
+    let pose = Pose { position: Point { x: 1.0, y: 2.0, z: 3.0 }, orientation: Quaternion { x: 0.0, y: 0.5, z: -0.5, w: 0.75 } };
+    let mav = |mav_id, ranges: Vec<f32>| MavState { mav_id, pose, forward_speed: 250.0, state: MavStatus::STATE_FLYING, energy_fu: 77, ranges };
+    let m = TeamState { header: header(4, "map"), episode: 1, seed: 1 << 40, step: 9, mavs: vec![mav(0, vec![f32::INFINITY, 2.5]), mav(5, vec![])] };
+    let entry = |c: Cdr, id: u32| c.u32(id).f64(1.0).f64(2.0).f64(3.0).f64(0.0).f64(0.5).f64(-0.5).f64(0.75).f64(250.0).u8(0).u32(77);
+    let e = Cdr::default().header(4, 500, "map").u32(1).u64(1 << 40).u32(9).u32(2);
+    let e = entry(e, 0).u32(2).f32(f32::INFINITY).f32(2.5);
+    let e = entry(e, 5).u32(0).0;
+    assert_eq!(encode(&m), e);
+    round_trip(&m);
+}
+
+#[test]
+fn team_command_layout() {
+    let cmd = MavCommand { header: header(4, "mav_3/base_link"), yaw: 0.25, pitch: -1.0, roll: 0.125, detonate: true, inputs_stale: false };
+    let m = TeamCommand { mav_ids: vec![3], commands: vec![cmd] };
+    let e = Cdr::default().u32(1).u32(3).u32(1).header(4, 500, "mav_3/base_link").f64(0.25).f64(-1.0).f64(0.125).u8(1).u8(0).0;
+    assert_eq!(encode(&m), e);
+    round_trip(&m);
+}
+
+#[test]
 fn episode_result_layout() {
     let m = EpisodeResult {
         header: header(9, "map"),
@@ -350,6 +372,9 @@ fn msg_files_match_the_structs() {
             "EpisodeResult" => serde_names::<EpisodeResult>(),
             "TargetState" => serde_names::<TargetState>(),
             "Signal" => serde_names::<Signal>(),
+            "MavState" => serde_names::<MavState>(),
+            "TeamState" => serde_names::<TeamState>(),
+            "TeamCommand" => serde_names::<TeamCommand>(),
             _ => serde_names::<GenomeInfo>(),
         };
         check(name, rust, serde)
@@ -377,6 +402,9 @@ fn msg_files_match_the_structs() {
     expect("TargetState", &["header", "episode", "seed", "step", "behaviour", "position", "hits", "hits_required", "neutralised"]);
     expect("GenomeInfo", &["header", "genome_file", "architecture", "genes", "sha256", "provenance_json"]);
     expect("Signal", &["header", "mav_id", "episode", "seed", "step", "position", "attacking", "values"]);
+    expect("MavState", &["mav_id", "pose", "forward_speed", "state", "energy_fu", "ranges"]);
+    expect("TeamState", &["header", "episode", "seed", "step", "mavs"]);
+    expect("TeamCommand", &["mav_ids", "commands"]);
     assert_eq!(MavCommand::ros_type(), "mav_team_msgs/msg/MavCommand");
     assert_eq!(Odometry::ros_type(), "nav_msgs/msg/Odometry");
     assert_eq!(Clock::ros_type(), "rosgraph_msgs/msg/Clock");

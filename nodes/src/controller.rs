@@ -18,7 +18,7 @@ use mavteam_core::signal::{self, Heard};
 use mavteam_core::{GenomeFile, ScenarioSettings};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
-use mavteam_msgs::mav_team_msgs::{GenomeInfo, MavCommand, MavStatus, Signal};
+use mavteam_msgs::mav_team_msgs::{GenomeInfo, MavCommand, MavStatus, Signal, TeamCommand, TeamState};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::sensor_msgs::Range;
 use sha2::{Digest, Sha256};
@@ -205,7 +205,36 @@ pub fn mav_id(param: i64, namespace: &str) -> Result<usize> {
         .with_context(|| format!("parameter mav_id is -1 and the namespace {namespace:?} is not /mav_N: set one of them"))
 }
 
-pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pending: Arc<Mutex<Option<LoadedGenome>>>) -> Result<()> {
+/// One of a controller's own inputs of a step, as it came (or what was wrong with it): from its
+/// per-MAV topics, or from its container's `/sim/team_state` ([`TeamPort`]).
+pub enum Own {
+    /// Boxed: an odometry message is ten times the size of the others.
+    Odom(std::result::Result<Box<Odometry>, String>),
+    Status(std::result::Result<MavStatus, String>),
+    Sonar(usize, std::result::Result<Range, String>),
+}
+
+/// A container member's link to the container's team topics ([`run_container`]): its own inputs
+/// come from the container's `/sim/team_state`, and its commands go out in the container's
+/// `/sim/team_cmd`, not on its `odom`, `status`, `sonar_k` and `cmd` topics.
+pub struct TeamPort {
+    pub inputs: smol::channel::Receiver<Own>,
+    pub commands: smol::channel::Sender<(usize, MavCommand)>,
+}
+
+/// Subscribe our own per-MAV inputs (`odom`, `status`, `sonar_0..8`), each message forwarded as
+/// [`Own`].
+fn own_topics(node: &mut RosNode, executor: &smol::Executor<'static>) -> Result<smol::channel::Receiver<Own>> {
+    let (tx, rx) = smol::channel::unbounded::<Own>();
+    forward_to(executor, node.subscribe::<Odometry>("odom", qos_state())?, &tx, |m| Own::Odom(m.map(Box::new)));
+    forward_to(executor, node.subscribe::<MavStatus>("status", qos_state())?, &tx, Own::Status);
+    for k in 0..mavteam_core::sonar::SONAR_COUNT {
+        forward_to(executor, node.subscribe::<Range>(&format!("sonar_{k}"), qos_state())?, &tx, move |r| Own::Sonar(k, r));
+    }
+    Ok(rx)
+}
+
+pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pending: Arc<Mutex<Option<LoadedGenome>>>, team: Option<TeamPort>) -> Result<()> {
     // Read again after every `ros2 param set` (below); the start-up-only ones never change.
     let mut now: ControllerParameters = node.parameters()?;
     let id = mav_id(now.mav_id, &node.namespace)?;
@@ -213,13 +242,16 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     let settings = crate::sim::load_settings(&now.settings_file)?;
     let mut genome = load_genome(&now.genome_file).map_err(|e| anyhow::anyhow!("parameter genome_file: {e}"))?;
     node.spawn_background(&executor)?;
+    // In a container on its team topics, the command goes out in the container's /sim/team_cmd; the
+    // `cmd` publisher still shows the sim (and `ros2 topic info`) who flies this MAV.
     let cmd_pub = node.publisher::<MavCommand>("cmd", qos_state())?;
     let genome_pub = node.publisher::<GenomeInfo>("genome", qos_latched(1))?;
-    let odom_sub = node.subscribe::<Odometry>("odom", qos_state())?;
+    let (own, team_commands) = match team {
+        Some(port) => (port.inputs, Some(port.commands)),
+        None => (own_topics(&mut node, &executor)?, None),
+    };
     let target_sub = node.subscribe::<PointStamped>("/target/position", qos_state())?;
-    let sonar_subs = (0..mavteam_core::sonar::SONAR_COUNT).map(|k| node.subscribe::<Range>(&format!("sonar_{k}"), qos_state())).collect::<Result<Vec<_>>>()?;
     let settings_sub = node.subscribe::<mavteam_msgs::std_msgs::String>("/sim/settings", qos_latched(1))?;
-    let status_sub = node.subscribe::<MavStatus>("status", qos_state())?;
     let (clock, logger) = (node.clock.clone(), node.logger.clone());
     let publish_genome = |g: &LoadedGenome| {
         if let Err(e) = genome_pub.publish(genome_info(g, clock.now())) {
@@ -229,11 +261,9 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     publish_genome(&genome);
     node.logger.info(&format!("flying {} ({}) as mav_{id}", genome.path, &genome.sha256[..12]));
 
-    let mut odoms = Box::pin(odom_sub.stream());
+    let mut own = Box::pin(own);
     let mut targets = Box::pin(target_sub.stream());
-    let mut sonars = futures::stream::select_all(sonar_subs.iter().enumerate().map(|(k, sub)| Box::pin(sub.stream().map(move |m| (k, m)))));
     let mut sim_settings = Box::pin(settings_sub.stream());
-    let mut statuses = Box::pin(status_sub.stream());
     // The teammates' signals and statuses, subscribed when a signalling genome first flies.
     let (mate_tx, mate_rx) = smol::channel::unbounded::<MateMessage>();
     let mut mates = Box::pin(mate_rx);
@@ -273,8 +303,8 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
         let wake = inbox.deadline().unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
         let mut ready: Option<Ready> = None;
         futures::select! {
-            m = odoms.next().fuse() => match m {
-                Some(Ok(odom)) => {
+            m = own.next().fuse() => match m {
+                Some(Own::Odom(Ok(odom))) => {
                     let pose = odom.pose.pose;
                     let q = pose.orientation;
                     if ![pose.position.x, pose.position.y, pose.position.z, q.x, q.y, q.z, q.w].iter().all(|v| v.is_finite()) {
@@ -287,10 +317,18 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                             node.logger.info("odometry arrived before any target broadcast; waiting for one");
                             warned_no_target = true;
                         }
-                        ready = inbox.on_odom(odom, Instant::now(), timeout, wait_for_target, needs_sonar);
+                        ready = inbox.on_odom(*odom, Instant::now(), timeout, wait_for_target, needs_sonar);
                     }
                 }
-                Some(Err(e)) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name("odom"))),
+                Some(Own::Sonar(k, Ok(r))) => ready = inbox.on_sonar(k, r, wait_for_target, needs_sonar),
+                Some(Own::Status(Ok(s))) => {
+                    if inbox.needs_status {
+                        ready = inbox.on_status(s, wait_for_target, needs_sonar);
+                    }
+                }
+                Some(Own::Odom(Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name("odom"))),
+                Some(Own::Sonar(k, Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name(&format!("sonar_{k}")))),
+                Some(Own::Status(Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name("status"))),
                 None => break,
             },
             m = targets.next().fuse() => match m {
@@ -303,20 +341,6 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                     }
                 }
                 Some(Err(e)) => node.logger.warn(&format!("/target/position: malformed message dropped: {e}")),
-                None => break,
-            },
-            m = sonars.next().fuse() => match m {
-                Some((k, Ok(r))) => ready = inbox.on_sonar(k, r, wait_for_target, needs_sonar),
-                Some((k, Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name(&format!("sonar_{k}")))),
-                None => break,
-            },
-            m = statuses.next().fuse() => match m {
-                Some(Ok(s)) => {
-                    if inbox.needs_status {
-                        ready = inbox.on_status(s, wait_for_target, needs_sonar);
-                    }
-                }
-                Some(Err(e)) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name("status"))),
                 None => break,
             },
             m = mates.next().fuse() => match m {
@@ -400,7 +424,11 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                 cmd
             }
         };
-        if let Err(e) = cmd_pub.publish(cmd.clone()) {
+        let sent = match &team_commands {
+            Some(tx) => tx.try_send((id, cmd.clone())).map_err(|e| e.to_string()),
+            None => cmd_pub.publish(cmd.clone()).map_err(|e| e.to_string()),
+        };
+        if let Err(e) = sent {
             node.logger.warn(&format!("publishing the command failed: {e}"));
         }
         last = Some(cmd);
@@ -425,28 +453,27 @@ fn listen_to_teammates(
 ) -> Result<ros::Writer<Signal>> {
     for j in (0..team_size).filter(|&j| j != id) {
         let sub = node.subscribe::<Signal>(&format!("/mav_{j}/signal"), qos_latched(SIGNAL_DEPTH))?;
-        forward_to(executor, sub, tx, j, MateMessage::Signal);
+        forward_to(executor, sub, tx, move |m| MateMessage::Signal(j, m));
         let sub = node.subscribe::<MavStatus>(&format!("/mav_{j}/status"), qos_state())?;
-        forward_to(executor, sub, tx, j, MateMessage::Status);
+        forward_to(executor, sub, tx, move |m| MateMessage::Status(j, m));
     }
     node.publisher::<Signal>("signal", qos_latched(SIGNAL_DEPTH))
 }
 
-/// Every message of teammate `j`'s `sub` (or what was wrong with it) to `tx`, as `wrap` makes it.
-fn forward_to<M: mavteam_msgs::RosMessage>(
+/// Every message of `sub` (or what was wrong with it) to `tx`, as `wrap` makes it.
+fn forward_to<M: mavteam_msgs::RosMessage, T: Send + 'static>(
     executor: &smol::Executor<'static>,
     sub: ros::Reader<M>,
-    tx: &smol::channel::Sender<MateMessage>,
-    j: usize,
-    wrap: fn(usize, std::result::Result<M, String>) -> MateMessage,
+    tx: &smol::channel::Sender<T>,
+    wrap: impl Fn(std::result::Result<M, String>) -> T + Clone + Send + 'static,
 ) {
-    let (good, bad) = (tx.clone(), tx.clone());
+    let (good, bad, on_error) = (tx.clone(), tx.clone(), wrap.clone());
     ros::spawn_forward(
         executor,
         sub,
-        move |m| good.try_send(wrap(j, Ok(m))).is_ok(),
+        move |m| good.try_send(wrap(Ok(m))).is_ok(),
         move |e| {
-            let _ = bad.try_send(wrap(j, Err(e)));
+            let _ = bad.try_send(on_error(Err(e)));
         },
     );
 }
@@ -495,7 +522,7 @@ pub fn on_set(validated: Validated, pending: Arc<Mutex<Option<LoadedGenome>>>) -
 
 /// `controller_container`: many MAV controllers in one process (as rclcpp composes nodes in a
 /// container), on one DDS participant and one executor.
-pub const CONTAINER_ABOUT: &str = "controller_container: the controllers of many MAVs in one process, one DDS participant. Each is the node /mav_N/mav_controller with its own parameters and services, flying exactly as a mav_controller process would.\n\nUsage: controller_container --mavs LIST [--ros-args ...]   LIST: 0-63, 0,2,5 or a mix; the ROS arguments go to every controller (a --params-file may address one as /mav_N/mav_controller)";
+pub const CONTAINER_ABOUT: &str = "controller_container: the controllers of many MAVs in one process, one DDS participant. Each is the node /mav_N/mav_controller with its own parameters and services, flying exactly as a mav_controller process would. They read the sim's /sim/team_state and answer on /sim/team_cmd, a few messages per step for all of them (docs/topics.md, \"Team topics\"); with --per-mav-topics each reads its own odom, status and sonar_k and publishes its cmd instead.\n\nUsage: controller_container --mavs LIST [--per-mav-topics] [--ros-args ...]   LIST: 0-63, 0,2,5 or a mix; the ROS arguments go to every controller (a --params-file may address one as /mav_N/mav_controller)";
 
 /// The MAVs of `--mavs LIST`: indices and inclusive ranges, comma-separated, each once.
 pub fn parse_mavs(list: &str) -> Result<Vec<usize>> {
@@ -532,25 +559,109 @@ pub fn genome_callbacks() -> (Option<crate::ros::ParamCallback>, Option<crate::r
 
 /// One controller of a container: the node `/mav_{id}/mav_controller` on `dds`, with `argv`'s ROS
 /// arguments (the container's) and its own genome slots, ready for [`run`].
-pub fn member(dds: &crate::ros::Dds, argv: &[String], id: usize) -> Result<(RosNode, Arc<Mutex<Option<LoadedGenome>>>)> {
+pub fn member(dds: &crate::ros::Dds, argv: &[String], id: usize) -> Result<Member> {
     let (validate, set, pending) = genome_callbacks();
     let mut args = argv.to_vec();
     args.extend(["--ros-args".to_string(), "-r".to_string(), format!("__ns:=/mav_{id}")]);
     let node = RosNode::on(dds, spec(), args, validate, set).with_context(|| format!("mav_{id}"))?;
-    Ok((node, pending))
+    Ok(Member { id, node, pending })
+}
+
+/// A container's controller node, its MAV and its genome slot.
+pub struct Member {
+    pub id: usize,
+    pub node: RosNode,
+    pub pending: Arc<Mutex<Option<LoadedGenome>>>,
 }
 
 /// Run every member as its own task on the one executor, until one ends: an error names its MAV.
-pub async fn run_container(members: Vec<(RosNode, Arc<Mutex<Option<LoadedGenome>>>)>, executor: Arc<smol::Executor<'static>>) -> Result<()> {
+/// With `team_topics`, the members read their inputs from the container's one `/sim/team_state`
+/// subscription and answer together on `/sim/team_cmd` ([`team_hub`]) instead of on their per-MAV
+/// topics: the same inputs and the same answers, in a few DDS messages per step instead of several
+/// per MAV.
+pub async fn run_container(mut members: Vec<Member>, executor: Arc<smol::Executor<'static>>, team_topics: bool) -> Result<()> {
+    let mut ports: Vec<Option<TeamPort>> = members.iter().map(|_| None).collect();
+    if team_topics && !members.is_empty() {
+        let (commands, answers) = smol::channel::unbounded();
+        let mut routes = std::collections::HashMap::new();
+        for (slot, m) in ports.iter_mut().zip(&members) {
+            let (tx, rx) = smol::channel::unbounded();
+            routes.insert(m.id as u32, tx);
+            *slot = Some(TeamPort { inputs: rx, commands: commands.clone() });
+        }
+        team_hub(&mut members[0].node, &executor, routes, answers)?;
+    }
     let tasks: Vec<_> = members
         .into_iter()
-        .map(|(node, pending)| {
-            let name = format!("{}/{}", node.namespace, node.name);
+        .zip(ports)
+        .map(|(m, port)| {
+            let name = format!("{}/{}", m.node.namespace, m.node.name);
             let ex = executor.clone();
-            executor.spawn(async move { run(node, ex, pending).await.with_context(|| name) })
+            executor.spawn(async move { run(m.node, ex, m.pending, port).await.with_context(|| name) })
         })
         .collect();
     futures::future::select_all(tasks).await.0
+}
+
+/// The container's end of its team topics, on `node` (the first member's: `ros2 node info` shows
+/// the two topics there). Each entry of `/sim/team_state` for one of `routes`' MAVs goes to that
+/// member as its sonar ranges, status and odometry; an entry no controller could fly is dropped
+/// and logged. The members' commands go out on `/sim/team_cmd`, as many in one message as have
+/// come while the others were still working: how they are packed changes no result, as the sim
+/// takes each as if it had come on its `/mav_N/cmd`.
+fn team_hub(
+    node: &mut RosNode,
+    executor: &smol::Executor<'static>,
+    routes: std::collections::HashMap<u32, smol::channel::Sender<Own>>,
+    answers: smol::channel::Receiver<(usize, MavCommand)>,
+) -> Result<()> {
+    use crate::convert::topics::{TEAM_COMMAND_TOPIC, TEAM_STATE_TOPIC};
+    let sub = node.subscribe::<TeamState>(TEAM_STATE_TOPIC, crate::convert::record::Qos::team())?;
+    let publisher = node.publisher::<TeamCommand>(TEAM_COMMAND_TOPIC, crate::convert::record::Qos::team())?;
+    let (logger, bad) = (node.logger.clone(), node.logger.clone());
+    ros::spawn_forward(
+        executor,
+        sub,
+        move |team| {
+            for entry in &team.mavs {
+                let Some(tx) = routes.get(&entry.mav_id) else { continue };
+                match convert::per_mav_of(&team, entry) {
+                    Ok((odom, status, ranges)) => {
+                        for (k, r) in ranges.into_iter().enumerate() {
+                            let _ = tx.try_send(Own::Sonar(k, Ok(r)));
+                        }
+                        let _ = tx.try_send(Own::Status(Ok(status)));
+                        let _ = tx.try_send(Own::Odom(Ok(Box::new(odom))));
+                    }
+                    Err(e) => logger.warn(&format!("{TEAM_STATE_TOPIC}: {e}; entry dropped")),
+                }
+            }
+            true
+        },
+        move |e| bad.warn(&format!("{TEAM_STATE_TOPIC}: malformed message dropped: {e}")),
+    );
+    let logger = node.logger.clone();
+    executor
+        .spawn(async move {
+            while let Ok(first) = answers.recv().await {
+                let mut batch = vec![first];
+                // Let the members still working on this step finish first.
+                loop {
+                    smol::future::yield_now().await;
+                    let before = batch.len();
+                    batch.extend(std::iter::from_fn(|| answers.try_recv().ok()));
+                    if batch.len() == before {
+                        break;
+                    }
+                }
+                let (mav_ids, commands) = batch.into_iter().map(|(id, c)| (id as u32, c)).unzip();
+                if let Err(e) = publisher.publish(TeamCommand { mav_ids, commands }) {
+                    logger.warn(&format!("publishing {TEAM_COMMAND_TOPIC} failed: {e}"));
+                }
+            }
+        })
+        .detach();
+    Ok(())
 }
 
 #[cfg(test)]

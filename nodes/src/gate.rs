@@ -4,7 +4,9 @@
 //! rules; each has a unit test below).
 //!
 //! - A flying MAV is waited for until its command for the current step arrives, `timeout` after the
-//!   step was published. Until then its state is re-sent every `resend`.
+//!   step was published. Until then its state is re-sent every `resend`. The first step a MAV is
+//!   waited for at all (since the sim started) waits up to `first_timeout` instead, if longer: its
+//!   controller may still be matching its inputs (a container of 64 starts in seconds).
 //! - A MAV without a command at the deadline flies the default command (straight, no detonation)
 //!   for that step: a *substituted* command, counted per episode (an episode with any is not the
 //!   model's, and says so).
@@ -32,6 +34,8 @@ pub struct GateSettings {
     pub resend: Duration,
     /// `dropout_steps` (at least 1).
     pub dropout_steps: u32,
+    /// `startup_wait_s`: how long a MAV's very first step waits for it (at least `timeout`).
+    pub first_timeout: Duration,
 }
 
 /// Something the sim logs.
@@ -81,6 +85,10 @@ pub struct Gate {
     flying: Vec<bool>,
     got: Vec<Option<Command>>,
     deadline: Instant,
+    /// The deadline for a MAV never waited for before ([`GateSettings::first_timeout`]).
+    first_deadline: Instant,
+    /// Not yet waited for in any step since the sim started.
+    first: Vec<bool>,
     next_resend: Instant,
     substituted: u32,
     notes: Vec<Note>,
@@ -98,6 +106,8 @@ impl Gate {
             flying: vec![false; n],
             got: vec![None; n],
             deadline: now,
+            first_deadline: now,
+            first: vec![true; n],
             next_resend: now,
             substituted: 0,
             notes: Vec::new(),
@@ -117,6 +127,7 @@ impl Gate {
         self.flying.extend_from_slice(flying);
         self.got.iter_mut().for_each(|g| *g = None);
         self.deadline = now + self.settings.timeout;
+        self.first_deadline = now + self.settings.timeout.max(self.settings.first_timeout);
         self.next_resend = now + self.settings.resend;
     }
 
@@ -176,12 +187,21 @@ impl Gate {
 
     /// True when the step can go: every awaited command is in, or the deadline has passed.
     pub fn ready(&self, now: Instant) -> bool {
-        now >= self.deadline || !(0..self.got.len()).any(|i| self.is_waiting(i))
+        now >= self.current_deadline() || !(0..self.got.len()).any(|i| self.is_waiting(i))
+    }
+
+    /// The step's deadline: the longer one while it waits for a MAV's very first command.
+    fn current_deadline(&self) -> Instant {
+        if (0..self.got.len()).any(|i| self.first[i] && self.is_waiting(i)) {
+            self.first_deadline
+        } else {
+            self.deadline
+        }
     }
 
     /// When the node should look again (the next re-send or the deadline).
     pub fn wake_at(&self) -> Instant {
-        self.deadline.min(self.next_resend)
+        self.current_deadline().min(self.next_resend)
     }
 
     /// The MAVs whose state is to be re-sent at `now` (empty before the re-send time).
@@ -197,6 +217,7 @@ impl Gate {
     pub fn finish(&mut self, step: u32) -> Vec<Command> {
         let mut commands = vec![Command::default(); self.got.len()];
         for i in (0..self.got.len()).filter(|&i| self.flying[i]) {
+            self.first[i] = false;
             match self.got[i] {
                 Some(c) => {
                     commands[i] = c;
@@ -234,7 +255,30 @@ mod tests {
     use super::*;
     use mavteam_msgs::std_msgs::Header;
 
-    const SETTINGS: GateSettings = GateSettings { timeout: Duration::from_millis(1000), resend: Duration::from_millis(50), dropout_steps: 3 };
+    const SETTINGS: GateSettings =
+        GateSettings { timeout: Duration::from_millis(1000), resend: Duration::from_millis(50), dropout_steps: 3, first_timeout: Duration::ZERO };
+
+    /// A MAV's very first step waits `first_timeout` for it (a controller still starting), once;
+    /// after that the usual timeout holds, also in later episodes.
+    #[test]
+    fn a_mavs_first_step_waits_the_start_up_time_once() {
+        let now = Instant::now();
+        let settings = GateSettings { first_timeout: Duration::from_secs(10), ..SETTINGS };
+        let mut g = Gate::new(2, settings, now);
+        g.begin_step(t(1), &[true, true], now);
+        g.on_command(0, &cmd(1, 0.0));
+        assert!(!g.ready(now + Duration::from_secs(5)), "mav_1 has not answered yet: its first step waits longer");
+        assert_eq!(g.wake_at(), now + Duration::from_millis(50), "re-sends go on meanwhile");
+        assert!(g.ready(now + Duration::from_secs(10)));
+        g.finish(0);
+        assert_eq!(g.substituted(), 1);
+        g.begin_step(t(2), &[true, true], now);
+        assert!(g.ready(now + Duration::from_secs(1)), "its second step waits the usual timeout");
+        g.finish(1);
+        g.begin_episode();
+        g.begin_step(t(3), &[true, true], now);
+        assert!(g.ready(now + Duration::from_secs(1)), "and so does a later episode's first step");
+    }
 
     fn t(sec: i32) -> Time {
         Time { sec, nanosec: 0 }

@@ -12,7 +12,7 @@ use futures::FutureExt;
 use mavteam_core::{Command, ScenarioSettings, World};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
-use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus, TargetState};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus, TargetState, TeamCommand, TeamState};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::rosgraph_msgs::Clock;
 use mavteam_msgs::sensor_msgs::{BatteryState, Range};
@@ -138,6 +138,8 @@ struct Io {
     settings: Writer<mavteam_msgs::std_msgs::String>,
     settings_json: String,
     mavs: Vec<MavIo>,
+    /// `/sim/team_state`: every step's state of the whole team in one message, for containers.
+    team_state: Writer<TeamState>,
     commands: smol::channel::Receiver<(usize, MavCommand)>,
 }
 
@@ -226,6 +228,22 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         let logger = node.logger.clone();
         spawn_forward(&executor, sub, move |cmd| tx.try_send((i, cmd)).is_ok(), move |e| logger.warn(&format!("/mav_{i}/cmd: malformed message dropped: {e}")));
     }
+    // A container's commands, many MAVs' in one message: each as if it had come on its /mav_N/cmd.
+    let team_cmd = topics::TEAM_COMMAND_TOPIC;
+    let sub = node.subscribe::<TeamCommand>(team_cmd, crate::convert::record::Qos::team())?;
+    let (logger, bad) = (node.logger.clone(), node.logger.clone());
+    spawn_forward(
+        &executor,
+        sub,
+        move |team| match convert::commands_of(team, n) {
+            Ok(commands) => commands.into_iter().all(|c| tx.try_send(c).is_ok()),
+            Err(e) => {
+                logger.warn(&format!("{team_cmd}: {e}; message dropped"));
+                true
+            }
+        },
+        move |e| bad.warn(&format!("{team_cmd}: malformed message dropped: {e}")),
+    );
     // The scenario settings as JSON (the provenance schema), latched: controllers check theirs against it.
     let settings_json = topics::settings_message(&params.settings)?.data;
     let io = Io {
@@ -240,6 +258,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         markers: open(&mut node, Message::Markers(Default::default()))?,
         episode: open(&mut node, Message::Episode(Default::default()))?,
         mavs,
+        team_state: node.publisher(topics::TEAM_STATE_TOPIC, crate::convert::record::Qos::team())?,
         commands: rx,
     };
     // Latched, once: the settings, the sonar frames and the buildings (late joiners still get them).
@@ -261,6 +280,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
             timeout: Duration::from_millis(params.declared.lockstep_timeout_ms),
             resend: Duration::from_millis(params.declared.resend_ms),
             dropout_steps: params.declared.dropout_steps,
+            first_timeout: Duration::from_secs_f64(params.declared.startup_wait_s),
         },
         Instant::now(),
     );
@@ -285,17 +305,24 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
 /// Wait (bounded by `startup_wait_s`) until every MAV's command topic has a publisher, so that the
 /// first step does not start before the controllers are there (in either mode).
 /// ... and until every topic of the sim has `wait_for_readers` matched readers (so that a recorder
-/// started first misses nothing of episode 0).
+/// started first misses nothing of episode 0), and discovery has settled: no new endpoint for
+/// [`DISCOVERY_QUIET`] (256 MAVs' containers, still discovering each other's thousands of
+/// endpoints, missed steps of episode 0).
 async fn wait_for_controllers(node: &RosNode, io: &Io, params: &SimParams) {
     if params.declared.startup_wait_s <= 0.0 {
         return;
     }
     let deadline = Instant::now() + Duration::from_secs_f64(params.declared.startup_wait_s);
     let n = params.settings.team_size;
+    let (mut endpoints, mut changed) = (node.discovered_endpoints(), Instant::now());
     loop {
         let missing: Vec<usize> = (0..n).filter(|i| node.publisher_count(&format!("/mav_{i}/cmd")) == 0).collect();
         let unread: Vec<&str> = io.reader_counts(node).into_iter().filter(|(_, k)| *k < params.declared.wait_for_readers).map(|(t, _)| t).collect();
-        if missing.is_empty() && unread.is_empty() {
+        let now_known = node.discovered_endpoints();
+        if now_known != endpoints {
+            (endpoints, changed) = (now_known, Instant::now());
+        }
+        if missing.is_empty() && unread.is_empty() && changed.elapsed() >= DISCOVERY_QUIET {
             return;
         }
         if Instant::now() >= deadline {
@@ -316,6 +343,9 @@ async fn wait_for_controllers(node: &RosNode, io: &Io, params: &SimParams) {
         smol::Timer::after(Duration::from_millis(50)).await;
     }
 }
+
+/// How long no new endpoint must have been discovered before episode 0 starts.
+const DISCOVERY_QUIET: Duration = Duration::from_millis(300);
 
 struct Sim {
     node: RosNode,
@@ -347,10 +377,19 @@ impl Sim {
         }
     }
 
-    /// Everything about the current state ([`StateOf::all`]).
+    /// Everything about the current state ([`StateOf::all`]), then the team's in one message.
     fn publish_state(&self, world: &World, episode: u32) {
         let markers = topics::markers_due(world, self.params.declared.markers_every, self.params.mode == Mode::Realtime);
-        self.state(world, episode).all(markers, &mut |m| self.io.publish(&self.node, m));
+        let state = self.state(world, episode);
+        state.all(markers, &mut |m| self.io.publish(&self.node, m));
+        self.publish_team(&state, 0..world.mavs.len());
+    }
+
+    /// `/sim/team_state` for `mavs`; a failure is logged.
+    fn publish_team(&self, state: &StateOf, mavs: impl IntoIterator<Item = usize>) {
+        if let Err(e) = self.io.team_state.publish(state.team(mavs)) {
+            self.node.logger.warn(&format!("publishing {} failed: {e}", topics::TEAM_STATE_TOPIC));
+        }
     }
 
     async fn run_episode(&mut self, episode: u32) -> Result<EpisodeResult> {
@@ -425,6 +464,7 @@ impl Sim {
                 for i in self.gate.waiting() {
                     state.mav(i, out);
                 }
+                self.publish_team(&state, self.gate.waiting());
                 continue;
             }
             futures::select! {

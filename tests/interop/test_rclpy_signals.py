@@ -55,9 +55,13 @@ def test_rclpy_echoes_the_signals_and_a_signal_it_injects_is_heard_next_step(ros
     echoed = ros.collect(Signal, "/mav_0/signal", SIGNALS)
     # Generous timeouts: a slow machine must not make a step stale (rclpy answers from Python).
     shared = ("-p", f"settings_file:={settings}")
+    # The controller first, and the sim once rclpy has found its command writer: the episode is 25
+    # quick steps, over before a participant rclpy discovers late would be matched (once in a full
+    # run, rclpy saw none of MAV 0's commands).
+    procs.start("mav_0", "mav_controller", "-r", "__ns:=/mav_0", "-p", f"genome_file:={g}", "-p", "target_timeout_ms:=20000", *shared)
+    ros.wait_for(lambda: node.count_publishers("/mav_0/cmd") >= 1, 30, "rclpy discovers MAV 0's command writer")
     procs.start("mav_sim", "mav_sim", "-p", "team_size:=2", "-p", "episodes:=1", "-p", "seed:=21", "-p", "lockstep_timeout_ms:=20000", *shared)
     procs.start("target_tracker", "target_tracker")
-    procs.start("mav_0", "mav_controller", "-r", "__ns:=/mav_0", "-p", f"genome_file:={g}", "-p", "target_timeout_ms:=20000", *shared)
 
     def fly_mav_1():
         # Answer every step of MAV 1 whose status has come: its signal first, then its command.

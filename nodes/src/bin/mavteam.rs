@@ -34,15 +34,12 @@ enum Mode {
 /// [`CONTAINER_MAX`] MAVs.
 #[derive(Clone, Copy, ValueEnum, PartialEq, Debug)]
 enum Controllers {
-    /// A container above 8 MAVs, one process each up to 8.
+    /// Containers at every team size: on the team topics, 4 MAVs step 2.4 times as fast as in four
+    /// processes (docs/performance.md), and 64 processes would spend the two cores on discovery.
     Auto,
     Process,
     Container,
 }
-
-/// Above this many MAVs `--controllers auto` uses a container: 66 processes for 64 MAVs spend the
-/// two cores on discovery (each process is a DDS participant).
-const CONTAINER_ABOVE: usize = 8;
 
 /// MAVs per `controller_container` at most; larger teams get several. A member node holds ~200
 /// file descriptors (RustDDS's endpoints and their wakers): 256 in one process met a limit of
@@ -120,7 +117,8 @@ struct RunArgs {
     #[arg(long, value_name = "HOST:PORT")]
     foxglove: Option<String>,
     /// One `mav_controller` process per MAV, or the controllers in `controller_container`s of up
-    /// to 64 MAVs each (the same nodes, topics and results); auto: containers above 8 MAVs.
+    /// to 64 MAVs each (the same nodes and results; on the team topics, or on their own with
+    /// --record or --foxglove); auto: containers.
     #[arg(long, value_enum, default_value_t = Controllers::Auto)]
     controllers: Controllers,
 }
@@ -444,7 +442,7 @@ fn launch(a: &RunArgs) -> Result<Suite> {
         format!("wait_for_target:={}", a.mode == Mode::Lockstep),
     ];
     let container = match a.controllers {
-        Controllers::Auto => team_size > CONTAINER_ABOVE,
+        Controllers::Auto => true,
         Controllers::Process => false,
         Controllers::Container => true,
     };
@@ -452,7 +450,13 @@ fn launch(a: &RunArgs) -> Result<Suite> {
         let binary = sibling("controller_container")?;
         for first in (0..team_size).step_by(CONTAINER_MAX) {
             let last = (first + CONTAINER_MAX).min(team_size) - 1;
-            let mut args = vec!["--mavs".to_string(), format!("{first}-{last}"), "--ros-args".into()];
+            let mut args = vec!["--mavs".to_string(), format!("{first}-{last}")];
+            // A recording and the live view show each MAV's commands on its /mav_N/cmd: an observer
+            // costs the team topics' speed (docs/topics.md, "Team topics").
+            if observers > 0 {
+                args.push("--per-mav-topics".into());
+            }
+            args.push("--ros-args".into());
             args.extend(controller_params.iter().cloned());
             let tag = if team_size <= CONTAINER_MAX { "controllers".to_string() } else { format!("controllers_{first}-{last}") };
             procs.push(spawn(&tag, &binary, &with_args(args), a.verbose, tx.clone())?);
@@ -586,8 +590,11 @@ fn bench(episodes: u32, genome: PathBuf, sizes: &[usize], controllers: Controlle
         drop(suite);
         let steps: u64 = lines[1..].iter().map(|(_, r)| r.steps as u64).sum();
         let seconds = lines.last().map(|l| l.0).unwrap_or_else(std::time::Instant::now).duration_since(lines[0].0).as_secs_f64();
+        // Substituted commands make a figure an upper bound: those steps did not wait for the model.
+        let substituted: u64 = lines[1..].iter().map(|(_, r)| r.substituted_commands as u64).sum();
+        let first = lines[0].1.substituted_commands;
         out(&format!(
-            "  team size {team_size:>2}: {steps} steps in {seconds:.3} s = {:.0} steps/s ({:.0} MAV-steps/s)",
+            "  team size {team_size:>2}: {steps} steps in {seconds:.3} s = {:.0} steps/s ({:.0} MAV-steps/s); substituted commands: {substituted} (timed), {first} (first episode)",
             steps as f64 / seconds,
             (steps * team_size as u64) as f64 / seconds
         ))?;

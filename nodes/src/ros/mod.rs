@@ -446,6 +446,12 @@ impl RosNode {
         topics.iter().map(|t| writers.contains(&format!("rt{t}"))).collect()
     }
 
+    /// How many remote readers and writers DDS has discovered (all topics): while it still grows,
+    /// discovery is under way.
+    pub fn discovered_endpoints(&self) -> usize {
+        self.participant.discovered_readers().len() + self.participant.discovered_writers().len()
+    }
+
     /// The current value of a declared parameter.
     pub fn param(&self, name: &str) -> std::result::Result<ParamValue, params::ParamError> {
         let v = self.node.get_parameter(name).ok_or_else(|| params::ParamError::Undeclared { name: name.into() })?;
