@@ -706,7 +706,7 @@ fn rss_kb(pid: u32) -> Option<u64> {
 fn soak(seconds: f64, team_size: usize, genome: PathBuf) -> Result<ExitCode> {
     let stop = install_stop_flag()?;
     let probe = ClockProbe::start()?;
-    let a = RunArgs { genome: Some(genome), team_size: Some(team_size), episodes: u32::MAX, mode: Mode::Realtime, ..RunArgs::default() };
+    let a = RunArgs { genome: Some(genome), team_size: Some(team_size), episodes: 1_000_000_000, mode: Mode::Realtime, ..RunArgs::default() };
     let suite = launch(&a)?;
     let wait = |d: Duration| -> Result<()> {
         let end = std::time::Instant::now() + d;
