@@ -6,7 +6,7 @@ use mavteam_core::episode::World;
 use mavteam_core::{Command, ScenarioSettings};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
-use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavStatus, Signal, TargetState, TeamState};
+use mavteam_msgs::mav_team_msgs::{EpisodeResult, MavCommand, MavState, MavStatus, Signal, TargetState, TeamState};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::rosgraph_msgs::Clock;
 use mavteam_msgs::sensor_msgs::{BatteryState, Range};
@@ -261,32 +261,27 @@ pub struct StateOf<'a> {
 }
 
 impl StateOf<'_> {
-    /// MAV `i`: its sonar ranges (when flying) before its odometry, then battery and status.
-    pub fn mav(&self, i: usize, out: &mut impl FnMut(Message)) {
+    /// MAV `i`: its sonar ranges (when flying) before its odometry, then battery and status; returns
+    /// its `/sim/team_state` entry, taken from these very messages (each built once: the ranges are
+    /// nine ray casts).
+    pub fn mav(&self, i: usize, out: &mut impl FnMut(Message)) -> MavState {
         let w = self.world;
-        if self.sonar && w.mavs[i].flying() {
-            for (k, msg) in crate::ranges(w, i, self.stamp).into_iter().enumerate() {
-                out(Message::Range { mav: i, k, msg });
-            }
+        let ranges = (self.sonar && w.mavs[i].flying()).then(|| crate::ranges(w, i, self.stamp));
+        let odom = crate::odometry(w, i, self.stamp, self.step_period_s, self.last_commands[i].as_ref());
+        let status = crate::status(w, i, self.episode, self.stamp);
+        let entry = crate::mav_state(&odom, &status, ranges.as_ref().map(|r| &r[..]));
+        for (k, msg) in ranges.into_iter().flatten().enumerate() {
+            out(Message::Range { mav: i, k, msg });
         }
-        out(Message::Odom { mav: i, msg: Box::new(crate::odometry(w, i, self.stamp, self.step_period_s, self.last_commands[i].as_ref())) });
+        out(Message::Odom { mav: i, msg: Box::new(odom) });
         out(Message::Battery { mav: i, msg: crate::battery(w, i, self.stamp) });
-        out(Message::Status { mav: i, msg: crate::status(w, i, self.episode, self.stamp) });
+        out(Message::Status { mav: i, msg: status });
+        entry
     }
 
-    /// `/sim/team_state` for the MAVs `mavs`: their entries built from the same messages [`Self::mav`]
-    /// publishes.
-    pub fn team(&self, mavs: impl IntoIterator<Item = usize>) -> TeamState {
-        let w = self.world;
-        let mavs = mavs
-            .into_iter()
-            .map(|i| {
-                let odom = crate::odometry(w, i, self.stamp, self.step_period_s, None);
-                let ranges = (self.sonar && w.mavs[i].flying()).then(|| crate::ranges(w, i, self.stamp));
-                crate::mav_state(&odom, &crate::status(w, i, self.episode, self.stamp), ranges.as_ref().map(|r| &r[..]))
-            })
-            .collect();
-        TeamState { header: crate::header(self.stamp, crate::MAP_FRAME), episode: self.episode, seed: w.seed, step: w.steps(), mavs }
+    /// `/sim/team_state` of these entries ([`Self::mav`]'s).
+    pub fn team(&self, mavs: Vec<MavState>) -> TeamState {
+        TeamState { header: crate::header(self.stamp, crate::MAP_FRAME), episode: self.episode, seed: self.world.seed, step: self.world.steps(), mavs }
     }
 
     /// The target's truth and state (the tracker's input).
@@ -296,17 +291,17 @@ impl StateOf<'_> {
     }
 
     /// Everything about the state, in the order a controller needs it: clock, target, /tf, each MAV,
-    /// then the markers when `markers` says so.
-    pub fn all(&self, markers: bool, out: &mut impl FnMut(Message)) {
+    /// then the markers when `markers` says so; returns the team's `/sim/team_state` (not a
+    /// message of a recording: the per-MAV topics carry the same).
+    pub fn all(&self, markers: bool, out: &mut impl FnMut(Message)) -> TeamState {
         out(Message::Clock(Clock { clock: self.stamp }));
         self.target(out);
         out(Message::Tf(crate::transforms(self.world, self.stamp)));
-        for i in 0..self.world.mavs.len() {
-            self.mav(i, out);
-        }
+        let mavs = (0..self.world.mavs.len()).map(|i| self.mav(i, out)).collect();
         if markers {
             out(Message::Markers(crate::markers(self.world, self.stamp)));
         }
+        self.team(mavs)
     }
 }
 
@@ -483,11 +478,8 @@ mod tests {
             let last = vec![None; world.mavs.len()];
             let state =
                 StateOf { world, episode: 2, stamp: crate::sim_time(world.steps() as u64, 20_000_000), step_period_s: 0.02, last_commands: &last, sonar: true };
-            let team = state.team(0..world.mavs.len());
             let mut published = Vec::new();
-            for i in 0..world.mavs.len() {
-                state.mav(i, &mut |m| published.push(m));
-            }
+            let team = state.all(false, &mut |m| published.push(m));
             for entry in &team.mavs {
                 let i = entry.mav_id as usize;
                 let (odom, status, ranges) = crate::per_mav_of(&team, entry).unwrap();
@@ -516,8 +508,9 @@ mod tests {
         };
         let world = run_episode(&settings, &genome.network(), 5, Some(&mut observe));
         assert!(checked > 100 && ended > 0, "{checked} entries, {ended} of ended MAVs");
-        let state = StateOf { world: &world, episode: 2, stamp: Time::default(), step_period_s: 0.02, last_commands: &[], sonar: false };
-        let resend = state.team([2, 0]);
+        let last = vec![None; world.mavs.len()];
+        let state = StateOf { world: &world, episode: 2, stamp: Time::default(), step_period_s: 0.02, last_commands: &last, sonar: false };
+        let resend = state.team([2, 0].into_iter().map(|i| state.mav(i, &mut |_| {})).collect());
         assert_eq!(resend.mavs.iter().map(|m| m.mav_id).collect::<Vec<_>>(), [2, 0]);
         let mut bad = resend.mavs[0].clone();
         bad.ranges = vec![1.0; 3];

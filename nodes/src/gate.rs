@@ -84,9 +84,8 @@ pub struct Gate {
     stamp: Time,
     flying: Vec<bool>,
     got: Vec<Option<Command>>,
-    deadline: Instant,
-    /// The deadline for a MAV never waited for before ([`GateSettings::first_timeout`]).
-    first_deadline: Instant,
+    /// When the current step was published (its deadlines count from it).
+    started: Instant,
     /// Not yet waited for in any step since the sim started.
     first: Vec<bool>,
     next_resend: Instant,
@@ -105,8 +104,7 @@ impl Gate {
             stamp: Time::default(),
             flying: vec![false; n],
             got: vec![None; n],
-            deadline: now,
-            first_deadline: now,
+            started: now,
             first: vec![true; n],
             next_resend: now,
             substituted: 0,
@@ -126,8 +124,7 @@ impl Gate {
         self.flying.clear();
         self.flying.extend_from_slice(flying);
         self.got.iter_mut().for_each(|g| *g = None);
-        self.deadline = now + self.settings.timeout;
-        self.first_deadline = now + self.settings.timeout.max(self.settings.first_timeout);
+        self.started = now;
         self.next_resend = now + self.settings.resend;
     }
 
@@ -192,10 +189,11 @@ impl Gate {
 
     /// The step's deadline: the longer one while it waits for a MAV's very first command.
     fn current_deadline(&self) -> Instant {
+        let timeout = self.settings.timeout;
         if (0..self.got.len()).any(|i| self.first[i] && self.is_waiting(i)) {
-            self.first_deadline
+            self.started + timeout.max(self.settings.first_timeout)
         } else {
-            self.deadline
+            self.started + timeout
         }
     }
 

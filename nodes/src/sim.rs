@@ -380,14 +380,13 @@ impl Sim {
     /// Everything about the current state ([`StateOf::all`]), then the team's in one message.
     fn publish_state(&self, world: &World, episode: u32) {
         let markers = topics::markers_due(world, self.params.declared.markers_every, self.params.mode == Mode::Realtime);
-        let state = self.state(world, episode);
-        state.all(markers, &mut |m| self.io.publish(&self.node, m));
-        self.publish_team(&state, 0..world.mavs.len());
+        let team = self.state(world, episode).all(markers, &mut |m| self.io.publish(&self.node, m));
+        self.publish_team(team);
     }
 
-    /// `/sim/team_state` for `mavs`; a failure is logged.
-    fn publish_team(&self, state: &StateOf, mavs: impl IntoIterator<Item = usize>) {
-        if let Err(e) = self.io.team_state.publish(state.team(mavs)) {
+    /// `/sim/team_state`; a failure is logged.
+    fn publish_team(&self, team: TeamState) {
+        if let Err(e) = self.io.team_state.publish(team) {
             self.node.logger.warn(&format!("publishing {} failed: {e}", topics::TEAM_STATE_TOPIC));
         }
     }
@@ -461,10 +460,8 @@ impl Sim {
                 let state = self.state(world, episode);
                 let out = &mut |m| self.io.publish(&self.node, m);
                 state.target(out);
-                for i in self.gate.waiting() {
-                    state.mav(i, out);
-                }
-                self.publish_team(&state, self.gate.waiting());
+                let waiting = self.gate.waiting().into_iter().map(|i| state.mav(i, out)).collect();
+                self.publish_team(state.team(waiting));
                 continue;
             }
             futures::select! {
