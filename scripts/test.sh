@@ -14,8 +14,9 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   phase "build (registries reachable here)"
   cargo fetch --locked 2>/dev/null || cargo fetch
   # Tests build in the release profile, as the binaries the DDS and interop tests drive: one build
-  # of the dependency tree instead of two (time and disk on a fresh machine).
-  cargo build --workspace --release --quiet
+  # of the dependency tree instead of two (time and disk on a fresh machine). `cargo test` builds
+  # every binary too (for the integration tests), with the dev-dependencies' features: a separate
+  # `cargo build` would build the core crate and much of the tree a second time with other ones.
   cargo test --workspace --release --no-run --quiet
   phase "clippy (warnings are errors)"
   cargo clippy --workspace --all-targets --quiet -- -D warnings

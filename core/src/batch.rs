@@ -115,6 +115,38 @@ impl Isa {
     }
 }
 
+/// `$body` with `$pools` the module of `$architecture`'s pools ([`pools`]).
+macro_rules! per_architecture {
+    ($architecture:expr, |$pools:ident| $body:expr) => {
+        match $architecture {
+            Architecture::Paper => {
+                use crate::batch::pools::paper as $pools;
+                $body
+            }
+            Architecture::Sonar9 => {
+                use crate::batch::pools::sonar9 as $pools;
+                $body
+            }
+            Architecture::JordanSonar9 => {
+                use crate::batch::pools::jordan_sonar9 as $pools;
+                $body
+            }
+            Architecture::ExplicitSonar9 => {
+                use crate::batch::pools::explicit_sonar9 as $pools;
+                $body
+            }
+            Architecture::SelfOrgSonar9 => {
+                use crate::batch::pools::selforg_sonar9 as $pools;
+                $body
+            }
+            Architecture::JordanSelfOrgSonar9 => {
+                use crate::batch::pools::jordan_selforg_sonar9 as $pools;
+                $body
+            }
+        }
+    };
+}
+
 /// Run every job to its end; results in job order. Picks the widest lane type the CPU runs.
 pub fn run(settings: &ScenarioSettings, jobs: &[Job]) -> Vec<EpisodeEnd> {
     in_job_order(jobs.len(), run_claiming(Isa::detect(), settings, jobs, &AtomicUsize::new(0)))
@@ -125,18 +157,19 @@ pub fn run(settings: &ScenarioSettings, jobs: &[Job]) -> Vec<EpisodeEnd> {
 /// runs, else the baseline); returns (job index, end) of the jobs it ran. Which thread or
 /// instruction set runs a job does not change its result.
 pub fn run_claiming(isa: Isa, settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
+    let Some(architecture) = architecture_of(jobs) else { return Vec::new() };
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx512 && isa.available() {
         // SAFETY: the CPU has AVX-512F, checked just above.
-        return unsafe { run_avx512(settings, jobs, next) };
+        return per_architecture!(architecture, |pools| unsafe { pools::avx512(settings, jobs, next) });
     }
     #[cfg(target_arch = "x86_64")]
     if isa == Isa::Avx2 && isa.available() {
         // SAFETY: the CPU has AVX2, checked just above.
-        return unsafe { run_avx2(settings, jobs, next) };
+        return per_architecture!(architecture, |pools| unsafe { pools::avx2(settings, jobs, next) });
     }
     let _ = isa;
-    run_lanes_claiming::<BASELINE_LANES>(settings, jobs, next)
+    per_architecture!(architecture, |pools| pools::baseline(settings, jobs, next))
 }
 
 /// Put (job index, end) pairs covering 0..count in job order.
@@ -148,16 +181,85 @@ pub fn in_job_order(count: usize, ends: impl IntoIterator<Item = (usize, Episode
     results.into_iter().map(|r| r.expect("every job ran to its end")).collect()
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-unsafe fn run_avx512(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
-    run_lanes_claiming::<AVX512_LANES>(settings, jobs, next)
-}
+/// The pool loops, one module per architecture, each with one function per instruction set (and
+/// one generic in the lane count, for tests): each module is compiled on its own, so the build
+/// spreads over the cores, and no function holds more than one pool (all six inlined into one
+/// function per instruction set made the core crate's build 3x slower and serial).
+mod pools {
+    use std::sync::atomic::AtomicUsize;
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-unsafe fn run_avx2(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
-    run_lanes_claiming::<AVX2_LANES>(settings, jobs, next)
+    use super::{run_pool, EpisodeEnd, Job, AVX2_LANES, AVX512_LANES, BASELINE_LANES};
+    #[allow(unused_imports)]
+    use crate::architecture::PAPER_INPUTS;
+    use crate::controller::*;
+    use crate::scenario::ScenarioSettings;
+
+    type Ends = Vec<(usize, EpisodeEnd)>;
+
+    macro_rules! pools {
+        () => {
+            /// # Safety
+            /// The CPU must have AVX-512F.
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx512f")]
+            pub unsafe fn avx512(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
+                run_pool::<AVX512_LANES, G, I>(settings, jobs, next)
+            }
+
+            /// # Safety
+            /// The CPU must have AVX2.
+            #[cfg(target_arch = "x86_64")]
+            #[target_feature(enable = "avx2")]
+            pub unsafe fn avx2(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
+                run_pool::<AVX2_LANES, G, I>(settings, jobs, next)
+            }
+
+            pub fn baseline(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
+                run_pool::<BASELINE_LANES, G, I>(settings, jobs, next)
+            }
+
+            pub fn lanes<const N: usize>(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
+                run_pool::<N, G, I>(settings, jobs, next)
+            }
+        };
+    }
+
+    pub mod paper {
+        use super::*;
+        const G: usize = GENE_COUNT;
+        const I: usize = PAPER_INPUTS;
+        pools!();
+    }
+    pub mod sonar9 {
+        use super::*;
+        const G: usize = SONAR_GENE_COUNT;
+        const I: usize = SONAR_INPUTS;
+        pools!();
+    }
+    pub mod jordan_sonar9 {
+        use super::*;
+        const G: usize = JORDAN_GENE_COUNT;
+        const I: usize = JORDAN_INPUTS;
+        pools!();
+    }
+    pub mod explicit_sonar9 {
+        use super::*;
+        const G: usize = EXPLICIT_GENE_COUNT;
+        const I: usize = EXPLICIT_INPUTS;
+        pools!();
+    }
+    pub mod selforg_sonar9 {
+        use super::*;
+        const G: usize = SELFORG_GENE_COUNT;
+        const I: usize = SELFORG_INPUTS;
+        pools!();
+    }
+    pub mod jordan_selforg_sonar9 {
+        use super::*;
+        const G: usize = JORDAN_SELFORG_GENE_COUNT;
+        const I: usize = JORDAN_SELFORG_INPUTS;
+        pools!();
+    }
 }
 
 const BASELINE_LANES: usize = 4;
@@ -166,22 +268,16 @@ const AVX512_LANES: usize = 8;
 
 /// Run every job with N lanes (any N gives the same results; [`run`] picks one).
 pub fn run_lanes<const N: usize>(settings: &ScenarioSettings, jobs: &[Job]) -> Vec<EpisodeEnd> {
-    in_job_order(jobs.len(), run_lanes_claiming::<N>(settings, jobs, &AtomicUsize::new(0)))
+    let Some(architecture) = architecture_of(jobs) else { return Vec::new() };
+    let next = AtomicUsize::new(0);
+    in_job_order(jobs.len(), per_architecture!(architecture, |pools| pools::lanes::<N>(settings, jobs, &next)))
 }
 
-#[inline(always)]
-fn run_lanes_claiming<const N: usize>(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
-    let Some(first) = jobs.first() else { return Vec::new() };
-    let architecture = first.network.architecture();
+/// The architecture the jobs share (`None`: no jobs).
+fn architecture_of(jobs: &[Job]) -> Option<Architecture> {
+    let architecture = jobs.first()?.network.architecture();
     assert!(jobs.iter().all(|j| j.network.architecture() == architecture), "the jobs of one batch share an architecture");
-    match architecture {
-        Architecture::Paper => run_pool::<N, GENE_COUNT, PAPER_INPUTS>(settings, jobs, next),
-        Architecture::Sonar9 => run_pool::<N, SONAR_GENE_COUNT, SONAR_INPUTS>(settings, jobs, next),
-        Architecture::JordanSonar9 => run_pool::<N, JORDAN_GENE_COUNT, JORDAN_INPUTS>(settings, jobs, next),
-        Architecture::ExplicitSonar9 => run_pool::<N, EXPLICIT_GENE_COUNT, EXPLICIT_INPUTS>(settings, jobs, next),
-        Architecture::SelfOrgSonar9 => run_pool::<N, SELFORG_GENE_COUNT, SELFORG_INPUTS>(settings, jobs, next),
-        Architecture::JordanSelfOrgSonar9 => run_pool::<N, JORDAN_SELFORG_GENE_COUNT, JORDAN_SELFORG_INPUTS>(settings, jobs, next),
-    }
+    Some(architecture)
 }
 
 /// The pool loop of one architecture: G genes, I inputs.
@@ -413,6 +509,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
 
     /// Every flying lane's sonar levels, from the start-of-step positions of it and its teammates
     /// ([`crate::episode::World::sonar_readings`], lane by lane).
+    #[inline(always)]
     fn sense_sonar(&mut self) {
         let s = self.settings;
         let mut teammates = Vec::with_capacity(s.team_size);

@@ -336,3 +336,50 @@ mod tests {
         assert!(m.any() && !(!m & m).any());
     }
 }
+
+/// `x.floor()` of one `f64`, the same bits for every `x`, without the library call that baseline
+/// x86-64 (no SSE4.1 `roundsd`) makes of `floor`: the sonar levels and the grid walk take several
+/// floors per ray.
+#[inline(always)]
+pub fn floor(x: f64) -> f64 {
+    // Below 2^52 in magnitude the integer conversion truncates exactly; beyond, every f64 is an
+    // integer already (and NaN and the infinities take the library's answer).
+    if x.is_nan() || x.abs() >= 4_503_599_627_370_496.0 {
+        return x.floor();
+    }
+    let t = (x as i64) as f64;
+    if t > x {
+        t - 1.0
+    } else {
+        // Keeps the sign of a zero: floor(-0.0) is -0.0.
+        t.copysign(x)
+    }
+}
+
+#[cfg(test)]
+mod floor_tests {
+    #[test]
+    fn floor_is_the_library_floor_bit_for_bit() {
+        let mut specials = vec![0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.5, -2.5, 1e-300, -1e-300, 4_503_599_627_370_495.5, -4_503_599_627_370_495.5];
+        specials.extend([
+            4.5e15,
+            -4.5e15,
+            1e300,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MAX,
+            f64::MIN,
+            f64::MIN_POSITIVE,
+            -f64::MIN_POSITIVE,
+            f64::NAN,
+        ]);
+        let mut rng = crate::rng::ModelRng::from_seed(1);
+        specials.extend((0..100_000).map(|_| rng.symmetric(1000.0)));
+        specials.extend((0..10_000).map(|_| f64::from_bits(rng.uniform(0.0, u64::MAX as f64) as u64)));
+        for x in specials {
+            let (a, b) = (super::floor(x), x.floor());
+            assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()), "{x:e}: {a:e} vs {b:e}");
+        }
+    }
+}

@@ -14,7 +14,8 @@ use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::kernel::{Quat, V3};
-use crate::worldmap::WorldMap;
+use crate::lanes::{LaneMask, Lanes, Mask, Real};
+use crate::worldmap::{Building, WorldMap, NEAR_MARGIN_GU, NEAR_MAX};
 use crate::ModelError;
 
 /// Number of sensors.
@@ -72,7 +73,7 @@ impl SonarSettings {
             return 0.0;
         }
         let levels = self.levels as f64;
-        let bin = (r * levels / self.range_gu).floor().min(levels - 1.0);
+        let bin = crate::lanes::floor(r * levels / self.range_gu).min(levels - 1.0);
         (levels - bin) / levels
     }
 }
@@ -99,14 +100,52 @@ pub struct Surroundings<'a> {
     pub teammate_radius_gu: f64,
 }
 
+/// Most teammates a MAV's casts test one by one after leaving out those beyond reach; a larger
+/// crowd within reach is tested whole, with the same result.
+const MATES_MAX: usize = 16;
+
+/// The nine rays side by side: one lane per sensor.
+type Rays = Lanes<SONAR_COUNT>;
+
 /// The nine readings of a MAV at `position` with `attitude`, GU (`f32`; +inf: nothing in range).
+///
+/// What cannot be met within `range_gu` is left out before the casts (exactly: a reading only says
+/// what is within range): buildings and teammates farther than that from the MAV, and every cast
+/// when nothing is that near, walls and ground included. The nine rays are cast side by side, one
+/// lane each ([`Lanes`]: the same IEEE arithmetic per lane as one ray alone).
+#[inline(always)]
 pub fn readings(position: DVec3, attitude: DQuat, around: &Surroundings, settings: &SonarSettings) -> [f32; SONAR_COUNT] {
-    let q = Quat::<f64>::from(attitude);
+    let range = settings.range_gu;
     let p = position.to_array();
-    body_directions().map(|d| {
-        let w: DVec3 = q.rotate(V3::from(d)).into();
-        let t = cast(p, w.to_array(), around, settings.range_gu);
-        if t <= settings.range_gu {
+    let reach = range + NEAR_MARGIN_GU;
+    let mut near = [0u32; NEAR_MAX];
+    let buildings = around.map.near_point(p, range, &mut near).map(|n| &near[..n]);
+    let mut close = [DVec3::ZERO; MATES_MAX];
+    let mut n = 0;
+    let mate_reach = reach + around.teammate_radius_gu;
+    for c in around.teammates {
+        if c.distance_squared(position) <= mate_reach * mate_reach {
+            if n == MATES_MAX {
+                n = usize::MAX;
+                break;
+            }
+            close[n] = *c;
+            n += 1;
+        }
+    }
+    let mates = if n == usize::MAX { around.teammates } else { &close[..n] };
+    let [ax, ay, _] = around.arena;
+    let walls = p[0].min(p[1]).min(p[2]).min(ax - p[0]).min(ay - p[1]);
+    if walls > reach && mates.is_empty() && buildings.is_some_and(|b| b.is_empty()) {
+        return [f32::INFINITY; SONAR_COUNT];
+    }
+    let q = Quat::<f64>::from(attitude);
+    let q = Quat { x: Rays::splat(q.x), y: Rays::splat(q.y), z: Rays::splat(q.z), w: Rays::splat(q.w) };
+    let d = q.rotate(body_rays());
+    let t = cast(p, [d.x, d.y, d.z], around, mates, buildings, range);
+    std::array::from_fn(|k| {
+        let t = t.0[k];
+        if t <= range {
             t.max(settings.min_range_gu) as f32
         } else {
             f32::INFINITY
@@ -114,36 +153,82 @@ pub fn readings(position: DVec3, attitude: DQuat, around: &Surroundings, setting
     })
 }
 
-/// Distance along the unit ray `d` from `p` to the nearest surface, up to `range` (beyond: > range).
-fn cast(p: [f64; 3], d: [f64; 3], around: &Surroundings, range: f64) -> f64 {
-    let mut best = range + 1.0;
-    // Ground and side walls: where the ray leaves the arena's sides or goes below z = 0.
+/// The sensors' body directions, one lane each.
+fn body_rays() -> V3<Rays> {
+    let d = body_directions();
+    V3 { x: Lanes(d.map(|v| v.x)), y: Lanes(d.map(|v| v.y)), z: Lanes(d.map(|v| v.z)) }
+}
+
+/// `a`, or `b` where it is smaller.
+#[inline(always)]
+fn min(a: Rays, b: Rays) -> Rays {
+    Rays::select(b.lt(a), b, a)
+}
+
+/// Distances along the unit rays `d` (one per lane) from `p` to the nearest surface, up to `range`
+/// (beyond: > range): the walls, the ground, `mates`, and the `buildings` listed (or, with `None`,
+/// every building, by a walk through the grid).
+#[inline(always)]
+fn cast(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: &[DVec3], buildings: Option<&[u32]>, range: f64) -> Rays {
+    let (zero, inf) = (Rays::splat(0.0), Rays::splat(f64::INFINITY));
+    let mut best = Rays::splat(range + 1.0);
+    // Ground and side walls: where a ray leaves the arena's sides or goes below z = 0.
     for k in 0..3 {
-        let t = if d[k] < 0.0 {
-            -p[k] / d[k]
-        } else if d[k] > 0.0 && k < 2 {
-            (around.arena[k] - p[k]) / d[k]
-        } else {
-            continue;
-        };
-        best = best.min(t.max(0.0));
+        let pk = Rays::splat(p[k]);
+        let down = (-pk) / d[k];
+        let up = if k < 2 { (Rays::splat(around.arena[k]) - pk) / d[k] } else { inf };
+        let t = Rays::select(d[k].lt(zero), down, Rays::select(d[k].gt(zero), up, inf));
+        best = min(best, Rays::select(t.lt(zero), zero, t));
     }
     // Teammates: the nearer intersection with each bounding sphere.
     let r2 = around.teammate_radius_gu * around.teammate_radius_gu;
-    for c in around.teammates {
+    for c in mates {
         let o = [p[0] - c.x, p[1] - c.y, p[2] - c.z];
-        let b = o[0] * d[0] + o[1] * d[1] + o[2] * d[2];
-        let cc = o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - r2;
+        let b = Rays::splat(o[0]) * d[0] + Rays::splat(o[1]) * d[1] + Rays::splat(o[2]) * d[2];
+        let cc = Rays::splat(o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - r2);
         let disc = b * b - cc;
-        if disc >= 0.0 {
-            let t = -b - disc.sqrt();
-            let t = if t < 0.0 { -b + disc.sqrt() } else { t };
-            if t >= 0.0 {
-                best = best.min(t);
-            }
-        }
+        let root = disc.sqrt();
+        let near = -b - root;
+        let t = Rays::select(near.lt(zero), -b + root, near);
+        best = Rays::select(disc.ge(zero) & t.ge(zero) & t.lt(best), t, best);
     }
-    best.min(around.map.ray_distance(p, d, best))
+    match buildings {
+        Some(list) => {
+            let all = around.map.buildings();
+            for &i in list {
+                best = clip(&all[i as usize], p, d, best);
+            }
+            best
+        }
+        None => Lanes(std::array::from_fn(|k| {
+            let (b, ray) = (best.0[k], [d[0].0[k], d[1].0[k], d[2].0[k]]);
+            b.min(around.map.ray_distance(p, ray, b))
+        })),
+    }
+}
+
+/// `best`, or the distance to where each ray enters the closed box if it does so within `best`:
+/// [`Building::clip`]'s slab arithmetic, lane by lane.
+#[inline(always)]
+fn clip(building: &Building, p: [f64; 3], d: [Rays; 3], best: Rays) -> Rays {
+    let (lo, hi) = (building.min(), building.max());
+    let (zero, inf) = (Rays::splat(0.0), Rays::splat(f64::INFINITY));
+    let (mut t0, mut t1) = (zero, best);
+    let mut miss = LaneMask::splat(false);
+    for k in 0..3 {
+        // Where a ray runs parallel to the slab it is inside it throughout or never.
+        let parallel = d[k].ge(zero) & d[k].le(zero);
+        if p[k] < lo[k] || p[k] > hi[k] {
+            miss = miss | parallel;
+        }
+        let (a, b) = (Rays::splat(lo[k] - p[k]) / d[k], Rays::splat(hi[k] - p[k]) / d[k]);
+        let swap = a.gt(b);
+        let (a, b) = (Rays::select(swap, b, a), Rays::select(swap, a, b));
+        let (a, b) = (Rays::select(parallel, -inf, a), Rays::select(parallel, inf, b));
+        t0 = Rays::select(a.gt(t0), a, t0);
+        t1 = Rays::select(b.lt(t1), b, t1);
+    }
+    Rays::select(!miss & t0.le(t1) & t0.lt(best), t0, best)
 }
 
 #[cfg(test)]
@@ -192,6 +277,89 @@ mod tests {
         assert_eq!(r[5], 47.5f32, "teammate 50 GU to the left, sphere radius 2.5");
         let levels = [r[0], r[5], 50.0, 99.9, 140.0, 150.0, 150.1, f32::INFINITY].map(|x| s.level(x));
         assert_eq!(levels, [1.0, 1.0, 2.0 / 3.0, 2.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0]);
+    }
+
+    /// One ray alone, scalar, against everything: walls and ground, every teammate, every building
+    /// by the grid walk.
+    fn cast_alone(p: [f64; 3], d: [f64; 3], around: &Surroundings, range: f64) -> f64 {
+        let mut best = range + 1.0;
+        for k in 0..3 {
+            let t = if d[k] < 0.0 {
+                -p[k] / d[k]
+            } else if d[k] > 0.0 && k < 2 {
+                (around.arena[k] - p[k]) / d[k]
+            } else {
+                continue;
+            };
+            best = best.min(t.max(0.0));
+        }
+        let r2 = around.teammate_radius_gu * around.teammate_radius_gu;
+        for c in around.teammates {
+            let o = [p[0] - c.x, p[1] - c.y, p[2] - c.z];
+            let b = o[0] * d[0] + o[1] * d[1] + o[2] * d[2];
+            let disc = b * b - (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - r2);
+            if disc >= 0.0 {
+                let t = -b - disc.sqrt();
+                let t = if t < 0.0 { -b + disc.sqrt() } else { t };
+                if t >= 0.0 {
+                    best = best.min(t);
+                }
+            }
+        }
+        best.min(around.map.ray_distance(p, d, best))
+    }
+
+    /// Leaving out what is out of range changes no reading: the readings equal nine casts against
+    /// every teammate and, by the grid walk, every building (which equals a scan, below), bit for bit,
+    /// in generated worlds, in a dense grid of small boxes (more than NEAR_MAX near a point: the
+    /// walk), with crowds of teammates (more than MATES_MAX within reach) and near walls and ground.
+    #[test]
+    fn readings_equal_casts_against_everything() {
+        let layout = Layout { arena: [1000.0, 750.0, 600.0], start_clear_gu: 135.0 };
+        let dense = WorldFile {
+            name: String::new(),
+            buildings: (0..40 * 30)
+                .map(|i| Building { centre: [25.0 * (i % 40) as f64 + 12.5, 25.0 * (i / 40) as f64 + 12.5], size: [6.0, 6.0, 40.0 + (i % 7) as f64 * 30.0] })
+                .collect(),
+        };
+        let s = SonarSettings::default();
+        let mut rng = ModelRng::from_seed(11);
+        let (mut walked, mut listed, mut in_range) = (0, 0, 0);
+        for file in [random_world(3, 0.3, layout), random_world(4, 0.1, layout), dense, WorldFile::default()] {
+            let map = WorldMap::build(file.clone(), "t".into());
+            for _ in 0..4_000 {
+                let position = DVec3::new(rng.uniform(0.0, 1000.0), rng.uniform(0.0, 750.0), rng.uniform(0.0, 450.0));
+                let mates: Vec<DVec3> = (0..rng.uniform(0.0, 40.0) as usize)
+                    .map(|_| position + DVec3::new(rng.symmetric(200.0), rng.symmetric(200.0), rng.symmetric(100.0)))
+                    .collect();
+                // One in eight level and nose east: rays parallel to the boxes' faces (zero components).
+                let attitude = if rng.uniform(0.0, 8.0) < 1.0 {
+                    level_attitude(0.0)
+                } else {
+                    DQuat::from_euler(glam::EulerRot::ZYX, rng.symmetric(3.2), rng.symmetric(0.6), rng.symmetric(0.6))
+                };
+                let around = Surroundings { map: &map, arena: layout.arena, teammates: &mates, teammate_radius_gu: 2.5 };
+                let got = readings(position, attitude, &around, &s);
+                let q = Quat::<f64>::from(attitude);
+                let expected = body_directions().map(|d| {
+                    let w: DVec3 = q.rotate(V3::from(d)).into();
+                    let t = cast_alone(position.to_array(), w.to_array(), &around, s.range_gu);
+                    if t <= s.range_gu {
+                        t as f32
+                    } else {
+                        f32::INFINITY
+                    }
+                });
+                assert_eq!(got.map(f32::to_bits), expected.map(f32::to_bits), "{position} {attitude} {}", file.buildings.len());
+                let mut near = [0u32; NEAR_MAX];
+                match map.near_point(position.to_array(), s.range_gu, &mut near) {
+                    Some(_) => listed += 1,
+                    None => walked += 1,
+                }
+                in_range += expected.iter().filter(|r| r.is_finite()).count();
+            }
+        }
+        assert!(walked > 1000 && listed > 10_000 && in_range > 50_000, "{walked} {listed} {in_range}");
     }
 
     /// The grid walk finds what testing every building finds.

@@ -100,6 +100,15 @@ pub struct WorldFile {
 /// arena.
 const CELL_GU: f64 = 20.0;
 
+/// Most buildings a cell's near list holds (the nearest ones): where more stand within a sonar's
+/// range, its rays walk the grid instead (dense worlds), with the same result.
+pub const NEAR_MAX: usize = 32;
+
+/// How much nearer than `radius` a box must be for [`WorldMap::near_point`] to leave it out, GU: far
+/// above the rounding of distances in the arena (~1e-12 GU), so that no box a ray meets within
+/// `radius` is left out by rounding.
+pub const NEAR_MARGIN_GU: f64 = 1e-6;
+
 /// Most buildings a world may have.
 pub const MAX_BUILDINGS: usize = 5000;
 /// How far (x and y, GU) a world's buildings may reach: indexing costs grid cells x buildings, so
@@ -120,6 +129,13 @@ pub struct WorldMap {
     /// Per cell: the horizontal distance from the cell to the nearest building footprint, GU (a ray
     /// shorter than this, starting in the cell, meets no building).
     clearance: Vec<f64>,
+    /// Per cell, the range of `near` holding its [`NEAR_MAX`] nearest buildings, nearest first.
+    near_ranges: Vec<(u32, u32)>,
+    /// (horizontal distance from the cell to the footprint, building index).
+    near: Vec<(f64, u32)>,
+    /// Per cell: the horizontal distance to the nearest building its list leaves out (+inf if none),
+    /// so the list holds every building nearer than this.
+    near_complete: Vec<f64>,
 }
 
 impl PartialEq for WorldMap {
@@ -164,21 +180,36 @@ impl WorldMap {
             indices.extend(list);
             cell_ranges.push((start, indices.len() as u32));
         }
-        let clearance = (0..cells_x * cells_y)
-            .map(|c| {
-                let (x0, y0) = ((c % cells_x) as f64 * CELL_GU, (c / cells_x) as f64 * CELL_GU);
-                let gap = |lo: f64, hi: f64, a: f64, b: f64| (a - hi).max(lo - b).max(0.0);
-                file.buildings
-                    .iter()
-                    .map(|b| {
-                        let (lo, hi) = (b.min(), b.max());
-                        let (dx, dy) = (gap(x0, x0 + CELL_GU, lo[0], hi[0]), gap(y0, y0 + CELL_GU, lo[1], hi[1]));
-                        (dx * dx + dy * dy).sqrt()
-                    })
-                    .fold(f64::INFINITY, f64::min)
-            })
-            .collect();
-        WorldMap { file, origin, cells_x, cells_y, cell_ranges, indices, clearance }
+        // Per cell, every building's horizontal distance from it: the clearance is the nearest, the
+        // near list the NEAR_MAX nearest (ties by index, so the list is a function of the file).
+        let (mut clearance, mut near_ranges, mut near, mut near_complete) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut gaps: Vec<(f64, u32)> = Vec::with_capacity(file.buildings.len());
+        for c in 0..cells_x * cells_y {
+            let (x0, y0) = ((c % cells_x) as f64 * CELL_GU, (c / cells_x) as f64 * CELL_GU);
+            let gap = |lo: f64, hi: f64, a: f64, b: f64| (a - hi).max(lo - b).max(0.0);
+            gaps.clear();
+            gaps.extend(file.buildings.iter().enumerate().map(|(i, b)| {
+                let (lo, hi) = (b.min(), b.max());
+                let (dx, dy) = (gap(x0, x0 + CELL_GU, lo[0], hi[0]), gap(y0, y0 + CELL_GU, lo[1], hi[1]));
+                ((dx * dx + dy * dy).sqrt(), i as u32)
+            }));
+            let order = |a: &(f64, u32), b: &(f64, u32)| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1));
+            let complete = if gaps.len() > NEAR_MAX {
+                gaps.select_nth_unstable_by(NEAR_MAX, order);
+                let left_out = gaps[NEAR_MAX].0;
+                gaps.truncate(NEAR_MAX);
+                left_out
+            } else {
+                f64::INFINITY
+            };
+            gaps.sort_unstable_by(order);
+            clearance.push(gaps.first().map_or(f64::INFINITY, |g| g.0));
+            let start = near.len() as u32;
+            near.extend_from_slice(&gaps);
+            near_ranges.push((start, near.len() as u32));
+            near_complete.push(complete);
+        }
+        WorldMap { file, origin, cells_x, cells_y, cell_ranges, indices, clearance, near_ranges, near, near_complete }
     }
 
     pub fn file(&self) -> &WorldFile {
@@ -236,7 +267,7 @@ impl WorldMap {
             return best;
         }
         let axis = |k: usize| {
-            let cell = (p[k] / CELL_GU).floor();
+            let cell = crate::lanes::floor(p[k] / CELL_GU);
             if d[k] > 0.0 {
                 (cell as i64, 1i64, ((cell + 1.0) * CELL_GU - p[k]) / d[k], CELL_GU / d[k])
             } else if d[k] < 0.0 {
@@ -280,6 +311,38 @@ impl WorldMap {
         } else {
             f64::INFINITY
         }
+    }
+
+    /// The buildings within `radius` GU of `p` (3D, box distance; a box a ray from `p` meets within
+    /// `radius` is always among them), written to `out`: their count, or `None` when the grid cell's
+    /// near list cannot tell (more than [`NEAR_MAX`] buildings near it; then walk the grid).
+    ///
+    /// A point outside the grid uses the grid's nearest cell: moving a point towards the grid's
+    /// rectangle, which holds every building, brings it nearer to each of them.
+    pub fn near_point(&self, p: [f64; 3], radius: f64, out: &mut [u32; NEAR_MAX]) -> Option<usize> {
+        if self.is_empty() {
+            return Some(0);
+        }
+        let cell = cell_of(p[1], self.cells_y) * self.cells_x + cell_of(p[0], self.cells_x);
+        let reach = radius + NEAR_MARGIN_GU;
+        if reach.is_nan() || reach >= self.near_complete[cell] {
+            return None;
+        }
+        let (a, b) = self.near_ranges[cell];
+        let mut n = 0;
+        for &(gap, i) in &self.near[a as usize..b as usize] {
+            if gap > reach {
+                break;
+            }
+            let (lo, hi) = (self.file.buildings[i as usize].min(), self.file.buildings[i as usize].max());
+            let outside = |k: usize| (lo[k] - p[k]).max(p[k] - hi[k]).max(0.0);
+            let (dx, dy, dz) = (outside(0), outside(1), outside(2));
+            if dx * dx + dy * dy + dz * dz <= reach * reach {
+                out[n] = i;
+                n += 1;
+            }
+        }
+        Some(n)
     }
 
     /// Horizontal distance from (x, y) to the nearest building footprint within `radius` GU, or
