@@ -183,8 +183,9 @@ pub fn in_job_order(count: usize, ends: impl IntoIterator<Item = (usize, Episode
 
 /// The pool loops, one module per architecture, each with one function per instruction set (and
 /// one generic in the lane count, for tests): each module is compiled on its own, so the build
-/// spreads over the cores, and no function holds more than one pool (all six inlined into one
-/// function per instruction set made the core crate's build 3x slower and serial).
+/// spreads over the cores (with the release profile's 16 codegen units for this crate), and no
+/// function holds more than one pool (all six inlined into one function per instruction set kept
+/// one core busy for 4-10 minutes of the core crate's build).
 mod pools {
     use std::sync::atomic::AtomicUsize;
 
@@ -197,68 +198,46 @@ mod pools {
     type Ends = Vec<(usize, EpisodeEnd)>;
 
     macro_rules! pools {
-        () => {
-            /// # Safety
-            /// The CPU must have AVX-512F.
-            #[cfg(target_arch = "x86_64")]
-            #[target_feature(enable = "avx512f")]
-            pub unsafe fn avx512(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
-                run_pool::<AVX512_LANES, G, I>(settings, jobs, next)
-            }
+        ($($module:ident: $genes:expr, $inputs:expr;)*) => {$(
+            pub mod $module {
+                use super::*;
+                const G: usize = $genes;
+                const I: usize = $inputs;
 
-            /// # Safety
-            /// The CPU must have AVX2.
-            #[cfg(target_arch = "x86_64")]
-            #[target_feature(enable = "avx2")]
-            pub unsafe fn avx2(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
-                run_pool::<AVX2_LANES, G, I>(settings, jobs, next)
-            }
+                /// # Safety
+                /// The CPU must have AVX-512F.
+                #[cfg(target_arch = "x86_64")]
+                #[target_feature(enable = "avx512f")]
+                pub unsafe fn avx512(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
+                    run_pool::<AVX512_LANES, G, I>(settings, jobs, next)
+                }
 
-            pub fn baseline(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
-                run_pool::<BASELINE_LANES, G, I>(settings, jobs, next)
-            }
+                /// # Safety
+                /// The CPU must have AVX2.
+                #[cfg(target_arch = "x86_64")]
+                #[target_feature(enable = "avx2")]
+                pub unsafe fn avx2(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
+                    run_pool::<AVX2_LANES, G, I>(settings, jobs, next)
+                }
 
-            pub fn lanes<const N: usize>(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
-                run_pool::<N, G, I>(settings, jobs, next)
+                pub fn baseline(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
+                    run_pool::<BASELINE_LANES, G, I>(settings, jobs, next)
+                }
+
+                pub fn lanes<const N: usize>(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
+                    run_pool::<N, G, I>(settings, jobs, next)
+                }
             }
-        };
+        )*};
     }
 
-    pub mod paper {
-        use super::*;
-        const G: usize = GENE_COUNT;
-        const I: usize = PAPER_INPUTS;
-        pools!();
-    }
-    pub mod sonar9 {
-        use super::*;
-        const G: usize = SONAR_GENE_COUNT;
-        const I: usize = SONAR_INPUTS;
-        pools!();
-    }
-    pub mod jordan_sonar9 {
-        use super::*;
-        const G: usize = JORDAN_GENE_COUNT;
-        const I: usize = JORDAN_INPUTS;
-        pools!();
-    }
-    pub mod explicit_sonar9 {
-        use super::*;
-        const G: usize = EXPLICIT_GENE_COUNT;
-        const I: usize = EXPLICIT_INPUTS;
-        pools!();
-    }
-    pub mod selforg_sonar9 {
-        use super::*;
-        const G: usize = SELFORG_GENE_COUNT;
-        const I: usize = SELFORG_INPUTS;
-        pools!();
-    }
-    pub mod jordan_selforg_sonar9 {
-        use super::*;
-        const G: usize = JORDAN_SELFORG_GENE_COUNT;
-        const I: usize = JORDAN_SELFORG_INPUTS;
-        pools!();
+    pools! {
+        paper: GENE_COUNT, PAPER_INPUTS;
+        sonar9: SONAR_GENE_COUNT, SONAR_INPUTS;
+        jordan_sonar9: JORDAN_GENE_COUNT, JORDAN_INPUTS;
+        explicit_sonar9: EXPLICIT_GENE_COUNT, EXPLICIT_INPUTS;
+        selforg_sonar9: SELFORG_GENE_COUNT, SELFORG_INPUTS;
+        jordan_selforg_sonar9: JORDAN_SELFORG_GENE_COUNT, JORDAN_SELFORG_INPUTS;
     }
 }
 
