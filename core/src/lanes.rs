@@ -339,20 +339,14 @@ mod tests {
 
 /// `x.floor()` of one `f64`, the same bits for every `x`, without the library call that baseline
 /// x86-64 (no SSE4.1 `roundsd`) makes of `floor`: the sonar levels and the grid walk take several
-/// floors per ray.
+/// floors per ray. Built on [`Real::trunc`] (exact, and keeps the sign of a zero).
 #[inline(always)]
 pub fn floor(x: f64) -> f64 {
-    // Below 2^52 in magnitude the integer conversion truncates exactly; beyond, every f64 is an
-    // integer already (and NaN and the infinities take the library's answer).
-    if x.is_nan() || x.abs() >= 4_503_599_627_370_496.0 {
-        return x.floor();
-    }
-    let t = (x as i64) as f64;
+    let t = Real::trunc(x);
     if t > x {
         t - 1.0
     } else {
-        // Keeps the sign of a zero: floor(-0.0) is -0.0.
-        t.copysign(x)
+        t
     }
 }
 

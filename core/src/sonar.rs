@@ -14,8 +14,8 @@ use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::kernel::{Quat, V3};
-use crate::lanes::{LaneMask, Lanes, Mask, Real};
-use crate::worldmap::{Building, WorldMap, NEAR_MARGIN_GU, NEAR_MAX};
+use crate::lanes::{Lanes, Real};
+use crate::worldmap::{WorldMap, NEAR_MARGIN_GU, NEAR_MAX};
 use crate::ModelError;
 
 /// Number of sensors.
@@ -196,7 +196,8 @@ fn cast(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: &[DVec3], build
         Some(list) => {
             let all = around.map.buildings();
             for &i in list {
-                best = clip(&all[i as usize], p, d, best);
+                let (hit, t) = all[i as usize].entry(p, d, best);
+                best = Rays::select(hit & t.lt(best), t, best);
             }
             best
         }
@@ -205,30 +206,6 @@ fn cast(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: &[DVec3], build
             b.min(around.map.ray_distance(p, ray, b))
         })),
     }
-}
-
-/// `best`, or the distance to where each ray enters the closed box if it does so within `best`:
-/// [`Building::clip`]'s slab arithmetic, lane by lane.
-#[inline(always)]
-fn clip(building: &Building, p: [f64; 3], d: [Rays; 3], best: Rays) -> Rays {
-    let (lo, hi) = (building.min(), building.max());
-    let (zero, inf) = (Rays::splat(0.0), Rays::splat(f64::INFINITY));
-    let (mut t0, mut t1) = (zero, best);
-    let mut miss = LaneMask::splat(false);
-    for k in 0..3 {
-        // Where a ray runs parallel to the slab it is inside it throughout or never.
-        let parallel = d[k].ge(zero) & d[k].le(zero);
-        if p[k] < lo[k] || p[k] > hi[k] {
-            miss = miss | parallel;
-        }
-        let (a, b) = (Rays::splat(lo[k] - p[k]) / d[k], Rays::splat(hi[k] - p[k]) / d[k]);
-        let swap = a.gt(b);
-        let (a, b) = (Rays::select(swap, b, a), Rays::select(swap, a, b));
-        let (a, b) = (Rays::select(parallel, -inf, a), Rays::select(parallel, inf, b));
-        t0 = Rays::select(a.gt(t0), a, t0);
-        t1 = Rays::select(b.lt(t1), b, t1);
-    }
-    Rays::select(!miss & t0.le(t1) & t0.lt(best), t0, best)
 }
 
 #[cfg(test)]

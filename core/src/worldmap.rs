@@ -13,6 +13,7 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
+use crate::lanes::{Mask, Real};
 use crate::rng::{derive_seed, ModelRng};
 use crate::ModelError;
 
@@ -60,26 +61,37 @@ impl Building {
     /// slab clipping (Liang-Barsky), deterministic f64 arithmetic, the same on every path. With a
     /// unit `d`, t is a distance in GU.
     pub fn clip(&self, p: [f64; 3], d: [f64; 3], t_max: f64) -> Option<f64> {
+        let (hit, t) = self.entry(p, d, t_max);
+        hit.then_some(t)
+    }
+
+    /// [`Building::clip`] of several lines from `p` at once, one per lane of `d`: which of them
+    /// touch the box within `t_max`, and where (meaningful where they do). Stops as soon as no lane
+    /// can.
+    #[inline(always)]
+    pub fn entry<R: Real>(&self, p: [f64; 3], d: [R; 3], t_max: R) -> (R::Mask, R) {
         let (lo, hi) = (self.min(), self.max());
-        let (mut t0, mut t1) = (0.0f64, t_max);
+        let (zero, inf) = (R::splat(0.0), R::splat(f64::INFINITY));
+        let (mut t0, mut t1) = (zero, t_max);
+        let mut hit = R::Mask::splat(true);
         for k in 0..3 {
-            if d[k] == 0.0 {
-                if p[k] < lo[k] || p[k] > hi[k] {
-                    return None;
-                }
-                continue;
+            // A line parallel to the slab is inside it throughout or never.
+            let parallel = d[k].ge(zero) & d[k].le(zero);
+            if p[k] < lo[k] || p[k] > hi[k] {
+                hit = hit & !parallel;
             }
-            let (mut a, mut b) = ((lo[k] - p[k]) / d[k], (hi[k] - p[k]) / d[k]);
-            if a > b {
-                std::mem::swap(&mut a, &mut b);
-            }
-            t0 = t0.max(a);
-            t1 = t1.min(b);
-            if t0 > t1 {
-                return None;
+            let (a, b) = (R::splat(lo[k] - p[k]) / d[k], R::splat(hi[k] - p[k]) / d[k]);
+            let swap = a.gt(b);
+            let (a, b) = (R::select(swap, b, a), R::select(swap, a, b));
+            let (a, b) = (R::select(parallel, -inf, a), R::select(parallel, inf, b));
+            t0 = R::select(a.gt(t0), a, t0);
+            t1 = R::select(b.lt(t1), b, t1);
+            hit = hit & t0.le(t1);
+            if !hit.any() {
+                break;
             }
         }
-        Some(t0)
+        (hit, t0)
     }
 }
 
@@ -126,12 +138,8 @@ pub struct WorldMap {
     /// Per cell (row-major, x fastest), the range of `indices` holding the buildings overlapping it.
     cell_ranges: Vec<(u32, u32)>,
     indices: Vec<u32>,
-    /// Per cell: the horizontal distance from the cell to the nearest building footprint, GU (a ray
-    /// shorter than this, starting in the cell, meets no building).
-    clearance: Vec<f64>,
-    /// Per cell, the range of `near` holding its [`NEAR_MAX`] nearest buildings, nearest first.
-    near_ranges: Vec<(u32, u32)>,
-    /// (horizontal distance from the cell to the footprint, building index).
+    /// Per cell, its `min(NEAR_MAX, buildings)` nearest buildings, nearest first: (horizontal
+    /// distance from the cell to the footprint, GU; building index).
     near: Vec<(f64, u32)>,
     /// Per cell: the horizontal distance to the nearest building its list leaves out (+inf if none),
     /// so the list holds every building nearer than this.
@@ -180,9 +188,9 @@ impl WorldMap {
             indices.extend(list);
             cell_ranges.push((start, indices.len() as u32));
         }
-        // Per cell, every building's horizontal distance from it: the clearance is the nearest, the
-        // near list the NEAR_MAX nearest (ties by index, so the list is a function of the file).
-        let (mut clearance, mut near_ranges, mut near, mut near_complete) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        // Per cell, every building's horizontal distance from it, and the NEAR_MAX nearest (ties by
+        // index, so the list is a function of the file).
+        let (mut near, mut near_complete) = (Vec::new(), Vec::new());
         let mut gaps: Vec<(f64, u32)> = Vec::with_capacity(file.buildings.len());
         for c in 0..cells_x * cells_y {
             let (x0, y0) = ((c % cells_x) as f64 * CELL_GU, (c / cells_x) as f64 * CELL_GU);
@@ -203,13 +211,10 @@ impl WorldMap {
                 f64::INFINITY
             };
             gaps.sort_unstable_by(order);
-            clearance.push(gaps.first().map_or(f64::INFINITY, |g| g.0));
-            let start = near.len() as u32;
             near.extend_from_slice(&gaps);
-            near_ranges.push((start, near.len() as u32));
             near_complete.push(complete);
         }
-        WorldMap { file, origin, cells_x, cells_y, cell_ranges, indices, clearance, near_ranges, near, near_complete }
+        WorldMap { file, origin, cells_x, cells_y, cell_ranges, indices, near, near_complete }
     }
 
     pub fn file(&self) -> &WorldFile {
@@ -279,7 +284,8 @@ impl WorldMap {
         let (mut cx, step_x, mut next_x, delta_x) = axis(0);
         let (mut cy, step_y, mut next_y, delta_y) = axis(1);
         let (nx, ny) = (self.cells_x as i64, self.cells_y as i64);
-        if (0..nx).contains(&cx) && (0..ny).contains(&cy) && self.clearance[(cy * nx + cx) as usize] > limit {
+        // The cell's clearance: a ray shorter than its nearest building's distance meets none.
+        if (0..nx).contains(&cx) && (0..ny).contains(&cy) && self.near_list((cy * nx + cx) as usize)[0].0 > limit {
             return best;
         }
         let mut entry = 0.0f64;
@@ -313,6 +319,12 @@ impl WorldMap {
         }
     }
 
+    /// Cell `cell`'s nearest buildings (never empty: a world with cells has buildings).
+    fn near_list(&self, cell: usize) -> &[(f64, u32)] {
+        let k = self.file.buildings.len().min(NEAR_MAX);
+        &self.near[cell * k..(cell + 1) * k]
+    }
+
     /// The buildings within `radius` GU of `p` (3D, box distance; a box a ray from `p` meets within
     /// `radius` is always among them), written to `out`: their count, or `None` when the grid cell's
     /// near list cannot tell (more than [`NEAR_MAX`] buildings near it; then walk the grid).
@@ -328,9 +340,8 @@ impl WorldMap {
         if reach.is_nan() || reach >= self.near_complete[cell] {
             return None;
         }
-        let (a, b) = self.near_ranges[cell];
         let mut n = 0;
-        for &(gap, i) in &self.near[a as usize..b as usize] {
+        for &(gap, i) in self.near_list(cell) {
             if gap > reach {
                 break;
             }
