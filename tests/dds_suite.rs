@@ -1,5 +1,5 @@
 //! The node suite over real DDS between real processes (issue: node suite). Each test has its own ROS
-//! domain id (110..=158) and kills its processes on drop.
+//! domain id (110..=159) and kills its processes on drop.
 
 mod common;
 
@@ -994,6 +994,19 @@ fn sixty_four_mavs_in_a_container_equal_offline() {
     let _alone = alone();
     let lines = launcher_lines_alone(152, &["--team-size", "64", "--episodes", "2", "--seed", "40"]);
     assert_eq!(lines, vec![offline_json(&default_genome(), 64, 40), offline_json(&default_genome(), 64, 41)]);
+}
+
+/// 256 MAVs in four containers: the first episode, flown while the swarm's discovery is still
+/// settling, is the model's (no substituted command: `mavteam run` exits 0) and equals offline.
+/// Before ros2-client's `track_ros_graph` (vendor/README.md) every node of a container decoded
+/// every participant's node list, and containers missed the lockstep timeout in 3 of 3 runs.
+#[test]
+fn two_hundred_fifty_six_mavs_fly_their_first_episode_as_offline() {
+    let _alone = alone();
+    let settings = repo().join("params/evolution-swarm-256.yaml");
+    let lines = launcher_lines_alone(159, &["--settings", "params/evolution-swarm-256.yaml", "--episodes", "1", "--seed", "7"]);
+    let offline = mavteam_core::load_settings(&settings).unwrap();
+    assert_eq!(lines, vec![offline_json_in(&offline, &default_genome(), 256, 7)]);
 }
 
 /// In a container each controller is still its own node: its own parameter service, genome and

@@ -5,7 +5,10 @@
 //! `provenance.settings` is one).
 
 use std::path::Path;
+use std::sync::Arc;
 
+use crate::rng::derive_seed;
+use crate::worldmap::{random_world, WorldMap, WorldSetting};
 use crate::{Architecture, FitnessSettings, ModelError, ScenarioSettings};
 use serde::{Deserialize, Serialize};
 
@@ -48,6 +51,11 @@ pub struct GaSettings {
     /// none (absent from the serialised config).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub curriculum: Option<Curriculum>,
+    /// Beyond the paper (section VI.A): fly some generations in a generated world of their own
+    /// instead of `scenario.world`, so that what is learnt holds among buildings never seen.
+    /// Default none (absent from the serialised config).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub generated_worlds: Option<GeneratedWorlds>,
     /// Beyond the paper: the controller architecture evolved (`paper3d-8in-4out`, the default, or
     /// `perceptron-sonar-9`). Absent from the serialised config when default.
     #[serde(skip_serializing_if = "Architecture::is_paper")]
@@ -103,6 +111,28 @@ pub struct Curriculum {
     pub start_inset_gu: f64,
 }
 
+/// `ga.generated_worlds`: every `every`-th generation (g with g % every == every - 1: with 2 the odd
+/// ones, with 1 all) of a replication is evaluated in a world `random:S:density` of its own, S
+/// derived from (`ga.seed`, replication, generation); the others in `scenario.world`. Validation
+/// and `mav-evolve evaluate` use `scenario.world`. A drawn world the scenario refuses (a start
+/// area or the target's open ground built over) is drawn again with the next attempt number.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GeneratedWorlds {
+    /// Every this many generations, one in a generated world (>= 1).
+    pub every: u32,
+    /// Share of the ground covered with buildings, as in `random:SEED:DENSITY` (0..=0.4). Default 0.15.
+    #[serde(default = "default_density")]
+    pub density: f64,
+}
+
+fn default_density() -> f64 {
+    crate::worldmap::RANDOM_DEFAULT_DENSITY
+}
+
+/// Attempts at a valid generated world before a generation falls back to `scenario.world`.
+const WORLD_ATTEMPTS: u64 = 100;
+
 impl Default for GaSettings {
     fn default() -> Self {
         GaSettings {
@@ -121,6 +151,7 @@ impl Default for GaSettings {
             checkpoint_every: 25,
             validation_episodes: 200,
             curriculum: None,
+            generated_worlds: None,
             architecture: Architecture::Paper,
             seed_genome: None,
         }
@@ -210,6 +241,15 @@ impl EvolutionConfig {
                 return Err(ModelError::setting("ga.curriculum.generations", "expected > 0 (or no curriculum)".into()));
             }
         }
+        if let Some(w) = &g.generated_worlds {
+            if w.every == 0 {
+                return Err(ModelError::setting("ga.generated_worlds.every", "expected >= 1 (or no generated_worlds)".into()));
+            }
+            let max = crate::worldmap::RANDOM_MAX_DENSITY;
+            if !(w.density > 0.0 && w.density <= max) {
+                return Err(ModelError::setting("ga.generated_worlds.density", format!("expected 0 < density <= {max}, got {}", w.density)));
+            }
+        }
         for (field, v) in [
             ("fitness.success_bonus", self.fitness.success_bonus),
             ("fitness.exit_penalty", self.fitness.exit_penalty),
@@ -223,8 +263,9 @@ impl EvolutionConfig {
         Ok(())
     }
 
-    /// The scenario the GA evaluates generation `generation` in (the curriculum's, early on).
-    pub fn scenario_for(&self, generation: u32) -> ScenarioSettings {
+    /// The scenario the GA evaluates generation `generation` of replication `replication` in (the
+    /// curriculum's, early on; a generated world's, if `ga.generated_worlds` says so).
+    pub fn scenario_for(&self, replication: u32, generation: u32) -> ScenarioSettings {
         let mut s = self.scenario.clone();
         if let Some(c) = &self.ga.curriculum {
             if generation < c.generations {
@@ -232,7 +273,25 @@ impl EvolutionConfig {
                 s.start_inset_gu = c.start_inset_gu + (self.scenario.start_inset_gu - c.start_inset_gu) * progress;
             }
         }
+        if let Some(w) = &self.ga.generated_worlds {
+            if generation % w.every == w.every - 1 {
+                if let Some(world) = self.generated_world(&s, w.density, replication, generation) {
+                    s.world = world;
+                }
+            }
+        }
         s
+    }
+
+    /// The first valid generated world of (replication, generation), if any of its attempts is.
+    fn generated_world(&self, s: &ScenarioSettings, density: f64, replication: u32, generation: u32) -> Option<WorldSetting> {
+        (0..WORLD_ATTEMPTS).find_map(|attempt| {
+            let seed = derive_seed(self.ga.seed, "training-world", &[replication as u64, generation as u64, attempt]);
+            let name = format!("random:{seed}:{density}");
+            let world = WorldSetting::Resolved(Arc::new(WorldMap::build(random_world(seed, density, s.world_layout()), name)));
+            let candidate = ScenarioSettings { world, ..s.clone() };
+            candidate.validate().is_ok().then_some(candidate.world)
+        })
     }
 
     /// The config as a JSON value (recorded in genome provenance and hashed).
@@ -293,5 +352,42 @@ mod tests {
             }
         }
         assert!(configs >= 10, "{configs} shipped evolution configs");
+    }
+
+    /// `ga.generated_worlds`: the chosen generations fly a valid generated world of their own
+    /// (different per generation and replication, the same on every call), the others the
+    /// scenario's; bad settings are refused by field.
+    #[test]
+    fn generated_worlds_replace_the_world_in_every_nth_generation() {
+        let urban = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/evolution-urban.yaml");
+        let mut config = EvolutionConfig::load(&urban).unwrap();
+        config.ga.generated_worlds = Some(GeneratedWorlds { every: 3, density: 0.2 });
+        config.validate().unwrap();
+        let origin = |r: u32, g: u32| config.scenario_for(r, g).world.map().origin().to_string();
+        let own = config.scenario.world.map().origin().to_string();
+        let mut seen = std::collections::HashSet::new();
+        for r in 0..2 {
+            for g in 0..12 {
+                let s = config.scenario_for(r, g);
+                if g % 3 == 2 {
+                    assert!(origin(r, g).starts_with("random:") && origin(r, g).ends_with(":0.2"), "{}", origin(r, g));
+                    assert_eq!(origin(r, g), origin(r, g));
+                    assert!(seen.insert(origin(r, g)), "a world used twice");
+                    s.validate().unwrap();
+                    assert!(!s.world.map().buildings().is_empty());
+                } else {
+                    assert_eq!(origin(r, g), own);
+                }
+            }
+        }
+        for (every, density, field) in
+            [(0, 0.15, "ga.generated_worlds.every"), (2, 0.0, "ga.generated_worlds.density"), (2, 0.5, "ga.generated_worlds.density")]
+        {
+            config.ga.generated_worlds = Some(GeneratedWorlds { every, density });
+            assert!(config.validate().unwrap_err().to_string().contains(field), "{every} {density}");
+        }
+        // Absent, it stays out of the recorded config (old provenance hashes hold).
+        config.ga.generated_worlds = None;
+        assert!(config.to_value()["ga"].get("generated_worlds").is_none());
     }
 }

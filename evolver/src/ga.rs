@@ -75,7 +75,7 @@ pub fn evaluate_generation_with(
     generation: u32,
     population: &[Genes],
 ) -> Vec<TeamEvaluation> {
-    let scenario = config.scenario_for(generation);
+    let scenario = config.scenario_for(replication, generation);
     let tests = config.ga.tests_per_team;
     let seed = |team: usize, test: usize| test_seed(config.ga.seed, replication, generation, team, test);
     let networks: Vec<Network> =

@@ -92,7 +92,7 @@ fn every_shipped_genome_is_rederived_from_its_provenance() {
 /// from (the urban world and the four tasks): its provenance records that file's config.
 #[test]
 fn shipped_task_genomes_come_from_their_evolution_config() {
-    for name in ["urban", "static", "robust", "escaping", "cooperative"] {
+    for name in ["urban", "urban-worlds", "static", "robust", "escaping", "cooperative"] {
         let genome = GenomeFile::load(&params().join(format!("genomes/{name}.genome.json"))).unwrap();
         let config = EvolutionConfig::load(&params().join(format!("evolution-{name}.yaml"))).unwrap();
         let recorded: EvolutionConfig = serde_json::from_value(genome.provenance.settings.clone().unwrap()).unwrap();

@@ -177,8 +177,21 @@ impl Io {
         ]
     }
 
-    /// `m` on its topic; a failure is logged.
+    /// `m` on its topic; a failure is logged. A per-MAV message no reader has matched is not
+    /// written: those topics are volatile, so its sample would reach no reader matched later
+    /// either, and at 64 MAVs they are most of a step's writes (docs/performance.md, "Real time,
+    /// 64 MAVs").
     fn publish(&self, node: &RosNode, m: Message) {
+        let readers = match &m {
+            Message::Odom { mav, .. } => Some(self.mavs[*mav].odom.readers(node)),
+            Message::Battery { mav, .. } => Some(self.mavs[*mav].battery.readers(node)),
+            Message::Status { mav, .. } => Some(self.mavs[*mav].status.readers(node)),
+            Message::Range { mav, k, .. } => self.mavs[*mav].sonar.get(*k).map(|p| p.readers(node)),
+            _ => None,
+        };
+        if readers == Some(0) {
+            return;
+        }
         let what = m.name();
         let r = match m {
             Message::Clock(m) => self.clock.publish(m),

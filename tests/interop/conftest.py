@@ -150,11 +150,9 @@ class Ros:
         self.rclpy.shutdown(context=self.context)
 
 
-# rclpy's participant is up this long before a test starts our nodes. Started within about a second
-# of each other, Fast DDS (rclpy) sometimes never learns some of a RustDDS participant's
-# ros_discovery_info or endpoints: nodes missing from the node list, a topic never delivered
-# (about one test in 25 here). A known limitation, documented in docs/ros-users.md ("Discovery range
-# and domain") and docs/performance.md; the tests prove the behaviour of a tool that is already up.
+# rclpy's participant is up this long before a test starts our nodes, as a user's tool usually is:
+# these tests are about the behaviour of a tool that is already up. Starting both together is
+# test_rclpy_discovery.py's subject (Fast DDS used to miss some of our writers then: vendor/README.md).
 HEAD_START_S = 2.0
 
 

@@ -58,7 +58,7 @@ enum Cmd {
         episodes: u32,
         #[arg(long, default_value = "params/genomes/default.genome.json")]
         genome: PathBuf,
-        /// Instead: a real-time soak of this many seconds (lost ticks, tick p99, RSS per process).
+        /// Instead: a real-time soak of this many seconds (lost ticks, tick p99, RSS and CPU per process).
         #[arg(long)]
         soak_s: Option<f64>,
         /// Team size of the soak.
@@ -701,8 +701,19 @@ fn rss_kb(pid: u32) -> Option<u64> {
     status.lines().find_map(|l| l.strip_prefix("VmRSS:")).and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
 }
 
+/// CPU time a process (all its threads) has used, s: utime + stime of /proc/PID/stat, which counts
+/// in USER_HZ, 100 per second on Linux whatever the kernel's tick.
+fn cpu_s(pid: u32) -> Option<f64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    // Fields after the command name (in parentheses, which may hold spaces): state is field 3.
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    let ticks = |i: usize| fields.get(i)?.parse::<u64>().ok();
+    Some((ticks(11)? + ticks(12)?) as f64 / 100.0)
+}
+
 /// Real time at 50 Hz for `seconds` (after 5 s of warm-up) with `team_size` MAVs: tick intervals and
-/// lost ticks at a /clock subscriber, and every process's RSS at the start and the end.
+/// lost ticks at a /clock subscriber, and every process's RSS at the start and the end and CPU
+/// over the soak.
 fn soak(seconds: f64, team_size: usize, genome: PathBuf) -> Result<ExitCode> {
     let stop = install_stop_flag()?;
     let probe = ClockProbe::start()?;
@@ -722,16 +733,21 @@ fn soak(seconds: f64, team_size: usize, genome: PathBuf) -> Result<ExitCode> {
     };
     wait(Duration::from_secs(5))?;
     let start = std::time::Instant::now();
-    let before: Vec<(String, Option<u64>)> = suite._procs.iter().map(|p| (p.name.clone(), rss_kb(p.pid as u32))).collect();
+    let before: Vec<(String, Option<u64>, Option<f64>)> = suite._procs.iter().map(|p| (p.name.clone(), rss_kb(p.pid as u32), cpu_s(p.pid as u32))).collect();
     wait(Duration::from_secs_f64(seconds))?;
-    let after: Vec<Option<u64>> = suite._procs.iter().map(|p| rss_kb(p.pid as u32)).collect();
+    let after: Vec<(Option<u64>, Option<f64>)> = suite._procs.iter().map(|p| (rss_kb(p.pid as u32), cpu_s(p.pid as u32))).collect();
+    let elapsed = start.elapsed().as_secs_f64();
     let t = TickStats::of(&probe.ticks_since(Some(start)), 20.0)?;
     drop(suite);
     out(&format!("soak, real time, {team_size} MAVs at 50 Hz for {seconds} s (after 5 s warm-up): {}", t.line()))?;
-    out("RSS per process, start -> end (kB):")?;
-    for ((name, b), a) in before.iter().zip(after) {
+    out("per process: RSS at the start -> the end (kB), CPU over the soak (% of one core):")?;
+    for ((name, rss_before, cpu_before), (rss_after, cpu_after)) in before.iter().zip(after) {
         let show = |v: Option<u64>| v.map_or("-".to_string(), |v| v.to_string());
-        out(&format!("  {name:<16} {:>8} -> {:>8}", show(*b), show(a)))?;
+        let cpu = match (cpu_before, cpu_after) {
+            (Some(b), Some(a)) => format!("{:.1}%", 100.0 * (a - b) / elapsed),
+            _ => "-".into(),
+        };
+        out(&format!("  {name:<16} {:>8} -> {:>8}   {cpu:>6}", show(*rss_before), show(rss_after)))?;
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -301,7 +301,11 @@ impl RosNode {
             Some(ParamValue::Bool(b)) => b,
             Some(other) => bail!("parameter use_sim_time: expected a bool, got {other:?}"),
         };
-        let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true);
+        // No node of ours reads the ROS graph (DDS endpoint counts are what the sim asks): without
+        // its ros_discovery_info reader a container of 64 nodes no longer decodes every node
+        // list 64 times over while a swarm starts (docs/performance.md, "256 MAVs: the first
+        // episode").
+        let mut options = NodeOptions::new().enable_rosout(true).start_parameter_services(true).track_ros_graph(false);
         for param in &spec.parameters {
             let value = match overrides.remove(param.name) {
                 Some(v) => param.accept(v, true)?,

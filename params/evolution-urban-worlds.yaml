@@ -1,0 +1,22 @@
+# Fewer crashes among buildings never seen (paper section VI.A, beyond the paper): the shipped urban
+# genome (params/genomes/urban.genome.json, from params/evolution-urban.yaml) trained on with a crash
+# penalty of 300 per crashed MAV, every second generation in a generated world of its own (density
+# 0.15, as the held-out generated worlds), the others in urban.yaml; 150 teams for 700 generations
+# (the cost of 300 teams for 350). docs/reproduction.md, "Fewer crashes", has the rows tried. One
+# replication. Paths are relative to this file; every field not given here has its default
+# (docs/evolution.md, docs/model.md). Ships params/genomes/urban-worlds.genome.json (replication
+# 0), re-derived byte for byte by evolver/tests/shipped.rs.
+scenario:
+  world: worlds/urban.yaml
+fitness:
+  success_bonus: 2000.0
+  crash_penalty: 300.0
+ga:
+  population: 150
+  parents: 15
+  generations: 700
+  replications: 1
+  architecture: perceptron-sonar-9
+  seed_genome: genomes/urban.genome.json
+  generated_worlds:
+    every: 2
