@@ -70,7 +70,7 @@ enum Cmd {
         /// How the controllers run (see `run --controllers`).
         #[arg(long, value_enum, default_value_t = Controllers::Auto)]
         controllers: Controllers,
-        /// Scenario settings or evolution config of the lockstep runs (see `run --settings`), e.g.
+        /// Scenario settings or evolution config of the lockstep runs and of the soak (see `run --settings`), e.g.
         /// params/evolution-swarm-256.yaml for 256 MAVs.
         #[arg(long)]
         settings: Option<PathBuf>,
@@ -714,10 +714,10 @@ fn cpu_s(pid: u32) -> Option<f64> {
 /// Real time at 50 Hz for `seconds` (after 5 s of warm-up) with `team_size` MAVs: tick intervals and
 /// lost ticks at a /clock subscriber, and every process's RSS at the start and the end and CPU
 /// over the soak.
-fn soak(seconds: f64, team_size: usize, genome: PathBuf) -> Result<ExitCode> {
+fn soak(seconds: f64, team_size: usize, genome: PathBuf, settings: Option<PathBuf>) -> Result<ExitCode> {
     let stop = install_stop_flag()?;
     let probe = ClockProbe::start()?;
-    let a = RunArgs { genome: Some(genome), team_size: Some(team_size), episodes: 1_000_000_000, mode: Mode::Realtime, ..RunArgs::default() };
+    let a = RunArgs { genome: Some(genome), team_size: Some(team_size), episodes: 1_000_000_000, mode: Mode::Realtime, settings, ..RunArgs::default() };
     let suite = launch(&a)?;
     let wait = |d: Duration| -> Result<()> {
         let end = std::time::Instant::now() + d;
@@ -757,7 +757,7 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Cmd::Run(a)) => run(a),
         None => run(RunArgs::default()),
-        Some(Cmd::Bench { soak_s: Some(seconds), team_size, genome, .. }) => soak(seconds, team_size, genome),
+        Some(Cmd::Bench { soak_s: Some(seconds), team_size, genome, settings, .. }) => soak(seconds, team_size, genome, settings),
         Some(Cmd::Bench { episodes, genome, sizes, controllers, settings, .. }) => bench(episodes, genome, &sizes, controllers, settings),
     };
     match result {
