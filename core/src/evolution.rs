@@ -287,8 +287,10 @@ impl EvolutionConfig {
     fn generated_world(&self, s: &ScenarioSettings, density: f64, replication: u32, generation: u32) -> Option<WorldSetting> {
         (0..WORLD_ATTEMPTS).find_map(|attempt| {
             let seed = derive_seed(self.ga.seed, "training-world", &[replication as u64, generation as u64, attempt]);
-            let name = format!("random:{seed}:{density}");
-            let world = WorldSetting::Resolved(Arc::new(WorldMap::build(random_world(seed, density, s.world_layout()), name)));
+            // Named as `random:SEED:DENSITY` names it (random_world's own name).
+            let file = random_world(seed, density, s.world_layout());
+            let origin = file.name.clone();
+            let world = WorldSetting::Resolved(Arc::new(WorldMap::build(file, origin)));
             let candidate = ScenarioSettings { world, ..s.clone() };
             candidate.validate().is_ok().then_some(candidate.world)
         })

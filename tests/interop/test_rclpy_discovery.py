@@ -9,8 +9,6 @@ that failure show (0.67^3: under a third of runs would pass with it).
 """
 
 import itertools
-import os
-import subprocess
 import time
 
 import pytest
@@ -18,33 +16,11 @@ from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import Log
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from conftest import BIN, REPO, Ros, _die_with_parent
+from conftest import Processes, Ros
 
 # Domains of their own (the shared counter of conftest starts at 150 and the tests take a few each).
 _domains = itertools.count(220)
 WITHIN_S = 10.0  # the swarm issue's bound for a whole 64-MAV graph
-
-
-def _start_together(team_size, tmp_path, tag):
-    domain = next(_domains)
-    ros = Ros(domain)  # no head start: the team is launched at once
-    rosout = ros.collect(Log, "/rosout", qos=QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
-    odom = ros.collect(Odometry, f"/mav_{team_size - 1}/odom", qos=QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    log = open(tmp_path / f"{tag}.log", "w")
-    team = subprocess.Popen([str(BIN / "mavteam"), "run", "--team-size", str(team_size), "--episodes", "1000"], cwd=REPO, env=env,
-                            stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT, preexec_fn=_die_with_parent)
-    return ros, rosout, odom, team, time.time()
-
-
-def _stop(ros, team):
-    team.terminate()
-    try:
-        team.wait(10)
-    except subprocess.TimeoutExpired:
-        team.kill()
-        team.wait()
-    ros.close()
 
 
 @pytest.mark.parametrize("team_size", [4, 16])
@@ -52,7 +28,14 @@ def test_rclpy_started_with_the_team_sees_every_node_and_writer(team_size, tmp_p
     want_nodes = {"/mav_sim", "/target_tracker"} | {f"/mav_{i}/mav_controller" for i in range(team_size)}
     want_rosout = {"mav_sim", "target_tracker"} | {f"mav_{i}.mav_controller" for i in range(team_size)}
     for start in range(3):
-        ros, rosout, odom, team, t0 = _start_together(team_size, tmp_path, f"start{start}")
+        domain = next(_domains)
+        ros = Ros(domain)  # no head start: the team is launched at once
+        rosout = ros.collect(Log, "/rosout", qos=QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        odom = ros.collect(Odometry, f"/mav_{team_size - 1}/odom", qos=QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        procs = Processes(domain, tmp_path)
+        tag = f"start{start}"
+        team = procs.start(tag, "mavteam", args=("run", "--team-size", str(team_size), "--episodes", "1000"))
+        t0 = time.time()
         try:
             def names():
                 return {ns.rstrip("/") + "/" + name for name, ns in ros.node.get_node_names_and_namespaces()}
@@ -67,7 +50,8 @@ def test_rclpy_started_with_the_team_sees_every_node_and_writer(team_size, tmp_p
                     f"start {start} of {team_size} MAVs: within {WITHIN_S} s rclpy missed nodes {sorted(want_nodes - names())}, "
                     f"rosout of {sorted(want_rosout - {m.name for m in rosout})}, odometry of MAV {team_size - 1}: {len(odom)} messages"
                 ) from None
-            assert team.poll() is None, f"mavteam run ended early: {(tmp_path / f'start{start}.log').read_text()[-2000:]}"
+            assert team.poll() is None, f"mavteam run ended early: {procs.log(tag)[-2000:]}"
             print(f"start {start}, {team_size} MAVs: whole graph after {time.time() - t0:.2f} s")
         finally:
-            _stop(ros, team)
+            procs.stop()
+            ros.close()
