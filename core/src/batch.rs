@@ -500,9 +500,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
                 teammates.extend(others.map(|o| get_v3(&self.vectors[o / N].position, o % N)));
                 let (v, l) = (&self.vectors[lane / N], lane % N);
                 let readings = sonar::readings(get_v3(&v.position, l), get_quat(&v.attitude, l), &s.surroundings(&teammates), &s.sonar);
-                for (k, r) in readings.iter().enumerate() {
-                    self.sonar[lane * SONAR_COUNT + k] = s.sonar.level(*r);
-                }
+                self.sonar[lane * SONAR_COUNT..(lane + 1) * SONAR_COUNT].copy_from_slice(&s.sonar.levels(&readings));
             }
         }
     }

@@ -128,7 +128,7 @@ pub fn command_of(
         return network.act(inputs);
     }
     let layout = a.input_layout();
-    let levels = if layout.sonar.is_some() { sonar_levels(&readings(), sonar) } else { [0.0; SONAR_COUNT] };
+    let levels = if layout.sonar.is_some() { sonar.levels(&readings()) } else { [0.0; SONAR_COUNT] };
     let heard = if a.uses_signals() { heard() } else { Heard::default() };
     let mut x = [0.0; MAX_INPUTS];
     x[..PAPER_INPUTS].copy_from_slice(&inputs.as_array());
@@ -154,11 +154,6 @@ pub fn extra_inputs(layout: &InputLayout, levels: &[f64; SONAR_COUNT], context: 
 /// start of a test).
 pub fn context_of(c: &Command) -> [f64; CONTEXT_INPUTS] {
     [c.yaw, c.pitch, c.roll]
-}
-
-/// The network inputs of nine sonar readings ([`SonarSettings::level`]).
-pub fn sonar_levels(readings: &[f32; SONAR_COUNT], settings: &SonarSettings) -> [f64; SONAR_COUNT] {
-    readings.map(|r| settings.level(r))
 }
 
 /// What MAV `mav` at `position`, flying at `broadcast`, announces with its command's `signal` output

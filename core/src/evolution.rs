@@ -56,6 +56,11 @@ pub struct GaSettings {
     /// Default none (absent from the serialised config).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub generated_worlds: Option<GeneratedWorlds>,
+    /// Beyond the paper: choose a replication's final genome among the last generation's best
+    /// teams by more tests than the GA's ranking had. Default none (absent from the serialised
+    /// config): the last generation's best by its own tests.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub final_selection: Option<FinalSelection>,
     /// Beyond the paper: the controller architecture evolved (`paper3d-8in-4out`, the default, or
     /// `perceptron-sonar-9`). Absent from the serialised config when default.
     #[serde(skip_serializing_if = "Architecture::is_paper")]
@@ -130,6 +135,26 @@ fn default_density() -> f64 {
     crate::worldmap::RANDOM_DEFAULT_DENSITY
 }
 
+/// `ga.final_selection`: the `candidates` best teams of a replication's last generation (its own
+/// ranking) fly the same `tests` tests each, and the one with the highest fitness over them
+/// (equation (1) with the run's fitness settings; ties: the better ranked) is the replication's
+/// genome. The tests come in groups of [`SELECTION_GROUP`] sharing a world, chosen as
+/// `ga.generated_worlds` chooses a generation's: with it, group k flies a generated world of its
+/// own when k % every == every - 1 (seeds derived from `ga.seed`, the replication and k, apart
+/// from training's and from the held-out `random:` worlds of docs/reproduction.md), the other
+/// groups `scenario.world`; without it, every group flies `scenario.world`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FinalSelection {
+    /// Teams re-tested, best first (1..=population).
+    pub candidates: u32,
+    /// Tests per candidate (1..=100 000; candidates x tests <= the per-generation bound).
+    pub tests: u32,
+}
+
+/// Tests of a final selection that share one world.
+pub const SELECTION_GROUP: u32 = 10;
+
 /// Attempts at a valid generated world before a generation falls back to `scenario.world`.
 const WORLD_ATTEMPTS: u64 = 100;
 
@@ -152,6 +177,7 @@ impl Default for GaSettings {
             validation_episodes: 200,
             curriculum: None,
             generated_worlds: None,
+            final_selection: None,
             architecture: Architecture::Paper,
             seed_genome: None,
         }
@@ -250,6 +276,20 @@ impl EvolutionConfig {
                 return Err(ModelError::setting("ga.generated_worlds.density", format!("expected 0 < density <= {max}, got {}", w.density)));
             }
         }
+        if let Some(f) = &g.final_selection {
+            if !(1..=g.population as u64).contains(&(f.candidates as u64)) {
+                return Err(ModelError::setting(
+                    "ga.final_selection.candidates",
+                    format!("expected 1..={} (the population), got {}", g.population, f.candidates),
+                ));
+            }
+            if !(1..=MAX_TESTS_PER_TEAM).contains(&(f.tests as u64)) || f.candidates as u64 * f.tests as u64 > MAX_EPISODES_PER_GENERATION {
+                return Err(ModelError::setting(
+                    "ga.final_selection.tests",
+                    format!("expected 1..={MAX_TESTS_PER_TEAM} with candidates x tests <= {MAX_EPISODES_PER_GENERATION}, got {}", f.tests),
+                ));
+            }
+        }
         for (field, v) in [
             ("fitness.success_bonus", self.fitness.success_bonus),
             ("fitness.exit_penalty", self.fitness.exit_penalty),
@@ -275,7 +315,7 @@ impl EvolutionConfig {
         }
         if let Some(w) = &self.ga.generated_worlds {
             if generation % w.every == w.every - 1 {
-                if let Some(world) = self.generated_world(&s, w.density, replication, generation) {
+                if let Some(world) = self.generated_world(&s, w.density, "training-world", replication, generation) {
                     s.world = world;
                 }
             }
@@ -283,10 +323,23 @@ impl EvolutionConfig {
         s
     }
 
-    /// The first valid generated world of (replication, generation), if any of its attempts is.
-    fn generated_world(&self, s: &ScenarioSettings, density: f64, replication: u32, generation: u32) -> Option<WorldSetting> {
+    /// The scenario of final-selection test group `group` of `replication` ([`FinalSelection`]).
+    pub fn selection_scenario(&self, replication: u32, group: u32) -> ScenarioSettings {
+        let mut s = self.scenario.clone();
+        if let Some(w) = &self.ga.generated_worlds {
+            if group % w.every == w.every - 1 {
+                if let Some(world) = self.generated_world(&s, w.density, "selection-world", replication, group) {
+                    s.world = world;
+                }
+            }
+        }
+        s
+    }
+
+    /// The first valid generated world of (`stream`, replication, index), if any of its attempts is.
+    fn generated_world(&self, s: &ScenarioSettings, density: f64, stream: &str, replication: u32, index: u32) -> Option<WorldSetting> {
         (0..WORLD_ATTEMPTS).find_map(|attempt| {
-            let seed = derive_seed(self.ga.seed, "training-world", &[replication as u64, generation as u64, attempt]);
+            let seed = derive_seed(self.ga.seed, stream, &[replication as u64, index as u64, attempt]);
             // Named as `random:SEED:DENSITY` names it (random_world's own name).
             let file = random_world(seed, density, s.world_layout());
             let origin = file.name.clone();
@@ -365,20 +418,24 @@ mod tests {
         let mut config = EvolutionConfig::load(&urban).unwrap();
         config.ga.generated_worlds = Some(GeneratedWorlds { every: 3, density: 0.2 });
         config.validate().unwrap();
-        let origin = |r: u32, g: u32| config.scenario_for(r, g).world.map().origin().to_string();
         let own = config.scenario.world.map().origin().to_string();
         let mut seen = std::collections::HashSet::new();
-        for r in 0..2 {
-            for g in 0..12 {
-                let s = config.scenario_for(r, g);
-                if g % 3 == 2 {
-                    assert!(origin(r, g).starts_with("random:") && origin(r, g).ends_with(":0.2"), "{}", origin(r, g));
-                    assert_eq!(origin(r, g), origin(r, g));
-                    assert!(seen.insert(origin(r, g)), "a world used twice");
-                    s.validate().unwrap();
-                    assert!(!s.world.map().buildings().is_empty());
-                } else {
-                    assert_eq!(origin(r, g), own);
+        // Training generations, then final-selection test groups (worlds of their own again).
+        let scenarios: [&dyn Fn(u32, u32) -> ScenarioSettings; 2] = [&|r, g| config.scenario_for(r, g), &|r, k| config.selection_scenario(r, k)];
+        for scenario in scenarios {
+            let origin = |r: u32, g: u32| scenario(r, g).world.map().origin().to_string();
+            for r in 0..2 {
+                for g in 0..12 {
+                    let s = scenario(r, g);
+                    if g % 3 == 2 {
+                        assert!(origin(r, g).starts_with("random:") && origin(r, g).ends_with(":0.2"), "{}", origin(r, g));
+                        assert_eq!(origin(r, g), origin(r, g));
+                        assert!(seen.insert(origin(r, g)), "a world used twice");
+                        s.validate().unwrap();
+                        assert!(!s.world.map().buildings().is_empty());
+                    } else {
+                        assert_eq!(origin(r, g), own);
+                    }
                 }
             }
         }
@@ -391,5 +448,27 @@ mod tests {
         // Absent, it stays out of the recorded config (old provenance hashes hold).
         config.ga.generated_worlds = None;
         assert!(config.to_value()["ga"].get("generated_worlds").is_none());
+        config.validate().unwrap();
+        assert_eq!(config.selection_scenario(0, 2).world.map().origin(), own, "no generated worlds: the scenario's own");
+    }
+
+    /// `ga.final_selection`'s bounds are checked by field; absent, it stays out of the recorded config.
+    #[test]
+    fn final_selection_settings_are_checked() {
+        let mut config = EvolutionConfig::default();
+        assert!(config.to_value()["ga"].get("final_selection").is_none());
+        for (candidates, tests, field) in [
+            (0, 10, "ga.final_selection.candidates"),
+            (101, 10, "ga.final_selection.candidates"),
+            (10, 0, "ga.final_selection.tests"),
+            (100, 200_000, "ga.final_selection.tests"),
+        ] {
+            config.ga.final_selection = Some(FinalSelection { candidates, tests });
+            let e = config.validate().unwrap_err().to_string();
+            assert!(e.contains(field), "{candidates} {tests}: {e}");
+        }
+        config.ga.final_selection = Some(FinalSelection { candidates: 100, tests: 100_000 });
+        config.validate().unwrap();
+        assert_eq!(config.to_value()["ga"]["final_selection"], serde_json::json!({"candidates": 100, "tests": 100_000}));
     }
 }

@@ -59,6 +59,13 @@ pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Se
         let down = Self::select(nearest.gt(magnitude), nearest - Self::splat(1.0), nearest);
         Self::select(magnitude.lt(two52), down, magnitude).copysign(self)
     }
+
+    /// Rounding toward -infinity, exact wherever [`Real::trunc`] is.
+    #[inline(always)]
+    fn floor(self) -> Self {
+        let t = self.trunc();
+        Self::select(t.gt(self), t - Self::splat(1.0), t)
+    }
 }
 
 /// Bits of `k + 1023 + 2^52` hold the biased exponent 1023 + k in their low bits; shifting them to
@@ -338,20 +345,17 @@ mod tests {
 }
 
 /// `x.floor()` of one `f64`, the same bits for every `x`, without the library call that baseline
-/// x86-64 (no SSE4.1 `roundsd`) makes of `floor`: the sonar levels and the grid walk take several
-/// floors per ray. Built on [`Real::trunc`] (exact, and keeps the sign of a zero).
+/// x86-64 (no SSE4.1 `roundsd`) makes of `floor`: the grid walk takes several floors per ray.
+/// [`Real::floor`] (built on [`Real::trunc`]: exact, and keeps the sign of a zero).
 #[inline(always)]
 pub fn floor(x: f64) -> f64 {
-    let t = Real::trunc(x);
-    if t > x {
-        t - 1.0
-    } else {
-        t
-    }
+    <f64 as Real>::floor(x)
 }
 
 #[cfg(test)]
 mod floor_tests {
+    use super::Real;
+
     #[test]
     fn floor_is_the_library_floor_bit_for_bit() {
         let mut specials = vec![0.0, -0.0, 0.5, -0.5, 1.0, -1.0, 2.5, -2.5, 1e-300, -1e-300, 4_503_599_627_370_495.5, -4_503_599_627_370_495.5];
@@ -371,9 +375,14 @@ mod floor_tests {
         let mut rng = crate::rng::ModelRng::from_seed(1);
         specials.extend((0..100_000).map(|_| rng.symmetric(1000.0)));
         specials.extend((0..10_000).map(|_| f64::from_bits(rng.uniform(0.0, u64::MAX as f64) as u64)));
-        for x in specials {
+        for x in specials.iter().copied() {
             let (a, b) = (super::floor(x), x.floor());
             assert!(a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan()), "{x:e}: {a:e} vs {b:e}");
+        }
+        // Side by side, the same bits per lane.
+        for x in specials.chunks_exact(3) {
+            let lanes = super::Lanes::<3>([x[0], x[1], x[2]]).floor().0.map(f64::to_bits);
+            assert_eq!(lanes, [x[0], x[1], x[2]].map(|v| super::floor(v).to_bits()), "{x:?}");
         }
     }
 }

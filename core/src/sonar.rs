@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::kernel::{Quat, V3};
 use crate::lanes::{Lanes, Real};
-use crate::worldmap::{WorldMap, NEAR_MARGIN_GU, NEAR_MAX};
+use crate::worldmap::{Lines, WorldMap, NEAR_MARGIN_GU, NEAR_MAX};
 use crate::ModelError;
 
 /// Number of sensors.
@@ -66,15 +66,21 @@ impl SonarSettings {
         Ok(())
     }
 
-    /// The network input of a reading (see `levels`).
-    pub fn level(&self, reading: f32) -> f64 {
-        let r = reading as f64;
-        if r.is_nan() || r > self.range_gu {
-            return 0.0;
-        }
-        let levels = self.levels as f64;
-        let bin = crate::lanes::floor(r * levels / self.range_gu).min(levels - 1.0);
-        (levels - bin) / levels
+    /// The network input of a reading (see `levels`), one per lane: a reading as the Range
+    /// message carries it (`f32`), widened.
+    #[inline(always)]
+    pub fn level<R: Real>(&self, reading: R) -> R {
+        let (levels, range) = (R::splat(self.levels as f64), R::splat(self.range_gu));
+        let bin = (reading * levels / range).floor();
+        let bin = R::select(bin.gt(levels - R::splat(1.0)), levels - R::splat(1.0), bin);
+        // NaN and beyond range: nothing sensed.
+        R::select(reading.le(range), (levels - bin) / levels, R::splat(0.0))
+    }
+
+    /// [`SonarSettings::level`] of the nine readings side by side.
+    #[inline(always)]
+    pub fn levels(&self, readings: &[f32; SONAR_COUNT]) -> [f64; SONAR_COUNT] {
+        self.level(Lanes(readings.map(f64::from))).0
     }
 }
 
@@ -143,14 +149,8 @@ pub fn readings(position: DVec3, attitude: DQuat, around: &Surroundings, setting
     let q = Quat { x: Rays::splat(q.x), y: Rays::splat(q.y), z: Rays::splat(q.z), w: Rays::splat(q.w) };
     let d = q.rotate(body_rays());
     let t = cast(p, [d.x, d.y, d.z], around, mates, buildings, range);
-    std::array::from_fn(|k| {
-        let t = t.0[k];
-        if t <= range {
-            t.max(settings.min_range_gu) as f32
-        } else {
-            f32::INFINITY
-        }
-    })
+    let reading = Rays::select(t.lt(Rays::splat(settings.min_range_gu)), Rays::splat(settings.min_range_gu), t);
+    Rays::select(t.le(Rays::splat(range)), reading, Rays::splat(f64::INFINITY)).0.map(|t| t as f32)
 }
 
 /// The sensors' body directions, one lane each.
@@ -172,11 +172,12 @@ fn min(a: Rays, b: Rays) -> Rays {
 fn cast(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: &[DVec3], buildings: Option<&[u32]>, range: f64) -> Rays {
     let (zero, inf) = (Rays::splat(0.0), Rays::splat(f64::INFINITY));
     let mut best = Rays::splat(range + 1.0);
+    let lines = Lines::new(d);
     // Ground and side walls: where a ray leaves the arena's sides or goes below z = 0.
     for k in 0..3 {
         let pk = Rays::splat(p[k]);
-        let down = (-pk) / d[k];
-        let up = if k < 2 { (Rays::splat(around.arena[k]) - pk) / d[k] } else { inf };
+        let down = (-pk) * lines.inverse[k];
+        let up = if k < 2 { (Rays::splat(around.arena[k]) - pk) * lines.inverse[k] } else { inf };
         let t = Rays::select(d[k].lt(zero), down, Rays::select(d[k].gt(zero), up, inf));
         best = min(best, Rays::select(t.lt(zero), zero, t));
     }
@@ -196,7 +197,7 @@ fn cast(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: &[DVec3], build
         Some(list) => {
             let all = around.map.buildings();
             for &i in list {
-                let (hit, t) = all[i as usize].entry(p, d, best);
+                let (hit, t) = all[i as usize].entry(p, &lines, best);
                 best = Rays::select(hit & t.lt(best), t, best);
             }
             best
@@ -252,8 +253,12 @@ mod tests {
         let around = Surroundings { teammates: &mates, ..open(&map) };
         let r = readings(DVec3::new(400.0, 375.0, 60.0), q, &around, &s);
         assert_eq!(r[5], 47.5f32, "teammate 50 GU to the left, sphere radius 2.5");
-        let levels = [r[0], r[5], 50.0, 99.9, 140.0, 150.0, 150.1, f32::INFINITY].map(|x| s.level(x));
-        assert_eq!(levels, [1.0, 1.0, 2.0 / 3.0, 2.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0]);
+        let levels = [r[0], r[5], 50.0, 99.9, 140.0, 150.0, 150.1, f32::INFINITY, f32::NAN].map(|x| s.level(x as f64));
+        assert_eq!(levels, [1.0, 1.0, 2.0 / 3.0, 2.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0]);
+        assert_eq!(
+            s.levels(&[0.0, 49.9, 50.0, 100.0, 150.0, 150.5, f32::INFINITY, f32::NAN, 1e-30]),
+            [1.0, 1.0, 2.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0, 1.0]
+        );
     }
 
     /// One ray alone, scalar, against everything: walls and ground, every teammate, every building
@@ -262,9 +267,9 @@ mod tests {
         let mut best = range + 1.0;
         for k in 0..3 {
             let t = if d[k] < 0.0 {
-                -p[k] / d[k]
+                -p[k] * (1.0 / d[k])
             } else if d[k] > 0.0 && k < 2 {
-                (around.arena[k] - p[k]) / d[k]
+                (around.arena[k] - p[k]) * (1.0 / d[k])
             } else {
                 continue;
             };

@@ -58,40 +58,56 @@ impl Building {
     }
 
     /// Where the line p + t d first touches the closed box for t in [0, t_max] (0 if p is inside):
-    /// slab clipping (Liang-Barsky), deterministic f64 arithmetic, the same on every path. With a
-    /// unit `d`, t is a distance in GU.
+    /// [`Building::entry`] of one line. With a unit `d`, t is a distance in GU.
     pub fn clip(&self, p: [f64; 3], d: [f64; 3], t_max: f64) -> Option<f64> {
-        let (hit, t) = self.entry(p, d, t_max);
+        let (hit, t) = self.entry(p, &Lines::new(d), t_max);
         hit.then_some(t)
     }
 
-    /// [`Building::clip`] of several lines from `p` at once, one per lane of `d`: which of them
-    /// touch the box within `t_max`, and where (meaningful where they do). Stops as soon as no lane
-    /// can.
+    /// Where several lines from `p` (one per lane of `lines`) first touch the closed box within
+    /// `t_max`: which of them do, and where (meaningful where they do). Slab clipping
+    /// (Liang-Barsky), deterministic f64 arithmetic, the same on every path; stops as soon as no
+    /// lane can hit.
+    ///
+    /// A line along a slab (a zero direction component, reciprocal +-inf) gets slab distances of
+    /// -inf and +inf while strictly inside it, both of one sign outside it (so no hit), and NaN
+    /// where it runs in the face itself: NaN never passes the comparisons below, so a line in a
+    /// face counts as inside the closed slab.
     #[inline(always)]
-    pub fn entry<R: Real>(&self, p: [f64; 3], d: [R; 3], t_max: R) -> (R::Mask, R) {
+    pub fn entry<R: Real>(&self, p: [f64; 3], lines: &Lines<R>, t_max: R) -> (R::Mask, R) {
         let (lo, hi) = (self.min(), self.max());
-        let (zero, inf) = (R::splat(0.0), R::splat(f64::INFINITY));
-        let (mut t0, mut t1) = (zero, t_max);
+        let (mut t0, mut t1) = (R::splat(0.0), t_max);
         let mut hit = R::Mask::splat(true);
         for k in 0..3 {
-            // A line parallel to the slab is inside it throughout or never.
-            let parallel = d[k].ge(zero) & d[k].le(zero);
-            if p[k] < lo[k] || p[k] > hi[k] {
-                hit = hit & !parallel;
-            }
-            let (a, b) = (R::splat(lo[k] - p[k]) / d[k], R::splat(hi[k] - p[k]) / d[k]);
-            let swap = a.gt(b);
-            let (a, b) = (R::select(swap, b, a), R::select(swap, a, b));
-            let (a, b) = (R::select(parallel, -inf, a), R::select(parallel, inf, b));
-            t0 = R::select(a.gt(t0), a, t0);
-            t1 = R::select(b.lt(t1), b, t1);
-            hit = hit & t0.le(t1);
+            let (to_lo, to_hi) = (R::splat(lo[k] - p[k]), R::splat(hi[k] - p[k]));
+            let near = R::select(lines.negative[k], to_hi, to_lo) * lines.inverse[k];
+            let far = R::select(lines.negative[k], to_lo, to_hi) * lines.inverse[k];
+            t0 = R::select(near.gt(t0), near, t0);
+            t1 = R::select(far.lt(t1), far, t1);
+            hit = t0.le(t1);
             if !hit.any() {
                 break;
             }
         }
         (hit, t0)
+    }
+}
+
+/// Lines from one point, ready for box tests ([`Building::entry`]): the reciprocal of each
+/// direction component (one division per line and axis, not two per box), and where it is negative.
+#[derive(Clone, Copy)]
+pub struct Lines<R: Real> {
+    pub inverse: [R; 3],
+    /// The line runs towards -axis: it meets the box's upper face first (sign of the reciprocal, so
+    /// that a -0 component, reciprocal -inf, counts as negative).
+    pub negative: [R::Mask; 3],
+}
+
+impl<R: Real> Lines<R> {
+    #[inline(always)]
+    pub fn new(d: [R; 3]) -> Self {
+        let inverse = d.map(|v| R::splat(1.0) / v);
+        Lines { inverse, negative: inverse.map(R::sign_bit) }
     }
 }
 
@@ -259,7 +275,8 @@ impl WorldMap {
         if self.is_empty() {
             return false;
         }
-        self.near(p0[0].min(p1[0]), p0[0].max(p1[0]), p0[1].min(p1[1]), p0[1].max(p1[1])).any(|b| b.hit_by_segment(p0, p1))
+        let lines = Lines::new([p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]]);
+        self.near(p0[0].min(p1[0]), p0[0].max(p1[0]), p0[1].min(p1[1]), p0[1].max(p1[1])).any(|b| b.entry(p0, &lines, 1.0).0)
     }
 
     /// Distance along the unit ray `d` from `p` to the first building it meets, if below `limit`
@@ -288,12 +305,14 @@ impl WorldMap {
         if (0..nx).contains(&cx) && (0..ny).contains(&cy) && self.near_list((cy * nx + cx) as usize)[0].0 > limit {
             return best;
         }
+        let lines = Lines::new(d);
         let mut entry = 0.0f64;
         while entry <= limit.min(best) {
             if (0..nx).contains(&cx) && (0..ny).contains(&cy) {
                 let (a, b) = self.cell_ranges[(cy * nx + cx) as usize];
                 for &i in &self.indices[a as usize..b as usize] {
-                    if let Some(t) = self.file.buildings[i as usize].clip(p, d, limit.min(best)) {
+                    let (hit, t) = self.file.buildings[i as usize].entry(p, &lines, limit.min(best));
+                    if hit {
                         best = best.min(t);
                     }
                 }

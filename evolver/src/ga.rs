@@ -104,13 +104,44 @@ pub fn evaluate_teams(
     seed: &(dyn Fn(usize, usize) -> u64 + Sync),
     fitness: &FitnessSettings,
 ) -> Vec<TeamEvaluation> {
+    let summaries = test_summaries(isa, scenario, networks, tests, seed);
+    summaries.chunks(tests.max(1)).map(|team_tests| evaluate_tests(team_tests, fitness)).collect()
+}
+
+/// The tests of [`evaluate_teams`], unscored: team by team, test by test.
+fn test_summaries(isa: Isa, scenario: &ScenarioSettings, networks: &[Network], tests: usize, seed: &(dyn Fn(usize, usize) -> u64 + Sync)) -> Vec<TestSummary> {
     let jobs: Vec<Job> = networks.iter().enumerate().flat_map(|(team, network)| (0..tests).map(move |test| Job { network, seed: seed(team, test) })).collect();
     // One lane pool per thread, each claiming the next episode whenever it has room: the threads
     // stay busy to the end of the generation.
     let next = AtomicUsize::new(0);
     let ends = (0..rayon::current_num_threads()).into_par_iter().flat_map_iter(|_| batch::run_claiming(isa, scenario, &jobs, &next)).collect::<Vec<_>>();
-    let summaries: Vec<TestSummary> = batch::in_job_order(jobs.len(), ends).iter().map(|end| end.summary()).collect();
-    summaries.chunks(tests.max(1)).map(|team_tests| evaluate_tests(team_tests, fitness)).collect()
+    batch::in_job_order(jobs.len(), ends).iter().map(|end| end.summary()).collect()
+}
+
+/// `ga.final_selection` ([`mavteam_core::evolution::FinalSelection`]) of a replication's last
+/// generation: the chosen team's index and its score over the selection tests. Without it, the
+/// ranking's best and its own evaluation.
+pub fn final_choice(config: &EvolutionConfig, replication: u32, population: &[Genes], evaluations: &[TeamEvaluation]) -> (usize, Option<TeamEvaluation>) {
+    let order = ranking(evaluations);
+    let Some(selection) = config.ga.final_selection else { return (order[0], None) };
+    let candidates: Vec<usize> = order.into_iter().take(selection.candidates as usize).collect();
+    let networks: Vec<Network> =
+        candidates.iter().map(|&i| Network::with_architecture(config.ga.architecture, population[i].clone()).expect("the GA keeps the gene count")).collect();
+    let group = mavteam_core::evolution::SELECTION_GROUP;
+    let mut per_candidate: Vec<Vec<TestSummary>> = vec![Vec::with_capacity(selection.tests as usize); candidates.len()];
+    for k in 0..selection.tests.div_ceil(group) {
+        let scenario = config.selection_scenario(replication, k);
+        let first = k * group;
+        let tests = group.min(selection.tests - first) as usize;
+        let seed = |_: usize, test: usize| derive_seed(config.ga.seed, "selection", &[replication as u64, (first as usize + test) as u64]);
+        let summaries = test_summaries(Isa::detect(), &scenario, &networks, tests, &seed);
+        for (all, these) in per_candidate.iter_mut().zip(summaries.chunks(tests)) {
+            all.extend_from_slice(these);
+        }
+    }
+    let scores: Vec<TeamEvaluation> = per_candidate.iter().map(|tests| evaluate_tests(tests, &config.fitness)).collect();
+    let best = ranking(&scores)[0];
+    (candidates[best], Some(scores[best].clone()))
 }
 
 /// Team indices from best to worst fitness (ties: lower index first).
@@ -270,5 +301,31 @@ mod tests {
             }
             population = next_population(&config, 0, generation, &population, &reference);
         }
+    }
+
+    /// The final selection re-tests the best ranked teams and takes the one that flies best: a team
+    /// that never detonates, ranked first by a (made-up) lucky evaluation, loses to the shipped
+    /// default genome ranked second; without a final selection the ranking's first is taken.
+    #[test]
+    fn the_final_selection_takes_the_candidate_that_flies_best() {
+        let mut config = EvolutionConfig::default();
+        config.ga.population = 3;
+        config.ga.parents = 1;
+        let default = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/default.genome.json");
+        let good = mavteam_core::GenomeFile::load(&default).unwrap().genes;
+        let population = vec![vec![0.0; good.len()], good.clone(), vec![0.0; good.len()]];
+        let score = |fitness: f64| TeamEvaluation { fitness, ..evaluate_tests(&[], &config.fitness) };
+        let evaluations = [score(10.0), score(5.0), score(1.0)];
+        assert_eq!(final_choice(&config, 0, &population, &evaluations), (0, None));
+        config.ga.final_selection = Some(mavteam_core::evolution::FinalSelection { candidates: 2, tests: 25 });
+        let (chosen, selection) = final_choice(&config, 0, &population, &evaluations);
+        assert_eq!(chosen, 1);
+        let selection = selection.unwrap();
+        assert_eq!(selection.tests, 25);
+        assert!(selection.successes >= 20, "{selection:?}");
+        // The same tests for every candidate: the chosen team's score is its own over them.
+        config.ga.final_selection = Some(mavteam_core::evolution::FinalSelection { candidates: 1, tests: 25 });
+        let alone = final_choice(&config, 0, &[good], &[score(0.0)]).1.unwrap();
+        assert_eq!(alone.fitness.to_bits(), selection.fitness.to_bits());
     }
 }

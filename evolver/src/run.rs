@@ -18,7 +18,7 @@ use mavteam_core::{run_episode, GenomeFile, Network, Provenance, TeamEvaluation}
 use serde::{Deserialize, Serialize};
 
 use crate::config::EvolutionConfig;
-use crate::ga::{evaluate_generation, initial_population, next_population, ranking, GenerationStats, Genes};
+use crate::ga::{evaluate_generation, final_choice, initial_population, next_population, GenerationStats, Genes};
 use crate::table;
 
 /// Options of one `evolve` invocation that do not change its results.
@@ -163,8 +163,17 @@ fn run_replication(
         bar.inc(1);
         stats.push(row);
         if generation + 1 == generations {
-            let best_index = ranking(&evaluations)[0];
-            let best = genome_file(config, replication, generation, &population[best_index], &evaluations[best_index], &hash);
+            let (best_index, selection) = final_choice(config, replication, &population, &evaluations);
+            let mut best = genome_file(config, replication, generation, &population[best_index], &evaluations[best_index], &hash);
+            if let (Some(s), Some(f)) = (selection, config.ga.final_selection) {
+                best.provenance.note = Some(format!(
+                    "chosen among the last generation's {} best by {} selection tests: fitness {:.2}, success {:.1}%",
+                    f.candidates,
+                    f.tests,
+                    s.fitness,
+                    100.0 * s.success_rate()
+                ));
+            }
             best.save(&best_path)?;
             let _ = fs::remove_file(&checkpoint_path);
             return Ok(Some(ReplicationResult { replication, stats, best }));
@@ -275,13 +284,18 @@ pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary>
     }
     let (best_index, rate, fitness) = best.expect("at least one replication");
     let mut overall = results[best_index].best.clone();
-    overall.provenance.note = Some(format!(
+    let validation = format!(
         "best of {} replications by success on {} validation episodes: {:.1}% (validation fitness {:.2})",
         results.len(),
         config.ga.validation_episodes,
         100.0 * rate,
         fitness
-    ));
+    );
+    // A final selection's note (the replication's own) comes first.
+    overall.provenance.note = Some(match overall.provenance.note.take() {
+        Some(selection) => format!("{selection}; {validation}"),
+        None => validation,
+    });
     overall.save(&opts.out.join("best.genome.json"))?;
     Ok(RunSummary { out: opts.out.clone(), replications: summaries, best_replication: results[best_index].replication, stopped_early: false })
 }
