@@ -8,6 +8,7 @@ import json
 
 from mav_team_msgs.msg import MavCommand, MavStatus, Signal
 from nav_msgs.msg import Odometry
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 import mavmodel
@@ -49,17 +50,21 @@ def test_rclpy_echoes_the_signals_and_a_signal_it_injects_is_heard_next_step(ros
     statuses, odoms, answered = {}, {}, {}
     node.create_subscription(MavStatus, "/mav_1/status", lambda s: statuses.__setitem__(stamp_of(s), s), STATE)
     node.create_subscription(Odometry, "/mav_1/odom", lambda o: odoms.__setitem__(stamp_of(o), o), STATE)
-    cmds = ros.collect(MavCommand, "/mav_0/cmd", STATE)
+    # Whether rclpy's reader of MAV 0's commands is matched with our writer (its own matched event:
+    # the graph listing the writer is not enough, the episode is over within 0.1 s).
+    cmds, cmd_matched = [], []
+    node.create_subscription(MavCommand, "/mav_0/cmd", cmds.append, STATE,
+                             event_callbacks=SubscriptionEventCallbacks(matched=lambda info: cmd_matched.append(info.current_count)))
     own_status = ros.collect(MavStatus, "/mav_0/status", STATE)
     own_odom = ros.collect(Odometry, "/mav_0/odom", STATE)
     echoed = ros.collect(Signal, "/mav_0/signal", SIGNALS)
     # Generous timeouts: a slow machine must not make a step stale (rclpy answers from Python).
     shared = ("-p", f"settings_file:={settings}")
-    # The controller first, and the sim once rclpy has found its command writer: the episode is 25
-    # quick steps, over before a participant rclpy discovers late would be matched (once in a full
-    # run, rclpy saw none of MAV 0's commands).
+    # The controller first, and the sim once rclpy's reader has matched its command writer: the
+    # episode is 25 quick steps, over before a late match would help (in two full runs rclpy saw
+    # none of MAV 0's commands, once after its graph already listed the writer).
     procs.start("mav_0", "mav_controller", "-r", "__ns:=/mav_0", "-p", f"genome_file:={g}", "-p", "target_timeout_ms:=20000", *shared)
-    ros.wait_for(lambda: node.count_publishers("/mav_0/cmd") >= 1, 30, "rclpy discovers MAV 0's command writer")
+    ros.wait_for(lambda: cmd_matched and cmd_matched[-1] >= 1, 30, "rclpy's reader matches MAV 0's command writer")
     procs.start("mav_sim", "mav_sim", "-p", "team_size:=2", "-p", "episodes:=1", "-p", "seed:=21", "-p", "lockstep_timeout_ms:=20000", *shared)
     procs.start("target_tracker", "target_tracker")
 
