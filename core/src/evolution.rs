@@ -313,22 +313,20 @@ impl EvolutionConfig {
                 s.start_inset_gu = c.start_inset_gu + (self.scenario.start_inset_gu - c.start_inset_gu) * progress;
             }
         }
-        if let Some(w) = &self.ga.generated_worlds {
-            if generation % w.every == w.every - 1 {
-                if let Some(world) = self.generated_world(&s, w.density, "training-world", replication, generation) {
-                    s.world = world;
-                }
-            }
-        }
-        s
+        self.with_generated_world(s, "training-world", replication, generation)
     }
 
     /// The scenario of final-selection test group `group` of `replication` ([`FinalSelection`]).
     pub fn selection_scenario(&self, replication: u32, group: u32) -> ScenarioSettings {
-        let mut s = self.scenario.clone();
+        self.with_generated_world(self.scenario.clone(), "selection-world", replication, group)
+    }
+
+    /// `s`, in a generated world of its own where `ga.generated_worlds` picks `index` (index %
+    /// every == every - 1), drawn from `stream`.
+    fn with_generated_world(&self, mut s: ScenarioSettings, stream: &str, replication: u32, index: u32) -> ScenarioSettings {
         if let Some(w) = &self.ga.generated_worlds {
-            if group % w.every == w.every - 1 {
-                if let Some(world) = self.generated_world(&s, w.density, "selection-world", replication, group) {
+            if index % w.every == w.every - 1 {
+                if let Some(world) = self.generated_world(&s, w.density, stream, replication, index) {
                     s.world = world;
                 }
             }
