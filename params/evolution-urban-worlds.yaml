@@ -8,6 +8,10 @@
 # 0), re-derived byte for byte by evolver/tests/shipped.rs.
 scenario:
   world: worlds/urban.yaml
+  # The training worlds are generated as when this genome was first evolved, without a runway
+  # ahead of the starts (the default now keeps one, 172 GU: docs/model.md "Worlds"); this keeps the
+  # shipped genes. docs/reproduction.md, "Fewer crashes", compares replications with each rule.
+  generated_start_runway_gu: 0.0
 fitness:
   success_bonus: 2000.0
   crash_penalty: 300.0

@@ -860,7 +860,7 @@ fn launcher_runs_a_task_with_its_shipped_genome_and_settings() {
 #[test]
 fn lockstep_jordan_genome_team_of_four_equals_offline() {
     use mavteam_core::architecture::{Architecture, GeneLayout};
-    use mavteam_core::{Network, Provenance};
+    use mavteam_core::Network;
     let dir = TempDir::new("jordan");
     let urban = GenomeFile::load(&urban_genome()).unwrap().network().widened(Architecture::JordanSonar9).unwrap();
     let layout = GeneLayout::of(Architecture::JordanSonar9.inputs());
@@ -871,13 +871,45 @@ fn lockstep_jordan_genome_team_of_four_equals_offline() {
         }
     }
     let jordan = Network::with_architecture(Architecture::JordanSonar9, genes).unwrap();
-    let path = dir.0.join("jordan.genome.json");
-    GenomeFile::of_network(&jordan, Provenance::default()).save(&path).unwrap();
+    lockstep_in_the_city_where_it_differs(&dir, &jordan, &urban, 150);
+}
+
+/// `network` over DDS in lockstep, a team of four in the city, equals offline on two episodes from
+/// the first seed where it flies otherwise than `plain` (what it adds must show).
+fn lockstep_in_the_city_where_it_differs(dir: &TempDir, network: &mavteam_core::Network, plain: &mavteam_core::Network, domain: u16) {
+    let path = dir.0.join("network.genome.json");
+    GenomeFile::of_network(network, mavteam_core::Provenance::default()).save(&path).unwrap();
     let settings = mavteam_core::load_settings(&urban_settings()).unwrap();
     let first = (81..200)
-        .find(|&seed| run_episode(&settings, &jordan, seed, None).outcome() != run_episode(&settings, &urban, seed, None).outcome())
-        .expect("a seed the context changes");
-    lockstep_matches_offline_in(Some(&urban_settings()), 150, 4, &path, first, 2);
+        .find(|&seed| run_episode(&settings, network, seed, None).outcome() != run_episode(&settings, plain, seed, None).outcome())
+        .unwrap_or_else(|| panic!("a seed where {} flies otherwise than {}", network.architecture(), plain.architecture()));
+    lockstep_matches_offline_in(Some(&urban_settings()), domain, 4, &path, first, 2);
+}
+
+/// A genome with a hidden layer (`hidden4-sonar-9`: the urban genome widened, its hidden units
+/// reading the sonars and steering) in the city, over DDS: the episodes equal offline. The seed is
+/// one the hidden units change (a controller ignoring them fails the test).
+#[test]
+fn lockstep_hidden_layer_genome_team_of_four_equals_offline() {
+    use mavteam_core::architecture::Architecture;
+    use mavteam_core::Network;
+    let dir = TempDir::new("hidden");
+    let a = Architecture::Hidden4Sonar9;
+    let urban = GenomeFile::load(&urban_genome()).unwrap().network().widened(a).unwrap();
+    let g = a.gene_layout();
+    let mut genes = urban.genes().to_vec();
+    for j in 0..g.hiddens {
+        let unit = g.hidden_unit(j);
+        for k in 8..17 {
+            genes[unit + k] = (j as f64 + 1.0) * (k as f64 - 12.0) / 4.0;
+        }
+        genes[unit + g.inputs] = j as f64 - 1.5;
+        for (o, w) in [0.8, -0.5, 0.4].into_iter().enumerate() {
+            genes[unit + g.inputs + 1 + o] = if j % 2 == 0 { w } else { -w };
+        }
+    }
+    let hidden = Network::with_architecture(a, genes).unwrap();
+    lockstep_in_the_city_where_it_differs(&dir, &hidden, &urban, 146);
 }
 
 /// The urban genome as `a`, with strong weights on what it hears (and a signal unit saying how

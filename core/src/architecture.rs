@@ -3,12 +3,14 @@
 //! pitch, roll), the detonation weight (from the distance input, input 7, as in the paper), then the
 //! four biases (yaw, pitch, roll, detonation). For I = 8 that is the paper's 29-gene layout (section
 //! III.A, Fig. 3). An architecture with a self-organised signal output (a fourth tanh unit) has its
-//! I weights and its bias after those.
+//! I weights and its bias after those. An architecture with hidden units has, per unit, its I
+//! weights, its bias and its weights to yaw, pitch and roll last.
 //!
 //! | architecture         | inputs                                   | genes |
 //! |----------------------|------------------------------------------|-------|
 //! | `paper3d-8in-4out`   | the paper's 8 (Tables I-IV)              | 29    |
 //! | `perceptron-sonar-9` | the paper's 8, then the nine sonar levels | 56    |
+//! | `hidden4-sonar-9`    | those 17; 4 hidden tanh units (17 weights, a bias and 3 output weights each, after the 56) | 140 |
 //! | `jordan-sonar-9`     | those 17, then 3 context units: the previous step's yaw, pitch, roll outputs | 65 |
 //! | `explicit-sonar-9`   | those 17, then the nearest heard teammate's bearing, distance level, attacking ([`crate::signal`]) | 65 |
 //! | `selforg-sonar-9`    | those 17, then the mean heard signal; one signal output | 78 |
@@ -27,6 +29,8 @@ use crate::sonar::SONAR_COUNT;
 pub const PAPER_INPUTS: usize = 8;
 /// Index of the distance input (Table I), the only input of the detonation unit.
 pub const DISTANCE_INPUT: usize = 7;
+/// Hidden units of `hidden4-sonar-9`.
+pub const HIDDEN_UNITS: usize = 4;
 /// Context units of a Jordan network: the previous yaw, pitch and roll outputs.
 pub const CONTEXT_INPUTS: usize = 3;
 /// More inputs than any architecture has (every kind once).
@@ -42,6 +46,11 @@ pub enum Architecture {
     /// Beyond the paper (section VI.A): the same units with the nine sonar levels as inputs 8..=16.
     #[serde(rename = "perceptron-sonar-9")]
     Sonar9,
+    /// Beyond the paper: `perceptron-sonar-9` with a hidden layer of [`HIDDEN_UNITS`] tanh units
+    /// between the 17 inputs and the yaw, pitch and roll units (which also keep their direct
+    /// weights from the inputs).
+    #[serde(rename = "hidden4-sonar-9")]
+    Hidden4Sonar9,
     /// Beyond the paper (section VI.B): `perceptron-sonar-9` with three context units, inputs 17..=19.
     #[serde(rename = "jordan-sonar-9")]
     JordanSonar9,
@@ -89,9 +98,10 @@ pub struct InputLayout {
 }
 
 impl Architecture {
-    pub const ALL: [Architecture; 6] = [
+    pub const ALL: [Architecture; 7] = [
         Architecture::Paper,
         Architecture::Sonar9,
+        Architecture::Hidden4Sonar9,
         Architecture::JordanSonar9,
         Architecture::ExplicitSonar9,
         Architecture::SelfOrgSonar9,
@@ -103,6 +113,7 @@ impl Architecture {
         match self {
             Architecture::Paper => "paper3d-8in-4out",
             Architecture::Sonar9 => "perceptron-sonar-9",
+            Architecture::Hidden4Sonar9 => "hidden4-sonar-9",
             Architecture::JordanSonar9 => "jordan-sonar-9",
             Architecture::ExplicitSonar9 => "explicit-sonar-9",
             Architecture::SelfOrgSonar9 => "selforg-sonar-9",
@@ -117,7 +128,7 @@ impl Architecture {
     fn blocks(self) -> &'static [Block] {
         match self {
             Architecture::Paper => &[],
-            Architecture::Sonar9 => &[Block::Sonar],
+            Architecture::Sonar9 | Architecture::Hidden4Sonar9 => &[Block::Sonar],
             Architecture::JordanSonar9 => &[Block::Sonar, Block::Context],
             Architecture::ExplicitSonar9 => &[Block::Sonar, Block::Explicit],
             Architecture::SelfOrgSonar9 => &[Block::Sonar, Block::Heard],
@@ -154,8 +165,16 @@ impl Architecture {
         }
     }
 
+    /// Hidden tanh units between the inputs and the yaw, pitch and roll units.
+    pub fn hidden_units(self) -> usize {
+        match self {
+            Architecture::Hidden4Sonar9 => HIDDEN_UNITS,
+            _ => 0,
+        }
+    }
+
     pub fn gene_layout(self) -> GeneLayout {
-        GeneLayout::with_signals(self.inputs(), self.signal_outputs())
+        GeneLayout::with_units(self.inputs(), self.signal_outputs(), self.hidden_units())
     }
 
     pub fn genes(self) -> usize {
@@ -178,10 +197,10 @@ impl Architecture {
         l.explicit.is_some() || l.heard.is_some()
     }
 
-    /// Are `self`'s inputs the first inputs of `to`, and its outputs some of `to`'s (so a `self`
-    /// genome seeds `to` with zero weights for the rest)?
+    /// Are `self`'s inputs the first inputs of `to`, and its outputs and hidden units some of `to`'s
+    /// (so a `self` genome seeds `to` with zero weights for the rest)?
     pub fn is_prefix_of(self, to: Architecture) -> bool {
-        to.blocks().starts_with(self.blocks()) && self.signal_outputs() <= to.signal_outputs()
+        to.blocks().starts_with(self.blocks()) && self.signal_outputs() <= to.signal_outputs() && self.hidden_units() <= to.hidden_units()
     }
 
     pub fn is_paper(&self) -> bool {
@@ -209,6 +228,10 @@ pub struct GeneLayout {
     /// then its bias.
     pub signal: usize,
     pub signals: usize,
+    /// The hidden units, after the signal outputs: for each, `inputs` weights, its bias, then its
+    /// weights to yaw, pitch and roll.
+    pub hidden: usize,
+    pub hiddens: usize,
     pub count: usize,
 }
 
@@ -219,7 +242,12 @@ impl GeneLayout {
     }
 
     pub const fn with_signals(inputs: usize, signals: usize) -> GeneLayout {
+        GeneLayout::with_units(inputs, signals, 0)
+    }
+
+    pub const fn with_units(inputs: usize, signals: usize, hiddens: usize) -> GeneLayout {
         let signal = 3 * inputs + 5;
+        let hidden = signal + signals * (inputs + 1);
         GeneLayout {
             inputs,
             yaw: 0,
@@ -229,14 +257,21 @@ impl GeneLayout {
             biases: 3 * inputs + 1,
             signal,
             signals,
-            count: signal + signals * (inputs + 1),
+            hidden,
+            hiddens,
+            count: hidden + hiddens * (inputs + 4),
         }
     }
 
-    /// The layout of `genes` genes on `inputs` inputs (the signal outputs are what the genes beyond
-    /// the plain layout make).
-    pub const fn of_genes(inputs: usize, genes: usize) -> GeneLayout {
-        GeneLayout::with_signals(inputs, (genes - GeneLayout::of(inputs).count) / (inputs + 1))
+    /// First gene of hidden unit `j`.
+    pub const fn hidden_unit(&self, j: usize) -> usize {
+        self.hidden + j * (self.inputs + 4)
+    }
+
+    /// The layout of `genes` genes on `inputs` inputs and `hiddens` hidden units (the signal outputs
+    /// are what the genes beyond the plain and hidden layout make).
+    pub const fn of_units(inputs: usize, genes: usize, hiddens: usize) -> GeneLayout {
+        GeneLayout::with_units(inputs, (genes - GeneLayout::of(inputs).count - hiddens * (inputs + 4)) / (inputs + 1), hiddens)
     }
 }
 
@@ -252,6 +287,7 @@ mod tests {
             [
                 ("paper3d-8in-4out", 8, 29),
                 ("perceptron-sonar-9", 17, 56),
+                ("hidden4-sonar-9", 17, 140),
                 ("jordan-sonar-9", 20, 65),
                 ("explicit-sonar-9", 20, 65),
                 ("selforg-sonar-9", 18, 78),
@@ -263,7 +299,10 @@ mod tests {
         assert_eq!(Architecture::ExplicitSonar9.input_layout().explicit, Some(17));
         let g = Architecture::SelfOrgSonar9.gene_layout();
         assert_eq!((g.signal, g.signals, g.count), (59, 1, 78), "18 weights and a bias after the plain 59");
-        assert_eq!(GeneLayout::of_genes(18, 78), g);
+        assert_eq!(GeneLayout::of_units(18, 78, 0), g);
+        let h = Architecture::Hidden4Sonar9.gene_layout();
+        assert_eq!((h.hidden, h.hidden_unit(1), h.hiddens, h.count), (56, 77, 4, 140), "17 weights, a bias, 3 output weights per unit");
+        assert_eq!(GeneLayout::of_units(17, 140, 4), h);
         assert!(Architecture::ALL.iter().all(|a| a.inputs() <= MAX_INPUTS));
     }
 
@@ -274,6 +313,7 @@ mod tests {
             assert!(Paper.is_prefix_of(a) && a.is_prefix_of(a));
         }
         assert!(Sonar9.is_prefix_of(SelfOrgSonar9) && Sonar9.is_prefix_of(ExplicitSonar9) && JordanSonar9.is_prefix_of(JordanSelfOrgSonar9));
+        assert!(Sonar9.is_prefix_of(Hidden4Sonar9) && !Hidden4Sonar9.is_prefix_of(Sonar9) && !Hidden4Sonar9.is_prefix_of(JordanSonar9));
         assert!(!SelfOrgSonar9.is_prefix_of(JordanSelfOrgSonar9), "its heard input is where the context units go");
         assert!(!JordanSelfOrgSonar9.is_prefix_of(JordanSonar9) && !ExplicitSonar9.is_prefix_of(SelfOrgSonar9));
     }

@@ -127,6 +127,10 @@ macro_rules! per_architecture {
                 use crate::batch::pools::sonar9 as $pools;
                 $body
             }
+            Architecture::Hidden4Sonar9 => {
+                use crate::batch::pools::hidden4_sonar9 as $pools;
+                $body
+            }
             Architecture::JordanSonar9 => {
                 use crate::batch::pools::jordan_sonar9 as $pools;
                 $body
@@ -198,18 +202,19 @@ mod pools {
     type Ends = Vec<(usize, EpisodeEnd)>;
 
     macro_rules! pools {
-        ($($module:ident: $genes:expr, $inputs:expr;)*) => {$(
+        ($($module:ident: $genes:expr, $inputs:expr, $hidden:expr;)*) => {$(
             pub mod $module {
                 use super::*;
                 const G: usize = $genes;
                 const I: usize = $inputs;
+                const H: usize = $hidden;
 
                 /// # Safety
                 /// The CPU must have AVX-512F.
                 #[cfg(target_arch = "x86_64")]
                 #[target_feature(enable = "avx512f")]
                 pub unsafe fn avx512(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
-                    run_pool::<AVX512_LANES, G, I>(settings, jobs, next)
+                    run_pool::<AVX512_LANES, G, I, H>(settings, jobs, next)
                 }
 
                 /// # Safety
@@ -217,27 +222,28 @@ mod pools {
                 #[cfg(target_arch = "x86_64")]
                 #[target_feature(enable = "avx2")]
                 pub unsafe fn avx2(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
-                    run_pool::<AVX2_LANES, G, I>(settings, jobs, next)
+                    run_pool::<AVX2_LANES, G, I, H>(settings, jobs, next)
                 }
 
                 pub fn baseline(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
-                    run_pool::<BASELINE_LANES, G, I>(settings, jobs, next)
+                    run_pool::<BASELINE_LANES, G, I, H>(settings, jobs, next)
                 }
 
                 pub fn lanes<const N: usize>(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Ends {
-                    run_pool::<N, G, I>(settings, jobs, next)
+                    run_pool::<N, G, I, H>(settings, jobs, next)
                 }
             }
         )*};
     }
 
     pools! {
-        paper: GENE_COUNT, PAPER_INPUTS;
-        sonar9: SONAR_GENE_COUNT, SONAR_INPUTS;
-        jordan_sonar9: JORDAN_GENE_COUNT, JORDAN_INPUTS;
-        explicit_sonar9: EXPLICIT_GENE_COUNT, EXPLICIT_INPUTS;
-        selforg_sonar9: SELFORG_GENE_COUNT, SELFORG_INPUTS;
-        jordan_selforg_sonar9: JORDAN_SELFORG_GENE_COUNT, JORDAN_SELFORG_INPUTS;
+        paper: GENE_COUNT, PAPER_INPUTS, 0;
+        sonar9: SONAR_GENE_COUNT, SONAR_INPUTS, 0;
+        hidden4_sonar9: HIDDEN_GENE_COUNT, SONAR_INPUTS, HIDDEN_UNITS;
+        jordan_sonar9: JORDAN_GENE_COUNT, JORDAN_INPUTS, 0;
+        explicit_sonar9: EXPLICIT_GENE_COUNT, EXPLICIT_INPUTS, 0;
+        selforg_sonar9: SELFORG_GENE_COUNT, SELFORG_INPUTS, 0;
+        jordan_selforg_sonar9: JORDAN_SELFORG_GENE_COUNT, JORDAN_SELFORG_INPUTS, 0;
     }
 }
 
@@ -261,8 +267,12 @@ fn architecture_of(jobs: &[Job]) -> Option<Architecture> {
 
 /// The pool loop of one architecture: G genes, I inputs.
 #[inline(always)]
-fn run_pool<const N: usize, const G: usize, const I: usize>(settings: &ScenarioSettings, jobs: &[Job], next: &AtomicUsize) -> Vec<(usize, EpisodeEnd)> {
-    let mut pool = Pool::<N, G, I>::new(settings, jobs[0].network.architecture());
+fn run_pool<const N: usize, const G: usize, const I: usize, const H: usize>(
+    settings: &ScenarioSettings,
+    jobs: &[Job],
+    next: &AtomicUsize,
+) -> Vec<(usize, EpisodeEnd)> {
+    let mut pool = Pool::<N, G, I, H>::new(settings, jobs[0].network.architecture());
     let mut ends = Vec::new();
     let mut drained = false;
     loop {
@@ -330,7 +340,7 @@ struct Running {
     said: Vec<Announcement>,
 }
 
-struct Pool<'s, const N: usize, const G: usize, const I: usize> {
+struct Pool<'s, const N: usize, const G: usize, const I: usize, const H: usize> {
     settings: &'s ScenarioSettings,
     tables: &'static TableEdges,
     vectors: Vec<Vector<N, G, I>>,
@@ -402,7 +412,7 @@ fn set_mask<const N: usize>(m: &mut LaneMask<N>, lane: usize, v: bool) {
     m.0[lane] = if v { u64::MAX } else { 0 };
 }
 
-impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
+impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s, N, G, I, H> {
     fn new(settings: &'s ScenarioSettings, architecture: Architecture) -> Self {
         let lanes = lane_count::<N>(settings.team_size);
         // Free lanes hold a harmless pose (finite numbers) and never count.
@@ -576,7 +586,7 @@ impl<'s, const N: usize, const G: usize, const I: usize> Pool<'s, N, G, I> {
             }
             let changed = !unchanged;
             if (changed & flying).any() {
-                let out = kernel::act(&v.genes, &x);
+                let out = kernel::act::<_, G, I, H>(&v.genes, &x);
                 // What these outputs leave for the next step (unchanged lanes keep theirs: the same
                 // inputs gave the same outputs).
                 if self.layout.context.is_some() {

@@ -17,6 +17,8 @@
 //! (from the distance input), biases 52..=55 ([`crate::architecture`]). `jordan-sonar-9` adds the
 //! three context units (the previous yaw, pitch, roll outputs) as inputs 17..=19: 65 genes, yaw
 //! weights 0..=19, pitch 20..=39, roll 40..=59, detonation weight 60, biases 61..=64.
+//! `hidden4-sonar-9` is `perceptron-sonar-9` (genes 0..=55) with four hidden tanh units after it:
+//! unit j's genes start at 56 + 21 j: 17 input weights, its bias, its weights to yaw, pitch, roll.
 
 use crate::architecture::{Architecture, GeneLayout, CONTEXT_INPUTS, MAX_INPUTS, PAPER_INPUTS};
 use crate::flight::PaperRotation;
@@ -32,6 +34,9 @@ pub const GENE_COUNT: usize = GeneLayout::of(PAPER_INPUTS).count;
 /// Genes and inputs of `perceptron-sonar-9`.
 pub const SONAR_GENE_COUNT: usize = GeneLayout::of(SONAR_INPUTS).count;
 pub const SONAR_INPUTS: usize = PAPER_INPUTS + SONAR_COUNT;
+/// Hidden units and genes of `hidden4-sonar-9` (on `perceptron-sonar-9`'s inputs).
+pub use crate::architecture::HIDDEN_UNITS;
+pub const HIDDEN_GENE_COUNT: usize = GeneLayout::with_units(SONAR_INPUTS, 0, HIDDEN_UNITS).count;
 /// Inputs and genes of `jordan-sonar-9`.
 pub const JORDAN_INPUTS: usize = SONAR_INPUTS + CONTEXT_INPUTS;
 pub const JORDAN_GENE_COUNT: usize = GeneLayout::of(JORDAN_INPUTS).count;
@@ -121,6 +126,16 @@ impl Network {
                 genes.extend(std::iter::repeat_n(0.0, new.inputs + 1));
             }
         }
+        // A new hidden unit starts silent: tanh(0) = 0, and its weights to the outputs are 0.
+        for j in 0..new.hiddens {
+            if j < old.hiddens {
+                let first = old.hidden_unit(j);
+                widen(&mut genes, first);
+                genes.extend_from_slice(&self.genes[first + old.inputs..first + old.inputs + 4]);
+            } else {
+                genes.extend(std::iter::repeat_n(0.0, new.inputs + 4));
+            }
+        }
         Network::with_architecture(to, genes)
     }
 
@@ -140,12 +155,13 @@ impl Network {
     /// [`kernel::act`] on the architecture's array sizes.
     pub fn act_on(&self, x: &[f64]) -> Command {
         let out = match self.architecture {
-            Architecture::Paper => kernel::act::<f64, GENE_COUNT, PAPER_INPUTS>(fixed(&self.genes), fixed(x)),
-            Architecture::Sonar9 => kernel::act::<f64, SONAR_GENE_COUNT, SONAR_INPUTS>(fixed(&self.genes), fixed(x)),
-            Architecture::JordanSonar9 => kernel::act::<f64, JORDAN_GENE_COUNT, JORDAN_INPUTS>(fixed(&self.genes), fixed(x)),
-            Architecture::ExplicitSonar9 => kernel::act::<f64, EXPLICIT_GENE_COUNT, EXPLICIT_INPUTS>(fixed(&self.genes), fixed(x)),
-            Architecture::SelfOrgSonar9 => kernel::act::<f64, SELFORG_GENE_COUNT, SELFORG_INPUTS>(fixed(&self.genes), fixed(x)),
-            Architecture::JordanSelfOrgSonar9 => kernel::act::<f64, JORDAN_SELFORG_GENE_COUNT, JORDAN_SELFORG_INPUTS>(fixed(&self.genes), fixed(x)),
+            Architecture::Paper => kernel::act::<f64, GENE_COUNT, PAPER_INPUTS, 0>(fixed(&self.genes), fixed(x)),
+            Architecture::Sonar9 => kernel::act::<f64, SONAR_GENE_COUNT, SONAR_INPUTS, 0>(fixed(&self.genes), fixed(x)),
+            Architecture::Hidden4Sonar9 => kernel::act::<f64, HIDDEN_GENE_COUNT, SONAR_INPUTS, HIDDEN_UNITS>(fixed(&self.genes), fixed(x)),
+            Architecture::JordanSonar9 => kernel::act::<f64, JORDAN_GENE_COUNT, JORDAN_INPUTS, 0>(fixed(&self.genes), fixed(x)),
+            Architecture::ExplicitSonar9 => kernel::act::<f64, EXPLICIT_GENE_COUNT, EXPLICIT_INPUTS, 0>(fixed(&self.genes), fixed(x)),
+            Architecture::SelfOrgSonar9 => kernel::act::<f64, SELFORG_GENE_COUNT, SELFORG_INPUTS, 0>(fixed(&self.genes), fixed(x)),
+            Architecture::JordanSelfOrgSonar9 => kernel::act::<f64, JORDAN_SELFORG_GENE_COUNT, JORDAN_SELFORG_INPUTS, 0>(fixed(&self.genes), fixed(x)),
         };
         Command { yaw: out.yaw, pitch: out.pitch, roll: out.roll, detonate: out.detonate, signal: out.signal }
     }

@@ -400,14 +400,17 @@ pub struct Outputs<R: Real> {
     pub signal: R,
 }
 
-/// The paper's network (Fig. 3) on G genes and I inputs (layout in [`crate::architecture`]; G = 29,
-/// I = 8 is the paper's): yaw, pitch, roll = tanh(0 + w0 x0 + ... + w(I-1) x(I-1) + bias), summed in
-/// that order; detonate when w x7 + bias > 0 (the distance input). Genes beyond the plain layout
-/// are the signal unit's (section VI.C), summed the same way.
+/// The paper's network (Fig. 3) on G genes, I inputs and H hidden units (layout in
+/// [`crate::architecture`]; G = 29, I = 8, H = 0 is the paper's): yaw, pitch, roll =
+/// tanh(0 + w0 x0 + ... + w(I-1) x(I-1) + bias + v0 h0 + ... + v(H-1) h(H-1)), summed in that
+/// order; detonate when w x7 + bias > 0 (the distance input). Hidden unit j is
+/// h_j = tanh(0 + u0 x0 + ... + bias), summed the same way; with H = 0 the sums are the
+/// perceptron's, bit for bit. Signal-unit genes (section VI.C) are what the genes beyond the plain
+/// and hidden layout make; the signal unit reads the inputs only.
 #[inline(always)]
-pub fn act<R: Real, const G: usize, const I: usize>(genes: &[R; G], x: &[R; I]) -> Outputs<R> {
-    let layout = const { GeneLayout::of_genes(I, G) };
-    const { assert!(G == GeneLayout::of_genes(I, G).count && GeneLayout::of_genes(I, G).signals <= 1, "gene count of the layout") };
+pub fn act<R: Real, const G: usize, const I: usize, const H: usize>(genes: &[R; G], x: &[R; I]) -> Outputs<R> {
+    let layout = const { GeneLayout::of_units(I, G, H) };
+    const { assert!(G == GeneLayout::of_units(I, G, H).count && GeneLayout::of_units(I, G, H).signals <= 1, "gene count of the layout") };
     let weighted = |first: usize, bias: usize| {
         let mut sum = R::splat(0.0);
         for i in 0..I {
@@ -415,10 +418,22 @@ pub fn act<R: Real, const G: usize, const I: usize>(genes: &[R; G], x: &[R; I]) 
         }
         sum + genes[bias]
     };
+    let hidden: [R; H] = core::array::from_fn(|j| {
+        let first = layout.hidden_unit(j);
+        tanh(weighted(first, first + I))
+    });
+    // Output k (yaw, pitch, roll): its weighted inputs and bias, then each hidden unit's weight to it.
+    let output = |first: usize, k: usize| {
+        let mut sum = weighted(first, layout.biases + k);
+        for (j, h) in hidden.iter().enumerate() {
+            sum = sum + genes[layout.hidden_unit(j) + I + 1 + k] * *h;
+        }
+        tanh(sum)
+    };
     Outputs {
-        yaw: tanh(weighted(layout.yaw, layout.biases)),
-        pitch: tanh(weighted(layout.pitch, layout.biases + 1)),
-        roll: tanh(weighted(layout.roll, layout.biases + 2)),
+        yaw: output(layout.yaw, 0),
+        pitch: output(layout.pitch, 1),
+        roll: output(layout.roll, 2),
         detonate: (genes[layout.detonation] * x[DISTANCE_INPUT] + genes[layout.biases + 3]).gt(R::splat(0.0)),
         signal: if layout.signals == 1 { tanh(weighted(layout.signal, layout.signal + I)) } else { R::splat(0.0) },
     }

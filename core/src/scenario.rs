@@ -75,6 +75,15 @@ pub struct ScenarioSettings {
     /// radius). No effect in the empty arena.
     #[serde(skip_serializing_if = "is_default_clearance")]
     pub target_clearance_gu: f64,
+    /// Beyond the paper: a generated world (`random:SEED`, `ga.generated_worlds`) keeps a runway
+    /// clear ahead of every start: no building footprint within `start_noise_xy_gu` + 30 GU (along
+    /// x and y) of the ground segment this long, GU, from the start corner's nominal position
+    /// towards the arena centre (where MAVs start heading). So a MAV can fly straight while its
+    /// sonars look ahead, and turn before the first building. Default: the turn radius at full yaw,
+    /// `speed_gu_per_step` / `max_turn_deg` in radians (172 GU at the defaults). 0 gives the
+    /// generated worlds of before 2026-12-19. No effect on world files.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub generated_start_runway_gu: Option<f64>,
     /// Beyond the paper (section VI.A, Fig. 9): the nine range sensors ([`crate::sonar`]); read by
     /// the `perceptron-sonar-9` architecture and published by the sim node. Defaults there.
     #[serde(skip_serializing_if = "is_default_sonar")]
@@ -133,6 +142,7 @@ impl Default for ScenarioSettings {
             gray_code: GrayCode::PaperTable,
             world: WorldSetting::default(),
             target_clearance_gu: DEFAULT_TARGET_CLEARANCE_GU,
+            generated_start_runway_gu: None,
             sonar: SonarSettings::default(),
             target: TargetSettings::default(),
             fix: FixSettings::default(),
@@ -190,6 +200,7 @@ impl ScenarioSettings {
             ("start_noise_z_gu", self.start_noise_z_gu),
             ("start_layer_spacing_gu", self.start_layer_spacing_gu),
             ("target_clearance_gu", self.target_clearance_gu),
+            ("generated_start_runway_gu", self.generated_start_runway_gu.unwrap_or(0.0)),
         ];
         for (field, v) in non_negative {
             if !(v.is_finite() && (0.0..=MAX_LENGTH_GU).contains(&v)) {
@@ -308,9 +319,29 @@ impl ScenarioSettings {
         ]
     }
 
-    /// What a generated world keeps clear: the start corners within inset + noise + 60 GU.
+    /// What a generated world keeps clear: the start corners within inset + noise + 60 GU, and a
+    /// runway of [`Self::generated_start_runway`] ahead of each start.
     pub fn world_layout(&self) -> Layout {
-        Layout { arena: self.arena_extent(), start_clear_gu: self.start_inset_gu + self.start_noise_xy_gu + 60.0 }
+        let centre = self.arena_centre();
+        // Never longer than the arena's diagonal (a MAV that cannot turn would ask for infinity).
+        let length = self.generated_start_runway().min(self.arena_x_gu.hypot(self.arena_y_gu));
+        let runways = self.corners().map(|(x, y)| {
+            let (dx, dy) = (centre.x - x, centre.y - y);
+            let scale = length / dx.hypot(dy).max(1e-9);
+            ([x, y], [x + dx * scale, y + dy * scale])
+        });
+        Layout {
+            arena: self.arena_extent(),
+            start_clear_gu: self.start_inset_gu + self.start_noise_xy_gu + 60.0,
+            runways,
+            runway_clear_gu: self.start_noise_xy_gu + 30.0,
+        }
+    }
+
+    /// The runway a generated world keeps clear ahead of each start, GU:
+    /// [`Self::generated_start_runway_gu`], or else the turn radius at full yaw.
+    pub fn generated_start_runway(&self) -> f64 {
+        self.generated_start_runway_gu.unwrap_or_else(|| self.speed_gu_per_step / self.max_turn_deg.to_radians())
     }
 
     /// What a sonar ray can meet besides buildings: this arena, and these teammates' bounding spheres
@@ -450,6 +481,44 @@ mod tests {
                 assert!(!(1e-9..=360.0 - 1e-9).contains(&to_centre), "facing the centre: {to_centre}");
             }
         }
+    }
+
+    #[test]
+    fn generated_worlds_leave_a_runway_ahead_of_every_start() {
+        // How close (along x and y) any footprint comes to the runways of the defaults: from each
+        // nominal start, 172 GU towards the centre (50, 50) -> (500, 375) and its mirror images.
+        let turn_radius = 3.0 / 1f64.to_radians();
+        let nearest = |runway: Option<f64>, seed: u64| {
+            let mut s = ScenarioSettings { world: WorldSetting::Unresolved(format!("random:{seed}")), generated_start_runway_gu: runway, ..Default::default() };
+            s.resolve_world(std::path::Path::new(".")).unwrap();
+            s.validate().unwrap();
+            let map = s.world.map();
+            assert!(map.buildings().len() > 10, "a city, not an empty arena");
+            let (c, (x0, y0)) = (s.arena_centre(), (50.0, 50.0));
+            let along = [c.x - x0, c.y - y0].map(|d| d / (c.x - x0).hypot(c.y - y0) * turn_radius);
+            let mut nearest = f64::INFINITY;
+            for b in map.buildings() {
+                for k in 0..=200 {
+                    let t = k as f64 / 200.0;
+                    for (x, y) in [(x0, y0), (1000.0 - x0, y0), (1000.0 - x0, 750.0 - y0), (x0, 750.0 - y0)] {
+                        let (sx, sy) = (if x < 500.0 { 1.0 } else { -1.0 }, if y < 375.0 { 1.0 } else { -1.0 });
+                        let (px, py) = (x + sx * t * along[0], y + sy * t * along[1]);
+                        let dx = (px - b.centre[0]).abs() - b.size[0] / 2.0;
+                        let dy = (py - b.centre[1]).abs() - b.size[1] / 2.0;
+                        nearest = nearest.min(dx.max(dy));
+                    }
+                }
+            }
+            nearest
+        };
+        assert!((ScenarioSettings::default().generated_start_runway() - turn_radius).abs() < 1e-12);
+        let (new, old): (Vec<f64>, Vec<f64>) = (0..20).map(|seed| (nearest(None, seed), nearest(Some(0.0), seed))).unzip();
+        assert!(new.iter().all(|&d| d >= 55.0 - 1e-9), "footprints stay 25 + 30 GU off the runways: {new:?}");
+        assert!(old.iter().any(|&d| d < 55.0), "runway 0 gives the old worlds back, with buildings in the way: {old:?}");
+        let bad = ScenarioSettings { generated_start_runway_gu: Some(-1.0), ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("generated_start_runway_gu"));
+        let stiff = ScenarioSettings { world: WorldSetting::Unresolved("random:3".into()), max_turn_deg: 0.0, ..Default::default() };
+        stiff.world_layout().runways.iter().flat_map(|(p, q)| p.iter().chain(q)).for_each(|v| assert!(v.is_finite()));
     }
 
     #[test]

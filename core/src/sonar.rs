@@ -297,7 +297,7 @@ mod tests {
     /// walk), with crowds of teammates (more than MATES_MAX within reach) and near walls and ground.
     #[test]
     fn readings_equal_casts_against_everything() {
-        let layout = Layout { arena: [1000.0, 750.0, 600.0], start_clear_gu: 135.0 };
+        let layout = Layout::corners_only([1000.0, 750.0, 600.0], 135.0);
         let dense = WorldFile {
             name: String::new(),
             buildings: (0..40 * 30)
@@ -347,7 +347,7 @@ mod tests {
     /// The grid walk finds what testing every building finds.
     #[test]
     fn grid_walk_agrees_with_a_scan() {
-        let layout = Layout { arena: [1000.0, 750.0, 600.0], start_clear_gu: 135.0 };
+        let layout = Layout::corners_only([1000.0, 750.0, 600.0], 135.0);
         let file = random_world(3, 0.3, layout);
         let map = WorldMap::build(file.clone(), "t".into());
         let mut rng = ModelRng::from_seed(5);

@@ -428,17 +428,42 @@ pub const RANDOM_DEFAULT_DENSITY: f64 = 0.15;
 pub const RANDOM_MAX_DENSITY: f64 = 0.4;
 
 /// What keeps generated buildings away from the start corners and gives them street room: the arena
-/// size, the start inset and noise (corners stay clear within inset + noise + 60 GU).
+/// size, the start inset and noise (corners stay clear within inset + noise + 60 GU), and a runway
+/// ahead of each start.
 #[derive(Debug, Clone, Copy)]
 pub struct Layout {
     pub arena: [f64; 3],
     pub start_clear_gu: f64,
+    /// Segments on the ground ([x0, y0], [x1, y1]) that no footprint comes within `runway_clear_gu`
+    /// of (along x and y): each start's nominal position and where it flies straight ahead to.
+    pub runways: [([f64; 2], [f64; 2]); 4],
+    pub runway_clear_gu: f64,
+}
+
+impl Layout {
+    /// No runways: only the corners are kept clear.
+    pub fn corners_only(arena: [f64; 3], start_clear_gu: f64) -> Layout {
+        Layout { arena, start_clear_gu, runways: [([0.0; 2], [0.0; 2]); 4], runway_clear_gu: 0.0 }
+    }
+
+    /// Does `b` stand clear of every start corner and runway?
+    fn leaves_starts_clear(&self, b: &Building) -> bool {
+        let [ax, ay, _] = self.arena;
+        let corners = [(0.0, 0.0), (ax, 0.0), (ax, ay), (0.0, ay)];
+        if corners.iter().any(|&(cx, cy)| b.ground_distance(cx, cy) < self.start_clear_gu) {
+            return false;
+        }
+        // The footprint grown by the clearance, and each runway as a segment just above the ground.
+        let m = self.runway_clear_gu;
+        let grown = Building { centre: b.centre, size: [b.size[0] + 2.0 * m, b.size[1] + 2.0 * m, 2.0] };
+        !self.runways.iter().any(|&(p, q)| p != q && grown.hit_by_segment([p[0], p[1], 1.0], [q[0], q[1], 1.0]))
+    }
 }
 
 /// A generated world (`random:SEED[:DENSITY]`): buildings of 30..120 GU footprints and heights up to
 /// two thirds of the arena, placed uniformly (seeded) without overlapping each other within 30 GU of
-/// street, and never within `start_clear_gu` of a start corner, until `density` of the ground is
-/// covered (or 20 000 draws).
+/// street, never within `start_clear_gu` of a start corner nor `runway_clear_gu` of a runway, until
+/// `density` of the ground is covered (or 20 000 draws).
 pub fn random_world(seed: u64, density: f64, layout: Layout) -> WorldFile {
     let mut rng = ModelRng::from_seed(derive_seed(seed, "random-world", &[]));
     let [ax, ay, az] = layout.arena;
@@ -446,7 +471,6 @@ pub fn random_world(seed: u64, density: f64, layout: Layout) -> WorldFile {
     let street = 30.0;
     let mut covered = 0.0;
     let mut buildings: Vec<Building> = Vec::new();
-    let corners = [(0.0, 0.0), (ax, 0.0), (ax, ay), (0.0, ay)];
     for _ in 0..20_000 {
         if covered >= goal {
             break;
@@ -454,8 +478,7 @@ pub fn random_world(seed: u64, density: f64, layout: Layout) -> WorldFile {
         let size = [rng.uniform(30.0, 120.0), rng.uniform(30.0, 120.0), rng.uniform(0.1, 2.0 / 3.0) * az];
         let centre = [rng.uniform(size[0] / 2.0, ax - size[0] / 2.0), rng.uniform(size[1] / 2.0, ay - size[1] / 2.0)];
         let b = Building { centre, size };
-        let clear = layout.start_clear_gu;
-        if corners.iter().any(|&(cx, cy)| b.ground_distance(cx, cy) < clear) {
+        if !layout.leaves_starts_clear(&b) {
             continue;
         }
         let (lo, hi) = (b.min(), b.max());
@@ -581,7 +604,7 @@ mod tests {
 
     #[test]
     fn the_grid_finds_what_a_scan_finds() {
-        let layout = Layout { arena: [1000.0, 750.0, 600.0], start_clear_gu: 135.0 };
+        let layout = Layout::corners_only([1000.0, 750.0, 600.0], 135.0);
         let world = random_world(7, 0.3, layout);
         assert!(world.buildings.len() > 20, "{}", world.buildings.len());
         let map = WorldMap::build(world.clone(), "test".into());
@@ -600,7 +623,7 @@ mod tests {
 
     #[test]
     fn generated_worlds_keep_corners_clear_and_streets_open() {
-        let layout = Layout { arena: [1000.0, 750.0, 600.0], start_clear_gu: 135.0 };
+        let layout = Layout::corners_only([1000.0, 750.0, 600.0], 135.0);
         for seed in 0..20 {
             let w = random_world(seed, RANDOM_DEFAULT_DENSITY, layout);
             assert_eq!(w, random_world(seed, RANDOM_DEFAULT_DENSITY, layout), "deterministic");
@@ -626,7 +649,7 @@ mod tests {
         assert!(bad(vec![b(100.0, 100.0, 5.0, 5.0, 5.0), b(995.0, 100.0, 20.0, 5.0, 5.0)]).starts_with("buildings[1]: spans"));
         assert!(bad(vec![b(100.0, 100.0, 5.0, 5.0, 700.0)]).contains("outside the arena"));
         assert!(bad(vec![b(f64::NAN, 100.0, 5.0, 5.0, 7.0)]).starts_with("buildings[0].centre"));
-        let layout = Layout { arena, start_clear_gu: 100.0 };
+        let layout = Layout::corners_only(arena, 100.0);
         for (spec, expected) in [("random:x", "SEED an integer"), ("random:3:0.9", "DENSITY in"), ("random:3:abc", "DENSITY a number")] {
             let mut w = WorldSetting::Unresolved(spec.into());
             let e = w.resolve(Path::new("."), layout).unwrap_err().to_string();

@@ -327,6 +327,38 @@ fn context_units_feed_the_previous_outputs_back() {
     assert!(differs, "context weights change the flights");
 }
 
+/// `hidden4-sonar-9`: the shipped genomes widened (silent hidden units, which fly exactly as
+/// before) and random ones, on both paths, every lane width and batch size.
+#[test]
+fn hidden_layer_networks_every_lane_width_and_batch_size() {
+    let a = Architecture::Hidden4Sonar9;
+    let sonar = sonar_genomes();
+    let s = built_up(5);
+    for (plain, hidden) in sonar.iter().zip(sonar.iter().map(|n| n.widened(a).unwrap())) {
+        for seed in 0..2 {
+            assert_eq!(
+                format!("{:?}", EpisodeEnd::of(&run_episode(&s, plain, seed, None))),
+                format!("{:?}", EpisodeEnd::of(&run_episode(&s, &hidden, seed, None)))
+            );
+        }
+    }
+    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/urban.genome.json")).unwrap().network();
+    let mut genomes: Vec<Network> = sonar.iter().chain([&urban]).map(|n| n.widened(a).unwrap()).collect();
+    let widened = genomes.len();
+    genomes.extend(random_networks(a, 95));
+    check(&s, &jobs(&genomes, 3));
+    check(&crowded_city(), &jobs(&genomes, 2));
+    let random = &genomes[widened..];
+    let silenced = |n: &Network| {
+        let mut g = n.genes().to_vec();
+        g[a.gene_layout().hidden..].fill(0.0);
+        Network::with_architecture(a, g).unwrap()
+    };
+    let differs =
+        random.iter().take(8).any(|n| (0..3).any(|seed| run_episode(&s, n, seed, None).outcome() != run_episode(&s, &silenced(n), seed, None).outcome()));
+    assert!(differs, "hidden units change the flights");
+}
+
 /// Signalling networks of `a`: the shipped urban genome widened (zero signal weights), random ones,
 /// and the urban genome with strong weights on what it hears (and, for a self-organised signal, a
 /// signal unit that says how close the target is), whose teammates steer it.
