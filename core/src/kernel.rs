@@ -418,22 +418,24 @@ pub fn act<R: Real, const G: usize, const I: usize, const H: usize>(genes: &[R; 
         }
         sum + genes[bias]
     };
-    let hidden: [R; H] = core::array::from_fn(|j| {
+    // Plain loops, no closures around tanh: a closure that is not inlined loses the caller's
+    // target features (the AVX-512 and AVX2 pools), which halved the batched path.
+    let mut hidden = [R::splat(0.0); H];
+    for (j, h) in hidden.iter_mut().enumerate() {
         let first = layout.hidden_unit(j);
-        tanh(weighted(first, first + I))
-    });
-    // Output k (yaw, pitch, roll): its weighted inputs and bias, then each hidden unit's weight to it.
-    let output = |first: usize, k: usize| {
-        let mut sum = weighted(first, layout.biases + k);
-        for (j, h) in hidden.iter().enumerate() {
-            sum = sum + genes[layout.hidden_unit(j) + I + 1 + k] * *h;
+        *h = tanh(weighted(first, first + I));
+    }
+    // Yaw, pitch, roll: their weighted inputs and bias, then each hidden unit's weight to them.
+    let mut sums = [weighted(layout.yaw, layout.biases), weighted(layout.pitch, layout.biases + 1), weighted(layout.roll, layout.biases + 2)];
+    for (j, h) in hidden.iter().enumerate() {
+        for (k, sum) in sums.iter_mut().enumerate() {
+            *sum = *sum + genes[layout.hidden_unit(j) + I + 1 + k] * *h;
         }
-        tanh(sum)
-    };
+    }
     Outputs {
-        yaw: output(layout.yaw, 0),
-        pitch: output(layout.pitch, 1),
-        roll: output(layout.roll, 2),
+        yaw: tanh(sums[0]),
+        pitch: tanh(sums[1]),
+        roll: tanh(sums[2]),
         detonate: (genes[layout.detonation] * x[DISTANCE_INPUT] + genes[layout.biases + 3]).gt(R::splat(0.0)),
         signal: if layout.signals == 1 { tanh(weighted(layout.signal, layout.signal + I)) } else { R::splat(0.0) },
     }
