@@ -245,6 +245,12 @@ impl GeneLayout {
         GeneLayout::with_units(inputs, signals, 0)
     }
 
+    /// Genes of one hidden unit on `inputs` inputs: its input weights, its bias, its weights to
+    /// yaw, pitch and roll.
+    pub const fn hidden_unit_genes(inputs: usize) -> usize {
+        inputs + 4
+    }
+
     pub const fn with_units(inputs: usize, signals: usize, hiddens: usize) -> GeneLayout {
         let signal = 3 * inputs + 5;
         let hidden = signal + signals * (inputs + 1);
@@ -259,19 +265,19 @@ impl GeneLayout {
             signals,
             hidden,
             hiddens,
-            count: hidden + hiddens * (inputs + 4),
+            count: hidden + hiddens * GeneLayout::hidden_unit_genes(inputs),
         }
     }
 
     /// First gene of hidden unit `j`.
     pub const fn hidden_unit(&self, j: usize) -> usize {
-        self.hidden + j * (self.inputs + 4)
+        self.hidden + j * GeneLayout::hidden_unit_genes(self.inputs)
     }
 
     /// The layout of `genes` genes on `inputs` inputs and `hiddens` hidden units (the signal outputs
     /// are what the genes beyond the plain and hidden layout make).
     pub const fn of_units(inputs: usize, genes: usize, hiddens: usize) -> GeneLayout {
-        GeneLayout::with_units(inputs, (genes - GeneLayout::of(inputs).count - hiddens * (inputs + 4)) / (inputs + 1), hiddens)
+        GeneLayout::with_units(inputs, (genes - GeneLayout::of(inputs).count - hiddens * GeneLayout::hidden_unit_genes(inputs)) / (inputs + 1), hiddens)
     }
 }
 

@@ -195,7 +195,7 @@ mod pools {
 
     use super::{run_pool, EpisodeEnd, Job, AVX2_LANES, AVX512_LANES, BASELINE_LANES};
     #[allow(unused_imports)]
-    use crate::architecture::PAPER_INPUTS;
+    use crate::architecture::{HIDDEN_UNITS, PAPER_INPUTS};
     use crate::controller::*;
     use crate::scenario::ScenarioSettings;
 

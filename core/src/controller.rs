@@ -20,7 +20,7 @@
 //! `hidden4-sonar-9` is `perceptron-sonar-9` (genes 0..=55) with four hidden tanh units after it:
 //! unit j's genes start at 56 + 21 j: 17 input weights, its bias, its weights to yaw, pitch, roll.
 
-use crate::architecture::{Architecture, GeneLayout, CONTEXT_INPUTS, MAX_INPUTS, PAPER_INPUTS};
+use crate::architecture::{Architecture, GeneLayout, CONTEXT_INPUTS, HIDDEN_UNITS, MAX_INPUTS, PAPER_INPUTS};
 use crate::flight::PaperRotation;
 use crate::kernel;
 use crate::sensors::Inputs;
@@ -34,8 +34,7 @@ pub const GENE_COUNT: usize = GeneLayout::of(PAPER_INPUTS).count;
 /// Genes and inputs of `perceptron-sonar-9`.
 pub const SONAR_GENE_COUNT: usize = GeneLayout::of(SONAR_INPUTS).count;
 pub const SONAR_INPUTS: usize = PAPER_INPUTS + SONAR_COUNT;
-/// Hidden units and genes of `hidden4-sonar-9` (on `perceptron-sonar-9`'s inputs).
-pub use crate::architecture::HIDDEN_UNITS;
+/// Genes of `hidden4-sonar-9` (on `perceptron-sonar-9`'s inputs).
 pub const HIDDEN_GENE_COUNT: usize = GeneLayout::with_units(SONAR_INPUTS, 0, HIDDEN_UNITS).count;
 /// Inputs and genes of `jordan-sonar-9`.
 pub const JORDAN_INPUTS: usize = SONAR_INPUTS + CONTEXT_INPUTS;
@@ -131,9 +130,9 @@ impl Network {
             if j < old.hiddens {
                 let first = old.hidden_unit(j);
                 widen(&mut genes, first);
-                genes.extend_from_slice(&self.genes[first + old.inputs..first + old.inputs + 4]);
+                genes.extend_from_slice(&self.genes[first + old.inputs..old.hidden_unit(j + 1)]);
             } else {
-                genes.extend(std::iter::repeat_n(0.0, new.inputs + 4));
+                genes.extend(std::iter::repeat_n(0.0, GeneLayout::hidden_unit_genes(new.inputs)));
             }
         }
         Network::with_architecture(to, genes)

@@ -418,8 +418,9 @@ pub fn act<R: Real, const G: usize, const I: usize, const H: usize>(genes: &[R; 
         }
         sum + genes[bias]
     };
-    // Plain loops, no closures around tanh: a closure that is not inlined loses the caller's
-    // target features (the AVX-512 and AVX2 pools), which halved the batched path.
+    // Plain loops around tanh: written through a closure calling tanh, this halved the batched
+    // path (docs/performance.md, "A hidden layer"), most likely because the closure was not
+    // inlined into the pools that carry the AVX-512 and AVX2 target features.
     let mut hidden = [R::splat(0.0); H];
     for (j, h) in hidden.iter_mut().enumerate() {
         let first = layout.hidden_unit(j);
@@ -429,7 +430,7 @@ pub fn act<R: Real, const G: usize, const I: usize, const H: usize>(genes: &[R; 
     let mut sums = [weighted(layout.yaw, layout.biases), weighted(layout.pitch, layout.biases + 1), weighted(layout.roll, layout.biases + 2)];
     for (j, h) in hidden.iter().enumerate() {
         for (k, sum) in sums.iter_mut().enumerate() {
-            *sum = *sum + genes[layout.hidden_unit(j) + I + 1 + k] * *h;
+            *sum = *sum + genes[layout.hidden_unit(j) + I + 1 + k] * *h; // after its weights and bias
         }
     }
     Outputs {

@@ -334,7 +334,7 @@ impl ScenarioSettings {
             arena: self.arena_extent(),
             start_clear_gu: self.start_inset_gu + self.start_noise_xy_gu + 60.0,
             runways,
-            runway_clear_gu: self.start_noise_xy_gu + 30.0,
+            runway_clear_gu: self.start_noise_xy_gu + crate::worldmap::STREET_GU,
         }
     }
 

@@ -427,6 +427,10 @@ pub const RANDOM_DEFAULT_DENSITY: f64 = 0.15;
 /// Largest density `random:SEED:DENSITY` accepts (streets and the target's open ground need room).
 pub const RANDOM_MAX_DENSITY: f64 = 0.4;
 
+/// Least street between generated buildings, GU (also the room a runway keeps beyond the start
+/// noise, [`crate::ScenarioSettings::world_layout`]).
+pub const STREET_GU: f64 = 30.0;
+
 /// What keeps generated buildings away from the start corners and gives them street room: the arena
 /// size, the start inset and noise (corners stay clear within inset + noise + 60 GU), and a runway
 /// ahead of each start.
@@ -468,7 +472,7 @@ pub fn random_world(seed: u64, density: f64, layout: Layout) -> WorldFile {
     let mut rng = ModelRng::from_seed(derive_seed(seed, "random-world", &[]));
     let [ax, ay, az] = layout.arena;
     let goal = density * ax * ay;
-    let street = 30.0;
+    let street = STREET_GU;
     let mut covered = 0.0;
     let mut buildings: Vec<Building> = Vec::new();
     for _ in 0..20_000 {
