@@ -47,6 +47,15 @@ pub struct GaSettings {
     /// Episodes on which each replication's final best genome is validated to choose the overall
     /// best (seeds derived from `seed`, disjoint from `mav-evolve evaluate`'s). Default 200.
     pub validation_episodes: u32,
+    /// Beyond the paper (section VI.A): validate partly in generated worlds ([`ValidationWorlds`]).
+    /// Default none (absent from the serialised config): every validation episode in
+    /// `scenario.world`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub validation_worlds: Option<ValidationWorlds>,
+    /// Beyond the paper: what picks the overall best replication on the validation episodes
+    /// ([`ValidationRank`]). Default `success` (absent from the serialised config).
+    #[serde(skip_serializing_if = "ValidationRank::is_success")]
+    pub validation_rank: ValidationRank,
     /// Beyond the paper: start the MAVs closer to the central area in early generations. Default
     /// none (absent from the serialised config).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -117,10 +126,11 @@ pub struct Curriculum {
 }
 
 /// `ga.generated_worlds`: every `every`-th generation (g with g % every == every - 1: with 2 the odd
-/// ones, with 1 all) of a replication is evaluated in a world `random:S:density` of its own, S
-/// derived from (`ga.seed`, replication, generation); the others in `scenario.world`. Validation
-/// and `mav-evolve evaluate` use `scenario.world`. A drawn world the scenario refuses (a start
-/// area or the target's open ground built over) is drawn again with the next attempt number.
+/// ones, with 1 all) of a replication is evaluated in `per_generation` worlds `random:S:density` of
+/// its own, S derived from (`ga.seed`, replication, generation, which world); the others in
+/// `scenario.world`. Validation (unless `ga.validation_worlds`) and `mav-evolve evaluate` use
+/// `scenario.world`. A drawn world the scenario refuses (a start area or the target's open ground
+/// built over) is drawn again with the next attempt number.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GeneratedWorlds {
@@ -129,6 +139,34 @@ pub struct GeneratedWorlds {
     /// Share of the ground covered with buildings, as in `random:SEED:DENSITY` (0..=0.4). Default 0.15.
     #[serde(default = "default_density")]
     pub density: f64,
+    /// Worlds such a generation flies, its tests dealt out in turn (test t in world t %
+    /// per_generation; 1..=`tests_per_team`). Default 1 (absent from the serialised config).
+    /// Final selection draws one world per group of tests whatever this is.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub per_generation: u32,
+}
+
+/// `ga.validation_worlds`: the validation episodes come in groups of [`SELECTION_GROUP`] sharing a
+/// world, and group k flies a generated world `random:S:density` of its own when
+/// k % every == every - 1 (S derived from `ga.seed` and k alone, so that every replication is
+/// validated on the same episodes; apart from training's, final selection's and the held-out
+/// `random:` worlds of docs/reproduction.md), the other groups `scenario.world`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValidationWorlds {
+    /// Every this many groups of ten episodes, one in a generated world (>= 1).
+    pub every: u32,
+    /// Share of the ground covered with buildings (0..=0.4). Default 0.15.
+    #[serde(default = "default_density")]
+    pub density: f64,
+}
+
+fn one() -> u32 {
+    1
+}
+
+fn is_one(v: &u32) -> bool {
+    *v == 1
 }
 
 fn default_density() -> f64 {
@@ -152,8 +190,28 @@ pub struct FinalSelection {
     pub tests: u32,
 }
 
-/// Tests of a final selection that share one world.
+/// Tests of a final selection (and validation episodes, with `ga.validation_worlds`) that share one
+/// world.
 pub const SELECTION_GROUP: u32 = 10;
+
+/// `ga.validation_rank`: how the overall best replication is chosen on its validation episodes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ValidationRank {
+    /// The highest success rate, then the highest validation fitness, then the lower replication
+    /// (the default).
+    #[default]
+    Success,
+    /// The highest validation fitness (equation (1) with the run's fitness settings, so a
+    /// `crash_penalty` counts crashes as well as success), then the lower replication.
+    Fitness,
+}
+
+impl ValidationRank {
+    fn is_success(&self) -> bool {
+        *self == ValidationRank::Success
+    }
+}
 
 /// Attempts at a valid generated world before a generation falls back to `scenario.world`.
 const WORLD_ATTEMPTS: u64 = 100;
@@ -175,6 +233,8 @@ impl Default for GaSettings {
             replications: 5,
             checkpoint_every: 25,
             validation_episodes: 200,
+            validation_worlds: None,
+            validation_rank: ValidationRank::Success,
             curriculum: None,
             generated_worlds: None,
             final_selection: None,
@@ -267,13 +327,24 @@ impl EvolutionConfig {
                 return Err(ModelError::setting("ga.curriculum.generations", "expected > 0 (or no curriculum)".into()));
             }
         }
-        if let Some(w) = &g.generated_worlds {
-            if w.every == 0 {
-                return Err(ModelError::setting("ga.generated_worlds.every", "expected >= 1 (or no generated_worlds)".into()));
+        let generated = g.generated_worlds.as_ref().map(|w| (w.every, w.density));
+        for (field, worlds) in [("generated_worlds", generated), ("validation_worlds", g.validation_worlds.as_ref().map(|w| (w.every, w.density)))] {
+            if let Some((every, density)) = worlds {
+                if every == 0 {
+                    return Err(ModelError::setting(&format!("ga.{field}.every"), format!("expected >= 1 (or no {field})")));
+                }
+                let max = crate::worldmap::RANDOM_MAX_DENSITY;
+                if !(density > 0.0 && density <= max) {
+                    return Err(ModelError::setting(&format!("ga.{field}.density"), format!("expected 0 < density <= {max}, got {density}")));
+                }
             }
-            let max = crate::worldmap::RANDOM_MAX_DENSITY;
-            if !(w.density > 0.0 && w.density <= max) {
-                return Err(ModelError::setting("ga.generated_worlds.density", format!("expected 0 < density <= {max}, got {}", w.density)));
+        }
+        if let Some(w) = &g.generated_worlds {
+            if !(1..=g.tests_per_team as u64).contains(&(w.per_generation as u64)) {
+                return Err(ModelError::setting(
+                    "ga.generated_worlds.per_generation",
+                    format!("expected 1..={} (ga.tests_per_team), got {}", g.tests_per_team, w.per_generation),
+                ));
             }
         }
         if let Some(f) = &g.final_selection {
@@ -313,20 +384,51 @@ impl EvolutionConfig {
                 s.start_inset_gu = c.start_inset_gu + (self.scenario.start_inset_gu - c.start_inset_gu) * progress;
             }
         }
-        self.with_generated_world(s, "training-world", replication, generation)
+        self.with_generated_world(s, self.generated(), "training-world", replication, generation)
+    }
+
+    /// The scenarios of generation `generation` of replication `replication`: test t flies
+    /// `scenarios[t % scenarios.len()]`. The first is [`EvolutionConfig::scenario_for`]'s; a
+    /// generation in generated worlds has `ga.generated_worlds.per_generation` of them, the others
+    /// drawn from a stream of their own (so one world per generation keeps its worlds).
+    pub fn scenarios_for(&self, replication: u32, generation: u32) -> Vec<ScenarioSettings> {
+        let first = self.scenario_for(replication, generation);
+        let mut all = vec![first.clone()];
+        if let Some(w) = &self.ga.generated_worlds {
+            if generation % w.every == w.every - 1 && first.world != self.scenario.world {
+                all.extend((1..w.per_generation).map(|k| {
+                    let key = [replication as u64, generation as u64, k as u64];
+                    let world = self.generated_world(&first, w.density, "more-training-worlds", &key);
+                    ScenarioSettings { world: world.unwrap_or_else(|| self.scenario.world.clone()), ..first.clone() }
+                }));
+            }
+        }
+        all
     }
 
     /// The scenario of final-selection test group `group` of `replication` ([`FinalSelection`]).
     pub fn selection_scenario(&self, replication: u32, group: u32) -> ScenarioSettings {
-        self.with_generated_world(self.scenario.clone(), "selection-world", replication, group)
+        self.with_generated_world(self.scenario.clone(), self.generated(), "selection-world", replication, group)
     }
 
-    /// `s`, in a generated world of its own where `ga.generated_worlds` picks `index` (index %
+    /// The scenario of validation group `group` (episodes `group * SELECTION_GROUP ..`;
+    /// [`ValidationWorlds`]): the same for every replication.
+    pub fn validation_scenario(&self, group: u32) -> ScenarioSettings {
+        let worlds = self.ga.validation_worlds.as_ref().map(|w| (w.every, w.density));
+        self.with_generated_world(self.scenario.clone(), worlds, "validation-world", 0, group)
+    }
+
+    /// `ga.generated_worlds`' (every, density).
+    fn generated(&self) -> Option<(u32, f64)> {
+        self.ga.generated_worlds.as_ref().map(|w| (w.every, w.density))
+    }
+
+    /// `s`, in a generated world of its own where `worlds` (every, density) picks `index` (index %
     /// every == every - 1), drawn from `stream`.
-    fn with_generated_world(&self, mut s: ScenarioSettings, stream: &str, replication: u32, index: u32) -> ScenarioSettings {
-        if let Some(w) = &self.ga.generated_worlds {
-            if index % w.every == w.every - 1 {
-                if let Some(world) = self.generated_world(&s, w.density, stream, replication, index) {
+    fn with_generated_world(&self, mut s: ScenarioSettings, worlds: Option<(u32, f64)>, stream: &str, replication: u32, index: u32) -> ScenarioSettings {
+        if let Some((every, density)) = worlds {
+            if index % every == every - 1 {
+                if let Some(world) = self.generated_world(&s, density, stream, &[replication as u64, index as u64]) {
                     s.world = world;
                 }
             }
@@ -334,10 +436,10 @@ impl EvolutionConfig {
         s
     }
 
-    /// The first valid generated world of (`stream`, replication, index), if any of its attempts is.
-    fn generated_world(&self, s: &ScenarioSettings, density: f64, stream: &str, replication: u32, index: u32) -> Option<WorldSetting> {
+    /// The first valid generated world of (`stream`, `key`), if any of its attempts is.
+    fn generated_world(&self, s: &ScenarioSettings, density: f64, stream: &str, key: &[u64]) -> Option<WorldSetting> {
         (0..WORLD_ATTEMPTS).find_map(|attempt| {
-            let seed = derive_seed(self.ga.seed, stream, &[replication as u64, index as u64, attempt]);
+            let seed = derive_seed(self.ga.seed, stream, &[key, &[attempt]].concat());
             // Named as `random:SEED:DENSITY` names it (random_world's own name).
             let file = random_world(seed, density, s.world_layout());
             let origin = file.name.clone();
@@ -414,7 +516,7 @@ mod tests {
     fn generated_worlds_replace_the_world_in_every_nth_generation() {
         let urban = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/evolution-urban.yaml");
         let mut config = EvolutionConfig::load(&urban).unwrap();
-        config.ga.generated_worlds = Some(GeneratedWorlds { every: 3, density: 0.2 });
+        config.ga.generated_worlds = Some(GeneratedWorlds { every: 3, density: 0.2, per_generation: 1 });
         config.validate().unwrap();
         let own = config.scenario.world.map().origin().to_string();
         let mut seen = std::collections::HashSet::new();
@@ -440,9 +542,15 @@ mod tests {
         for (every, density, field) in
             [(0, 0.15, "ga.generated_worlds.every"), (2, 0.0, "ga.generated_worlds.density"), (2, 0.5, "ga.generated_worlds.density")]
         {
-            config.ga.generated_worlds = Some(GeneratedWorlds { every, density });
+            config.ga.generated_worlds = Some(GeneratedWorlds { every, density, per_generation: 1 });
             assert!(config.validate().unwrap_err().to_string().contains(field), "{every} {density}");
         }
+        for per_generation in [0, config.ga.tests_per_team as u32 + 1] {
+            config.ga.generated_worlds = Some(GeneratedWorlds { every: 2, density: 0.15, per_generation });
+            assert!(config.validate().unwrap_err().to_string().contains("ga.generated_worlds.per_generation"), "{per_generation}");
+        }
+        config.ga.generated_worlds = Some(GeneratedWorlds { every: 2, density: 0.15, per_generation: 1 });
+        assert!(config.to_value()["ga"]["generated_worlds"].get("per_generation").is_none(), "1 stays out of the recorded config");
         // Absent, it stays out of the recorded config (old provenance hashes hold).
         config.ga.generated_worlds = None;
         assert!(config.to_value()["ga"].get("generated_worlds").is_none());
@@ -468,5 +576,51 @@ mod tests {
         config.ga.final_selection = Some(FinalSelection { candidates: 100, tests: 100_000 });
         config.validate().unwrap();
         assert_eq!(config.to_value()["ga"]["final_selection"], serde_json::json!({"candidates": 100, "tests": 100_000}));
+    }
+
+    /// `ga.validation_worlds`: validation groups of ten episodes fly generated worlds of their own
+    /// where `every` picks them, the same for every replication and none of training's or
+    /// selection's; `ga.validation_rank` parses by name; both stay out of the recorded config at
+    /// their defaults, and bad settings are refused by field.
+    #[test]
+    fn validation_worlds_and_rank() {
+        let urban = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/evolution-urban.yaml");
+        let mut config = EvolutionConfig::load(&urban).unwrap();
+        let own = config.scenario.world.map().origin().to_string();
+        let origin = |c: &EvolutionConfig, k: u32| c.validation_scenario(k).world.map().origin().to_string();
+        assert!((0..6).all(|k| origin(&config, k) == own), "absent: every group in the scenario's world");
+        assert!(config.to_value()["ga"].get("validation_worlds").is_none() && config.to_value()["ga"].get("validation_rank").is_none());
+        config.ga.validation_worlds = Some(ValidationWorlds { every: 2, density: 0.15 });
+        config.ga.generated_worlds = Some(GeneratedWorlds { every: 1, density: 0.15, per_generation: 1 });
+        config.validate().unwrap();
+        let others: std::collections::HashSet<String> = (0..2)
+            .flat_map(|r| (0..8).flat_map(move |g| [(r, g, true), (r, g, false)]))
+            .map(|(r, g, training)| if training { config.scenario_for(r, g) } else { config.selection_scenario(r, g) }.world.map().origin().to_string())
+            .collect();
+        let mut seen = std::collections::HashSet::new();
+        for k in 0..8 {
+            if k % 2 == 1 {
+                let s = config.validation_scenario(k);
+                s.validate().unwrap();
+                assert!(origin(&config, k).starts_with("random:") && !s.world.map().buildings().is_empty());
+                assert!(seen.insert(origin(&config, k)) && !others.contains(&origin(&config, k)), "{}: a world used twice", origin(&config, k));
+            } else {
+                assert_eq!(origin(&config, k), own);
+            }
+        }
+        let text = "ga:\n  validation_worlds: {every: 1}\n  validation_rank: fitness\n";
+        let parsed: EvolutionConfig = crate::parse_yaml(text, std::path::Path::new("v.yaml")).unwrap();
+        assert_eq!(
+            (parsed.ga.validation_worlds.unwrap().density, parsed.ga.validation_rank),
+            (crate::worldmap::RANDOM_DEFAULT_DENSITY, ValidationRank::Fitness)
+        );
+        let bad = crate::parse_yaml::<EvolutionConfig>("ga:\n  validation_rank: crashes\n", std::path::Path::new("v.yaml")).unwrap_err().to_string();
+        assert!(bad.contains("validation_rank") && bad.contains("fitness"), "{bad}");
+        for (every, density, field) in
+            [(0, 0.15, "ga.validation_worlds.every"), (1, 0.0, "ga.validation_worlds.density"), (1, 0.45, "ga.validation_worlds.density")]
+        {
+            config.ga.validation_worlds = Some(ValidationWorlds { every, density });
+            assert!(config.validate().unwrap_err().to_string().contains(field), "{every} {density}");
+        }
     }
 }

@@ -6,7 +6,7 @@
 use mavteam_core::batch::{self, Isa, Job};
 use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::rng::{derive_seed, ModelRng};
-use mavteam_core::{evaluate_team, Cause, FitnessSettings, Network, ScenarioSettings, TeamEvaluation};
+use mavteam_core::{evaluate_team, run_episode, Cause, FitnessSettings, Network, ScenarioSettings, TeamEvaluation};
 use std::sync::atomic::AtomicUsize;
 
 use rayon::prelude::*;
@@ -75,22 +75,51 @@ pub fn evaluate_generation_with(
     generation: u32,
     population: &[Genes],
 ) -> Vec<TeamEvaluation> {
-    let scenario = config.scenario_for(replication, generation);
+    let scenarios = config.scenarios_for(replication, generation);
     let tests = config.ga.tests_per_team;
     let seed = |team: usize, test: usize| test_seed(config.ga.seed, replication, generation, team, test);
     let networks: Vec<Network> =
         population.iter().map(|genes| Network::with_architecture(config.ga.architecture, genes.clone()).expect("the GA keeps the gene count")).collect();
-    match path {
-        EvalPath::Scalar => networks
-            .par_iter()
-            .enumerate()
-            .map(|(team, network)| {
-                let seeds: Vec<u64> = (0..tests).map(|test| seed(team, test)).collect();
-                evaluate_team(&scenario, network, &seeds, &config.fitness)
-            })
-            .collect(),
-        EvalPath::Batched => evaluate_teams(isa, &scenario, &networks, tests, &seed, &config.fitness),
+    if let [scenario] = scenarios.as_slice() {
+        return match path {
+            EvalPath::Scalar => networks
+                .par_iter()
+                .enumerate()
+                .map(|(team, network)| {
+                    let seeds: Vec<u64> = (0..tests).map(|test| seed(team, test)).collect();
+                    evaluate_team(scenario, network, &seeds, &config.fitness)
+                })
+                .collect(),
+            EvalPath::Batched => evaluate_teams(isa, scenario, &networks, tests, &seed, &config.fitness),
+        };
     }
+    // Several worlds (`ga.generated_worlds.per_generation`): test t in world t % worlds, each
+    // world's tests flown together, then every team's tests put back in test order.
+    let worlds = scenarios.len();
+    let mut per_team: Vec<Vec<Option<TestSummary>>> = vec![vec![None; tests]; networks.len()];
+    for (w, scenario) in scenarios.iter().enumerate() {
+        let these: Vec<usize> = (w..tests).step_by(worlds).collect();
+        let summaries = match path {
+            EvalPath::Scalar => networks
+                .par_iter()
+                .enumerate()
+                .flat_map_iter(|(team, network)| these.iter().map(move |&test| TestSummary::of(&run_episode(scenario, network, seed(team, test), None))))
+                .collect(),
+            EvalPath::Batched => test_summaries(isa, scenario, &networks, these.len(), &|team, j| seed(team, these[j])),
+        };
+        for (team, team_tests) in summaries.chunks(these.len().max(1)).enumerate() {
+            for (&test, summary) in these.iter().zip(team_tests) {
+                per_team[team][test] = Some(*summary);
+            }
+        }
+    }
+    per_team
+        .iter()
+        .map(|team_tests| {
+            let tests: Vec<TestSummary> = team_tests.iter().map(|t| t.expect("every test is dealt to a world")).collect();
+            evaluate_tests(&tests, &config.fitness)
+        })
+        .collect()
 }
 
 /// Every team (clones of one of `networks`) through `tests` tests, test `t` of team `k` with the seed
@@ -287,9 +316,38 @@ mod tests {
         config.ga.population = 30;
         config.ga.parents = 3;
         config.ga.offspring_per_parent = 10;
+        paths_alike(&config, 6);
+    }
+
+    /// The same with three generated worlds in every second generation
+    /// (`ga.generated_worlds.per_generation`), and those worlds matter: one world per generation
+    /// scores the same generation otherwise.
+    #[test]
+    fn several_worlds_per_generation_evaluate_alike_on_both_paths() {
+        let urban = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/evolution-urban.yaml");
+        let mut config = EvolutionConfig::load(&urban).unwrap();
+        (config.ga.population, config.ga.parents, config.ga.offspring_per_parent) = (20, 2, 10);
+        config.ga.generated_worlds = Some(mavteam_core::evolution::GeneratedWorlds { every: 2, density: 0.15, per_generation: 3 });
+        config.validate().unwrap();
+        let scenarios = config.scenarios_for(0, 1);
+        let origins: Vec<&str> = scenarios.iter().map(|s| s.world.map().origin()).collect();
+        assert_eq!(origins.len(), 3);
+        assert!(origins.iter().all(|o| o.starts_with("random:")) && origins[0] != origins[1] && origins[1] != origins[2], "{origins:?}");
+        assert_eq!(config.scenarios_for(0, 0).len(), 1, "an even generation flies scenario.world alone");
+        let population = initial_population(&config, 0);
+        let many = evaluate_generation(&config, 0, 1, &population);
+        let mut one = config.clone();
+        one.ga.generated_worlds.as_mut().unwrap().per_generation = 1;
+        assert_eq!(one.scenarios_for(0, 1)[0].world, scenarios[0].world, "the first world is the one-world generation's");
+        assert_ne!(many, evaluate_generation(&one, 0, 1, &population));
+        paths_alike(&config, 2);
+    }
+
+    fn paths_alike(config: &EvolutionConfig, generations: u32) {
+        let config = config.clone();
         let mut population = initial_population(&config, 0);
         let pools: Vec<rayon::ThreadPool> = [1, 2].iter().map(|&n| rayon::ThreadPoolBuilder::new().num_threads(n).build().unwrap()).collect();
-        for generation in 0..6 {
+        for generation in 0..generations {
             let reference = pools[0].install(|| evaluate_generation_with(EvalPath::Scalar, Isa::Baseline, &config, 0, generation, &population));
             let isas = [Isa::Baseline, Isa::Avx2, Isa::Avx512].into_iter().filter(|isa| isa.available());
             for (pool, isa) in pools.iter().flat_map(|p| isas.clone().map(move |i| (p, i))) {

@@ -11,10 +11,11 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use mavteam_core::evolution::ValidationRank;
 use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::genome::settings_hash;
 use mavteam_core::rng::derive_seed;
-use mavteam_core::{run_episode, GenomeFile, Network, Provenance, TeamEvaluation};
+use mavteam_core::{run_episode, GenomeFile, Network, Provenance, ScenarioSettings, TeamEvaluation};
 use serde::{Deserialize, Serialize};
 
 use crate::config::EvolutionConfig;
@@ -211,12 +212,15 @@ fn genome_file(config: &EvolutionConfig, replication: u32, generation: u32, gene
     )
 }
 
-/// Validation of a genome on the run's validation seeds (disjoint from evolution's and evaluate's).
+/// Validation of a genome on the run's validation seeds (disjoint from evolution's and evaluate's),
+/// episode i in [`EvolutionConfig::validation_scenario`] of its group (`ga.validation_worlds`).
 pub fn validate_genome(config: &EvolutionConfig, network: &Network) -> TeamEvaluation {
     use rayon::prelude::*;
-    let tests: Vec<TestSummary> = (0..config.ga.validation_episodes as u64)
+    let group = mavteam_core::evolution::SELECTION_GROUP;
+    let scenarios: Vec<ScenarioSettings> = (0..config.ga.validation_episodes.div_ceil(group)).map(|k| config.validation_scenario(k)).collect();
+    let tests: Vec<TestSummary> = (0..config.ga.validation_episodes)
         .into_par_iter()
-        .map(|i| TestSummary::of(&run_episode(&config.scenario, network, derive_seed(config.ga.seed, "validation", &[i]), None)))
+        .map(|i| TestSummary::of(&run_episode(&scenarios[(i / group) as usize], network, derive_seed(config.ga.seed, "validation", &[i as u64]), None)))
         .collect();
     evaluate_tests(&tests, &config.fitness)
 }
@@ -276,7 +280,10 @@ pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary>
         });
         let better = match best {
             None => true,
-            Some((_, rate, fit)) => v.success_rate() > rate || (v.success_rate() == rate && v.fitness > fit),
+            Some((_, rate, fit)) => match config.ga.validation_rank {
+                ValidationRank::Success => v.success_rate() > rate || (v.success_rate() == rate && v.fitness > fit),
+                ValidationRank::Fitness => v.fitness > fit,
+            },
         };
         if better {
             best = Some((i, v.success_rate(), v.fitness));
@@ -284,13 +291,19 @@ pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary>
     }
     let (best_index, rate, fitness) = best.expect("at least one replication");
     let mut overall = results[best_index].best.clone();
-    let validation = format!(
-        "best of {} replications by success on {} validation episodes: {:.1}% (validation fitness {:.2})",
-        results.len(),
-        config.ga.validation_episodes,
-        100.0 * rate,
-        fitness
-    );
+    let episodes = match &config.ga.validation_worlds {
+        Some(w) if w.every == 1 => format!("{} validation episodes in generated worlds (10 per world)", config.ga.validation_episodes),
+        Some(w) => format!("{} validation episodes (groups of 10 sharing a world, every {}th a generated one)", config.ga.validation_episodes, w.every),
+        None => format!("{} validation episodes", config.ga.validation_episodes),
+    };
+    let validation = match config.ga.validation_rank {
+        ValidationRank::Success => {
+            format!("best of {} replications by success on {episodes}: {:.1}% (validation fitness {:.2})", results.len(), 100.0 * rate, fitness)
+        }
+        ValidationRank::Fitness => {
+            format!("best of {} replications by fitness on {episodes}: {:.2} (success {:.1}%)", results.len(), fitness, 100.0 * rate)
+        }
+    };
     // A final selection's note (the replication's own) comes first.
     overall.provenance.note = Some(match overall.provenance.note.take() {
         Some(selection) => format!("{selection}; {validation}"),

@@ -399,3 +399,33 @@ fn episode_exports_a_run_as_mcap() {
     let nowhere = bin().args(["episode", "--seed", "1", "--genome"]).arg(&g).arg("--mcap").arg("/nonexistent-dir/x.mcap").output().unwrap();
     assert!(!nowhere.status.success() && String::from_utf8_lossy(&nowhere.stderr).contains("/nonexistent-dir/x.mcap"));
 }
+
+/// `ga.validation_worlds` and `ga.validation_rank: fitness` change only how the overall best is
+/// chosen: every replication evolves the same genes; its validation figures come from other
+/// episodes (generated worlds); the overall best is the replication of the highest validation
+/// fitness, and its note says so.
+#[test]
+fn validation_in_generated_worlds_ranks_replications_by_fitness() {
+    let t = TempDir::new("validation-worlds");
+    let plain = small_config(&t.0, "  replications: 3\n");
+    let text = fs::read_to_string(&plain).unwrap().replace("  replications: 2\n", "");
+    fs::write(&plain, &text).unwrap();
+    let worlds = t.0.join("worlds.yaml");
+    fs::write(&worlds, format!("{text}  validation_worlds: {{every: 1}}\n  validation_rank: fitness\n")).unwrap();
+    let a = evolve(&plain, &t.0.join("plain"), "2", &[]);
+    let b = evolve(&worlds, &t.0.join("worlds"), "2", &[]);
+    let reps = |v: &Value| v["replications"].as_array().unwrap().clone();
+    assert_eq!(reps(&b).len(), 3);
+    for r in 0..3 {
+        let genes = |run: &str| GenomeFile::load(&t.0.join(format!("{run}/rep_{r}/best.genome.json"))).unwrap().genes;
+        assert_eq!(genes("plain"), genes("worlds"), "replication {r} evolves the same genes");
+    }
+    let fitness = |v: &Value, r: usize| reps(v)[r]["validation_fitness"].as_f64().unwrap();
+    assert!((0..3).any(|r| fitness(&a, r) != fitness(&b, r)), "validated on other episodes");
+    let best = (0..3).max_by(|&x, &y| fitness(&b, x).total_cmp(&fitness(&b, y)).then(y.cmp(&x))).unwrap();
+    assert_eq!(b["best_replication"].as_u64().unwrap() as usize, best);
+    let overall = GenomeFile::load(&t.0.join("worlds/best.genome.json")).unwrap();
+    let note = overall.provenance.note.clone().unwrap();
+    assert!(note.starts_with("best of 3 replications by fitness on 20 validation episodes in generated worlds"), "{note}");
+    assert_eq!(overall.genes, GenomeFile::load(&t.0.join(format!("worlds/rep_{best}/best.genome.json"))).unwrap().genes);
+}
