@@ -327,8 +327,7 @@ impl EvolutionConfig {
                 return Err(ModelError::setting("ga.curriculum.generations", "expected > 0 (or no curriculum)".into()));
             }
         }
-        let generated = g.generated_worlds.as_ref().map(|w| (w.every, w.density));
-        for (field, worlds) in [("generated_worlds", generated), ("validation_worlds", g.validation_worlds.as_ref().map(|w| (w.every, w.density)))] {
+        for (field, worlds) in [("generated_worlds", self.generated()), ("validation_worlds", self.validation_worlds())] {
             if let Some((every, density)) = worlds {
                 if every == 0 {
                     return Err(ModelError::setting(&format!("ga.{field}.every"), format!("expected >= 1 (or no {field})")));
@@ -414,13 +413,17 @@ impl EvolutionConfig {
     /// The scenario of validation group `group` (episodes `group * SELECTION_GROUP ..`;
     /// [`ValidationWorlds`]): the same for every replication.
     pub fn validation_scenario(&self, group: u32) -> ScenarioSettings {
-        let worlds = self.ga.validation_worlds.as_ref().map(|w| (w.every, w.density));
-        self.with_generated_world(self.scenario.clone(), worlds, "validation-world", 0, group)
+        self.with_generated_world(self.scenario.clone(), self.validation_worlds(), "validation-world", 0, group)
     }
 
     /// `ga.generated_worlds`' (every, density).
     fn generated(&self) -> Option<(u32, f64)> {
         self.ga.generated_worlds.as_ref().map(|w| (w.every, w.density))
+    }
+
+    /// `ga.validation_worlds`' (every, density).
+    fn validation_worlds(&self) -> Option<(u32, f64)> {
+        self.ga.validation_worlds.as_ref().map(|w| (w.every, w.density))
     }
 
     /// `s`, in a generated world of its own where `worlds` (every, density) picks `index` (index %
