@@ -6,7 +6,7 @@
 use mavteam_core::batch::{self, Isa, Job};
 use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::rng::{derive_seed, ModelRng};
-use mavteam_core::{evaluate_team, run_episode, Cause, FitnessSettings, Network, ScenarioSettings, TeamEvaluation};
+use mavteam_core::{run_episode, Cause, FitnessSettings, Network, ScenarioSettings, TeamEvaluation};
 use std::sync::atomic::AtomicUsize;
 
 use rayon::prelude::*;
@@ -80,44 +80,33 @@ pub fn evaluate_generation_with(
     let seed = |team: usize, test: usize| test_seed(config.ga.seed, replication, generation, team, test);
     let networks: Vec<Network> =
         population.iter().map(|genes| Network::with_architecture(config.ga.architecture, genes.clone()).expect("the GA keeps the gene count")).collect();
-    if let [scenario] = scenarios.as_slice() {
-        return match path {
-            EvalPath::Scalar => networks
-                .par_iter()
-                .enumerate()
-                .map(|(team, network)| {
-                    let seeds: Vec<u64> = (0..tests).map(|test| seed(team, test)).collect();
-                    evaluate_team(scenario, network, &seeds, &config.fitness)
-                })
-                .collect(),
-            EvalPath::Batched => evaluate_teams(isa, scenario, &networks, tests, &seed, &config.fitness),
-        };
-    }
-    // Several worlds (`ga.generated_worlds.per_generation`): test t in world t % worlds, each
-    // world's tests flown together, then every team's tests put back in test order.
+    // Test t flies world t % worlds (one world: all of them); each world's tests fly together,
+    // then every team's tests are scored in test order.
     let worlds = scenarios.len();
-    let mut per_team: Vec<Vec<Option<TestSummary>>> = vec![vec![None; tests]; networks.len()];
-    for (w, scenario) in scenarios.iter().enumerate() {
-        let these: Vec<usize> = (w..tests).step_by(worlds).collect();
-        let summaries = match path {
-            EvalPath::Scalar => networks
-                .par_iter()
-                .enumerate()
-                .flat_map_iter(|(team, network)| these.iter().map(move |&test| TestSummary::of(&run_episode(scenario, network, seed(team, test), None))))
-                .collect(),
-            EvalPath::Batched => test_summaries(isa, scenario, &networks, these.len(), &|team, j| seed(team, these[j])),
-        };
-        for (team, team_tests) in summaries.chunks(these.len().max(1)).enumerate() {
-            for (&test, summary) in these.iter().zip(team_tests) {
-                per_team[team][test] = Some(*summary);
-            }
-        }
-    }
-    per_team
+    let per_world: Vec<Vec<TestSummary>> = scenarios
         .iter()
-        .map(|team_tests| {
-            let tests: Vec<TestSummary> = team_tests.iter().map(|t| t.expect("every test is dealt to a world")).collect();
-            evaluate_tests(&tests, &config.fitness)
+        .enumerate()
+        .map(|(w, scenario)| {
+            let these: Vec<usize> = (w..tests).step_by(worlds).collect();
+            match path {
+                EvalPath::Scalar => networks
+                    .par_iter()
+                    .enumerate()
+                    .flat_map_iter(|(team, network)| these.iter().map(move |&test| TestSummary::of(&run_episode(scenario, network, seed(team, test), None))))
+                    .collect(),
+                EvalPath::Batched => test_summaries(isa, scenario, &networks, these.len(), &|team, j| seed(team, these[j])),
+            }
+        })
+        .collect();
+    (0..networks.len())
+        .map(|team| {
+            let team_tests: Vec<TestSummary> = (0..tests)
+                .map(|test| {
+                    let world = &per_world[test % worlds];
+                    world[team * (world.len() / networks.len()) + test / worlds]
+                })
+                .collect();
+            evaluate_tests(&team_tests, &config.fitness)
         })
         .collect()
 }

@@ -11,7 +11,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use mavteam_core::evolution::ValidationRank;
+use mavteam_core::evolution::{ValidationRank, SELECTION_GROUP};
 use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::genome::settings_hash;
 use mavteam_core::rng::derive_seed;
@@ -212,15 +212,21 @@ fn genome_file(config: &EvolutionConfig, replication: u32, generation: u32, gene
     )
 }
 
+/// The scenario of each group of validation episodes ([`EvolutionConfig::validation_scenario`];
+/// `ga.validation_worlds`), drawn once for every replication's validation.
+pub fn validation_scenarios(config: &EvolutionConfig) -> Vec<ScenarioSettings> {
+    (0..config.ga.validation_episodes.div_ceil(SELECTION_GROUP)).map(|k| config.validation_scenario(k)).collect()
+}
+
 /// Validation of a genome on the run's validation seeds (disjoint from evolution's and evaluate's),
-/// episode i in [`EvolutionConfig::validation_scenario`] of its group (`ga.validation_worlds`).
-pub fn validate_genome(config: &EvolutionConfig, network: &Network) -> TeamEvaluation {
+/// episode i in `scenarios[i / SELECTION_GROUP]` ([`validation_scenarios`]).
+pub fn validate_genome(config: &EvolutionConfig, scenarios: &[ScenarioSettings], network: &Network) -> TeamEvaluation {
     use rayon::prelude::*;
-    let group = mavteam_core::evolution::SELECTION_GROUP;
-    let scenarios: Vec<ScenarioSettings> = (0..config.ga.validation_episodes.div_ceil(group)).map(|k| config.validation_scenario(k)).collect();
     let tests: Vec<TestSummary> = (0..config.ga.validation_episodes)
         .into_par_iter()
-        .map(|i| TestSummary::of(&run_episode(&scenarios[(i / group) as usize], network, derive_seed(config.ga.seed, "validation", &[i as u64]), None)))
+        .map(|i| {
+            TestSummary::of(&run_episode(&scenarios[(i / SELECTION_GROUP) as usize], network, derive_seed(config.ga.seed, "validation", &[i as u64]), None))
+        })
         .collect();
     evaluate_tests(&tests, &config.fitness)
 }
@@ -268,8 +274,9 @@ pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary>
 
     let mut summaries = Vec::new();
     let mut best: Option<(usize, f64, f64)> = None;
+    let scenarios = validation_scenarios(config);
     for (i, r) in results.iter().enumerate() {
-        let v = validate_genome(config, &r.best.network());
+        let v = validate_genome(config, &scenarios, &r.best.network());
         let last = r.stats.last().expect("a finished replication has stats");
         summaries.push(ReplicationSummary {
             replication: r.replication,
@@ -292,8 +299,11 @@ pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary>
     let (best_index, rate, fitness) = best.expect("at least one replication");
     let mut overall = results[best_index].best.clone();
     let episodes = match &config.ga.validation_worlds {
-        Some(w) if w.every == 1 => format!("{} validation episodes in generated worlds (10 per world)", config.ga.validation_episodes),
-        Some(w) => format!("{} validation episodes (groups of 10 sharing a world, every {}th a generated one)", config.ga.validation_episodes, w.every),
+        Some(w) if w.every == 1 => format!("{} validation episodes in generated worlds ({SELECTION_GROUP} per world)", config.ga.validation_episodes),
+        Some(w) => format!(
+            "{} validation episodes (groups of {SELECTION_GROUP} sharing a world, one group in {} in a generated world)",
+            config.ga.validation_episodes, w.every
+        ),
         None => format!("{} validation episodes", config.ga.validation_episodes),
     };
     let validation = match config.ga.validation_rank {
