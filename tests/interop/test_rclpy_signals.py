@@ -5,6 +5,7 @@ alone, so each of its commands shows the value rclpy injected the step before; i
 are echoed from /mav_0/signal. A signal no teammate could send is dropped and logged."""
 
 import json
+import time
 
 from mav_team_msgs.msg import MavCommand, MavStatus, Signal
 from nav_msgs.msg import Odometry
@@ -19,6 +20,9 @@ SIGNALS = QoSProfile(depth=8, durability=DurabilityPolicy.TRANSIENT_LOCAL, relia
 ARCHITECTURE = "selforg-sonar-9"
 INPUTS = 18
 STEPS = 25
+# How long rclpy holds MAV 1's answer to a step while MAV 0's command, status or odometry of that
+# step has not reached it (a reader matched late sees none of the steps flown before).
+GRACE_S = 2.0
 
 
 def genome(path):
@@ -68,11 +72,22 @@ def test_rclpy_echoes_the_signals_and_a_signal_it_injects_is_heard_next_step(ros
     procs.start("mav_sim", "mav_sim", "-p", "team_size:=2", "-p", "episodes:=1", "-p", "seed:=21", "-p", "lockstep_timeout_ms:=20000", *shared)
     procs.start("target_tracker", "target_tracker")
 
+    first_seen = {}
+
+    def mav_0_seen(stamp):
+        return (any(stamp_of(c) == stamp for c in cmds) and any(stamp_of(s) == stamp for s in own_status)
+                and any(stamp_of(o) == stamp for o in own_odom))
+
     def fly_mav_1():
-        # Answer every step of MAV 1 whose status has come: its signal first, then its command.
+        # Answer every step of MAV 1 whose status has come: its signal first, then its command. The
+        # sim waits for the answer (lockstep), so holding it until rclpy has MAV 0's side of the step
+        # keeps a late-matched reader of ours from missing the whole quick episode (it did once in CI:
+        # no command seen at all).
         for stamp, o in list(odoms.items()):
             s = statuses.get(stamp)
             if stamp in answered or s is None or o.twist.twist.linear.x <= 0.0:
+                continue
+            if not mav_0_seen(stamp) and time.time() - first_seen.setdefault(stamp, time.time()) < GRACE_S:
                 continue
             p = o.pose.pose.position
             signal_pub.publish(Signal(header=o.header, mav_id=1, episode=s.episode, seed=s.seed, step=s.step, position=p,
@@ -91,7 +106,7 @@ def test_rclpy_echoes_the_signals_and_a_signal_it_injects_is_heard_next_step(ros
     step_of = {stamp_of(s): s.step for s in own_status}
     yaws = {step_of[stamp_of(c)]: c for c in cmds if stamp_of(c) in step_of}
     seen = [step for step in range(STEPS) if step in yaws]
-    assert len(seen) >= STEPS - 5, f"commands of steps {seen} seen in rclpy"
+    assert len(seen) >= STEPS - 5, f"commands of steps {seen} seen in rclpy ({len(cmds)} commands, {len(own_status)} statuses)"
     for step in seen:
         c = yaws[step]
         heard = 0.0 if step == 0 else injected(step - 1)
