@@ -205,6 +205,10 @@ pub enum ValidationRank {
     /// The highest validation fitness (equation (1) with the run's fitness settings, so a
     /// `crash_penalty` counts crashes as well as success), then the lower replication.
     Fitness,
+    /// The fewest MAVs crashed into buildings over the validation episodes, then the highest
+    /// validation fitness, then the lower replication: for runs whose success is already where
+    /// it should be and whose crashes are not.
+    Crashes,
 }
 
 impl ValidationRank {
@@ -617,8 +621,10 @@ mod tests {
             (parsed.ga.validation_worlds.unwrap().density, parsed.ga.validation_rank),
             (crate::worldmap::RANDOM_DEFAULT_DENSITY, ValidationRank::Fitness)
         );
-        let bad = crate::parse_yaml::<EvolutionConfig>("ga:\n  validation_rank: crashes\n", std::path::Path::new("v.yaml")).unwrap_err().to_string();
-        assert!(bad.contains("validation_rank") && bad.contains("fitness"), "{bad}");
+        let crashes: EvolutionConfig = crate::parse_yaml("ga:\n  validation_rank: crashes\n", std::path::Path::new("v.yaml")).unwrap();
+        assert_eq!(crashes.ga.validation_rank, ValidationRank::Crashes);
+        let bad = crate::parse_yaml::<EvolutionConfig>("ga:\n  validation_rank: safest\n", std::path::Path::new("v.yaml")).unwrap_err().to_string();
+        assert!(bad.contains("validation_rank") && bad.contains("fitness") && bad.contains("crashes"), "{bad}");
         for (every, density, field) in
             [(0, 0.15, "ga.validation_worlds.every"), (1, 0.0, "ga.validation_worlds.density"), (1, 0.45, "ga.validation_worlds.density")]
         {

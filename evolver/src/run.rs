@@ -15,7 +15,7 @@ use mavteam_core::evolution::{ValidationRank, SELECTION_GROUP};
 use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::genome::settings_hash;
 use mavteam_core::rng::derive_seed;
-use mavteam_core::{run_episode, GenomeFile, Network, Provenance, ScenarioSettings, TeamEvaluation};
+use mavteam_core::{run_episode, Cause, GenomeFile, Network, Provenance, ScenarioSettings, TeamEvaluation};
 use serde::{Deserialize, Serialize};
 
 use crate::config::EvolutionConfig;
@@ -78,6 +78,8 @@ pub struct ReplicationSummary {
     pub final_success_pct: f64,
     pub validation_success_rate: f64,
     pub validation_fitness: f64,
+    /// Share of the validation episodes' MAVs that crashed into a building, %.
+    pub validation_crashed_pct: f64,
 }
 
 /// Write `path` through a temporary file and a rename: a reader sees the old file or the new one, never a part.
@@ -231,6 +233,11 @@ pub fn validate_genome(config: &EvolutionConfig, scenarios: &[ScenarioSettings],
     evaluate_tests(&tests, &config.fitness)
 }
 
+/// Share of an evaluation's MAVs that crashed into a building, %.
+fn crashed_pct(v: &TeamEvaluation) -> f64 {
+    100.0 * v.cause_count(Cause::Crashed) as f64 / v.causes.iter().sum::<u32>().max(1) as f64
+}
+
 /// Run every replication, then write the combined files and the overall best genome.
 pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary> {
     config.validate()?;
@@ -273,7 +280,7 @@ pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary>
     write_atomic(&opts.out.join("summary.csv"), &table::to_text(&table::summary(&per_replication))?)?;
 
     let mut summaries = Vec::new();
-    let mut best: Option<(usize, f64, f64)> = None;
+    let mut best: Option<(usize, TeamEvaluation)> = None;
     let scenarios = validation_scenarios(config);
     for (i, r) in results.iter().enumerate() {
         let v = validate_genome(config, &scenarios, &r.best.network());
@@ -284,19 +291,25 @@ pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary>
             final_success_pct: last.figures.success_pct_best,
             validation_success_rate: v.success_rate(),
             validation_fitness: v.fitness,
+            validation_crashed_pct: crashed_pct(&v),
         });
-        let better = match best {
+        let better = match &best {
             None => true,
-            Some((_, rate, fit)) => match config.ga.validation_rank {
-                ValidationRank::Success => v.success_rate() > rate || (v.success_rate() == rate && v.fitness > fit),
-                ValidationRank::Fitness => v.fitness > fit,
+            Some((_, b)) => match config.ga.validation_rank {
+                ValidationRank::Success => v.success_rate() > b.success_rate() || (v.success_rate() == b.success_rate() && v.fitness > b.fitness),
+                ValidationRank::Fitness => v.fitness > b.fitness,
+                ValidationRank::Crashes => {
+                    let (crashed, was) = (v.cause_count(Cause::Crashed), b.cause_count(Cause::Crashed));
+                    crashed < was || (crashed == was && v.fitness > b.fitness)
+                }
             },
         };
         if better {
-            best = Some((i, v.success_rate(), v.fitness));
+            best = Some((i, v));
         }
     }
-    let (best_index, rate, fitness) = best.expect("at least one replication");
+    let (best_index, v) = best.expect("at least one replication");
+    let (rate, fitness) = (v.success_rate(), v.fitness);
     let mut overall = results[best_index].best.clone();
     let episodes = match &config.ga.validation_worlds {
         Some(w) if w.every == 1 => format!("{} validation episodes in generated worlds ({SELECTION_GROUP} per world)", config.ga.validation_episodes),
@@ -313,6 +326,13 @@ pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary>
         ValidationRank::Fitness => {
             format!("best of {} replications by fitness on {episodes}: {:.2} (success {:.1}%)", results.len(), fitness, 100.0 * rate)
         }
+        ValidationRank::Crashes => format!(
+            "best of {} replications by the fewest crashes on {episodes}: {:.1}% of MAVs crashed (success {:.1}%, validation fitness {:.2})",
+            results.len(),
+            crashed_pct(&v),
+            100.0 * rate,
+            fitness
+        ),
     };
     // A final selection's note (the replication's own) comes first.
     overall.provenance.note = Some(match overall.provenance.note.take() {

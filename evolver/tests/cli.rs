@@ -429,3 +429,37 @@ fn validation_in_generated_worlds_ranks_replications_by_fitness() {
     assert!(note.starts_with("best of 3 replications by fitness on 20 validation episodes in generated worlds"), "{note}");
     assert_eq!(overall.genes, GenomeFile::load(&t.0.join(format!("worlds/rep_{best}/best.genome.json"))).unwrap().genes);
 }
+
+#[test]
+fn validation_by_the_fewest_crashes_picks_the_safest_replication() {
+    let t = TempDir::new("validation-crashes");
+    let seed = repo().join("params/genomes/urban.genome.json");
+    // The urban genome's descendants crash in generated worlds (about one MAV in five), so the
+    // replications differ in crashes.
+    let text = format!(
+        "ga:\n  population: 20\n  parents: 2\n  offspring_per_parent: 10\n  tests_per_team: 4\n  generations: 2\n  replications: 3\n  \
+         validation_episodes: 40\n  seed: 7\n  architecture: perceptron-sonar-9\n  seed_genome: {}\n  validation_worlds: {{every: 1}}\n",
+        seed.display()
+    );
+    let (by_fitness, by_crashes) = (t.0.join("fitness.yaml"), t.0.join("crashes.yaml"));
+    fs::write(&by_fitness, format!("{text}  validation_rank: fitness\n")).unwrap();
+    fs::write(&by_crashes, format!("{text}  validation_rank: crashes\n")).unwrap();
+    let f = evolve(&by_fitness, &t.0.join("fitness"), "2", &[]);
+    let c = evolve(&by_crashes, &t.0.join("crashes"), "2", &[]);
+    let reps = |v: &Value| v["replications"].as_array().unwrap().clone();
+    let fitness = |v: &Value, r: usize| reps(v)[r]["validation_fitness"].as_f64().unwrap();
+    let crashed = |v: &Value, r: usize| reps(v)[r]["validation_crashed_pct"].as_f64().unwrap();
+    for r in 0..3 {
+        assert_eq!((fitness(&f, r), crashed(&f, r)), (fitness(&c, r), crashed(&c, r)), "replication {r}: the same validation");
+    }
+    let distinct: std::collections::BTreeSet<u64> = (0..3).map(|r| crashed(&c, r).to_bits()).collect();
+    assert!(distinct.len() > 1 && (0..3).all(|r| crashed(&c, r) > 0.0), "the replications crash, and not alike: {c}");
+    let fewest = (0..3).min_by(|&x, &y| crashed(&c, x).total_cmp(&crashed(&c, y)).then(fitness(&c, y).total_cmp(&fitness(&c, x))).then(x.cmp(&y))).unwrap();
+    assert_eq!(c["best_replication"].as_u64().unwrap() as usize, fewest, "{c}");
+    let overall = GenomeFile::load(&t.0.join("crashes/best.genome.json")).unwrap();
+    let note = overall.provenance.note.clone().unwrap();
+    assert!(note.starts_with("best of 3 replications by the fewest crashes on 40 validation episodes in generated worlds"), "{note}");
+    assert!(note.contains(&format!("{:.1}% of MAVs crashed", crashed(&c, fewest))), "{note}");
+    assert_eq!(overall.genes, GenomeFile::load(&t.0.join(format!("crashes/rep_{fewest}/best.genome.json"))).unwrap().genes);
+    assert_ne!(f["best_replication"], c["best_replication"], "here the two rules pick differently");
+}
