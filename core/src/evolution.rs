@@ -159,6 +159,13 @@ pub struct ValidationWorlds {
     /// Share of the ground covered with buildings (0..=0.4). Default 0.15.
     #[serde(default = "default_density")]
     pub density: f64,
+    /// Runway kept clear ahead of every start in these worlds, GU (as
+    /// `scenario.generated_start_runway_gu`, which shapes only the training worlds). Default: the
+    /// turn radius at full yaw, as in every `random:` world flown with default settings (the
+    /// held-out worlds among them), so that validation meets the worlds a genome is judged in
+    /// (absent from the serialised config).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub start_runway_gu: Option<f64>,
 }
 
 fn one() -> u32 {
@@ -342,6 +349,10 @@ impl EvolutionConfig {
                 }
             }
         }
+        if let Some(w) = &g.validation_worlds {
+            let laid_out = ScenarioSettings { generated_start_runway_gu: w.start_runway_gu, ..self.scenario.clone() };
+            laid_out.validate().map_err(|e| ModelError::setting("ga.validation_worlds.start_runway_gu", e.to_string()))?;
+        }
         if let Some(w) = &g.generated_worlds {
             if !(1..=g.tests_per_team as u64).contains(&(w.per_generation as u64)) {
                 return Err(ModelError::setting(
@@ -417,7 +428,11 @@ impl EvolutionConfig {
     /// The scenario of validation group `group` (episodes `group * SELECTION_GROUP ..`;
     /// [`ValidationWorlds`]): the same for every replication.
     pub fn validation_scenario(&self, group: u32) -> ScenarioSettings {
-        self.with_generated_world(self.scenario.clone(), self.validation_worlds(), "validation-world", 0, group)
+        let mut s = self.scenario.clone();
+        if let Some(w) = &self.ga.validation_worlds {
+            s.generated_start_runway_gu = w.start_runway_gu;
+        }
+        self.with_generated_world(s, self.validation_worlds(), "validation-world", 0, group)
     }
 
     /// `ga.generated_worlds`' (every, density).
@@ -597,7 +612,7 @@ mod tests {
         let origin = |c: &EvolutionConfig, k: u32| c.validation_scenario(k).world.map().origin().to_string();
         assert!((0..6).all(|k| origin(&config, k) == own), "absent: every group in the scenario's world");
         assert!(config.to_value()["ga"].get("validation_worlds").is_none() && config.to_value()["ga"].get("validation_rank").is_none());
-        config.ga.validation_worlds = Some(ValidationWorlds { every: 2, density: 0.15 });
+        config.ga.validation_worlds = Some(ValidationWorlds { every: 2, density: 0.15, start_runway_gu: None });
         config.ga.generated_worlds = Some(GeneratedWorlds { every: 1, density: 0.15, per_generation: 1 });
         config.validate().unwrap();
         let others: std::collections::HashSet<String> = (0..2)
@@ -628,8 +643,27 @@ mod tests {
         for (every, density, field) in
             [(0, 0.15, "ga.validation_worlds.every"), (1, 0.0, "ga.validation_worlds.density"), (1, 0.45, "ga.validation_worlds.density")]
         {
-            config.ga.validation_worlds = Some(ValidationWorlds { every, density });
+            config.ga.validation_worlds = Some(ValidationWorlds { every, density, start_runway_gu: None });
             assert!(config.validate().unwrap_err().to_string().contains(field), "{every} {density}");
         }
+
+        // The validation worlds keep the default runway whatever the training worlds keep, unless
+        // told otherwise.
+        let buildings = |c: &EvolutionConfig, k: u32| c.validation_scenario(k).world.map().buildings().to_vec();
+        let worlds = |runway: Option<f64>, own: Option<f64>| {
+            let mut c = config.clone();
+            c.scenario.generated_start_runway_gu = own;
+            c.ga.validation_worlds = Some(ValidationWorlds { every: 1, density: 0.15, start_runway_gu: runway });
+            c.validate().unwrap();
+            (0..8).map(|k| buildings(&c, k)).collect::<Vec<_>>()
+        };
+        assert_eq!(worlds(None, Some(0.0)), worlds(None, None), "the default runway, not the training worlds' 0");
+        assert_eq!(worlds(Some(0.0), None), worlds(Some(0.0), Some(0.0)));
+        assert_ne!(worlds(None, Some(0.0)), worlds(Some(0.0), Some(0.0)), "the runway lays the worlds out");
+        config.ga.validation_worlds = Some(ValidationWorlds { every: 1, density: 0.15, start_runway_gu: Some(50.0) });
+        assert_eq!(config.to_value()["ga"]["validation_worlds"], serde_json::json!({"every": 1, "density": 0.15, "start_runway_gu": 50.0}));
+        config.ga.validation_worlds = Some(ValidationWorlds { every: 1, density: 0.15, start_runway_gu: Some(-1.0) });
+        let e = config.validate().unwrap_err().to_string();
+        assert!(e.contains("ga.validation_worlds.start_runway_gu"), "{e}");
     }
 }
