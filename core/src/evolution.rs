@@ -349,9 +349,8 @@ impl EvolutionConfig {
                 }
             }
         }
-        if let Some(w) = &g.validation_worlds {
-            let laid_out = ScenarioSettings { generated_start_runway_gu: w.start_runway_gu, ..self.scenario.clone() };
-            laid_out.validate().map_err(|e| ModelError::setting("ga.validation_worlds.start_runway_gu", e.to_string()))?;
+        if g.validation_worlds.is_some() {
+            self.validation_base().validate().map_err(|e| ModelError::setting("ga.validation_worlds.start_runway_gu", e.to_string()))?;
         }
         if let Some(w) = &g.generated_worlds {
             if !(1..=g.tests_per_team as u64).contains(&(w.per_generation as u64)) {
@@ -428,11 +427,16 @@ impl EvolutionConfig {
     /// The scenario of validation group `group` (episodes `group * SELECTION_GROUP ..`;
     /// [`ValidationWorlds`]): the same for every replication.
     pub fn validation_scenario(&self, group: u32) -> ScenarioSettings {
+        self.with_generated_world(self.validation_base(), self.validation_worlds(), "validation-world", 0, group)
+    }
+
+    /// `scenario`, with generated worlds laid out as `ga.validation_worlds` says (its runway).
+    fn validation_base(&self) -> ScenarioSettings {
         let mut s = self.scenario.clone();
         if let Some(w) = &self.ga.validation_worlds {
             s.generated_start_runway_gu = w.start_runway_gu;
         }
-        self.with_generated_world(s, self.validation_worlds(), "validation-world", 0, group)
+        s
     }
 
     /// `ga.generated_worlds`' (every, density).
