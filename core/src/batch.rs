@@ -17,7 +17,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use glam::{DQuat, DVec3};
 
-use crate::architecture::{Architecture, InputLayout, CONTEXT_INPUTS, MAX_INPUTS, PAPER_INPUTS};
+use crate::architecture::{Architecture, InputLayout, CONTEXT_INPUTS, PAPER_INPUTS};
 use crate::controller::*;
 use crate::episode::{self, Cause, Detonation, Mav, World};
 use crate::fitness::TestSummary;
@@ -26,7 +26,7 @@ use crate::lanes::{LaneMask, Lanes, Mask, Real};
 use crate::rules::{Event, Progress, Team};
 use crate::scenario::ScenarioSettings;
 use crate::sensors::TableEdges;
-use crate::signal::{self, Announcement, Heard};
+use crate::signal::{self, Announcement, Heard, EXPLICIT_INPUTS, SELF_ORGANISED_INPUTS};
 use crate::sonar::{self, SONAR_COUNT};
 use crate::worldmap::WorldMap;
 
@@ -351,9 +351,16 @@ struct Pool<'s, const N: usize, const G: usize, const I: usize, const H: usize> 
     running: Vec<Running>,
     /// Rules states of ended episodes, reused by the next ones loaded (no allocation per episode).
     spare: Vec<Progress>,
-    /// Sonar levels of every lane at the start of the step, `lane * SONAR_COUNT + k` (sonar
+    /// Sonar levels of every lane at the start of the step, per vector of lanes and sensor (sonar
     /// architectures only).
-    sonar: Vec<f64>,
+    sonar: Vec<[Lanes<N>; SONAR_COUNT]>,
+    /// The buildings near every lane at the start of the step (sonar architectures only).
+    near: Vec<sonar::NearBuildings>,
+    /// Per vector of lanes, how far every building is at the start of the step, squared, GU^2
+    /// ([`sonar::NearBuildings::clear_squared`]; sonar architectures only).
+    clear: Vec<Lanes<N>>,
+    /// The sonar levels' steps ([`sonar::LevelSteps`]).
+    level_steps: sonar::LevelSteps,
     /// Where the architecture's inputs are.
     layout: InputLayout,
     signals: bool,
@@ -412,6 +419,10 @@ fn set_mask<const N: usize>(m: &mut LaneMask<N>, lane: usize, v: bool) {
     m.0[lane] = if v { u64::MAX } else { 0 };
 }
 
+/// How much farther than a step every building must be for a lane to skip the crash test, GU: far
+/// above the rounding of a step's length and of box distances (~1e-13 GU in the arena).
+const CLEAR_MARGIN_GU: f64 = 1e-6;
+
 impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s, N, G, I, H> {
     fn new(settings: &'s ScenarioSettings, architecture: Architecture) -> Self {
         let lanes = lane_count::<N>(settings.team_size);
@@ -440,7 +451,10 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
             free: (0..lanes).rev().collect(),
             running: Vec::new(),
             spare: Vec::new(),
-            sonar: if I > PAPER_INPUTS { vec![0.0; lanes * SONAR_COUNT] } else { Vec::new() },
+            sonar: if I > PAPER_INPUTS { vec![[Lanes::splat(0.0); SONAR_COUNT]; lanes / N] } else { Vec::new() },
+            near: if I > PAPER_INPUTS { vec![sonar::NearBuildings::default(); lanes] } else { Vec::new() },
+            clear: if I > PAPER_INPUTS { vec![Lanes::splat(0.0); lanes / N] } else { Vec::new() },
+            level_steps: sonar::LevelSteps::new(&settings.sonar),
             layout: architecture.input_layout(),
             signals: architecture.uses_signals(),
             heard: if architecture.uses_signals() { vec![Heard::default(); lanes] } else { Vec::new() },
@@ -501,6 +515,14 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
     #[inline(always)]
     fn sense_sonar(&mut self) {
         let s = self.settings;
+        let map = s.world.map();
+        for run in &self.running {
+            for lane in run.lanes.iter().flatten() {
+                let near = sonar::near_buildings(get_v3(&self.vectors[lane / N].position, lane % N), map, &s.sonar);
+                self.clear[lane / N].0[lane % N] = near.clear_squared();
+                self.near[*lane] = near;
+            }
+        }
         let mut teammates = Vec::with_capacity(s.team_size);
         for run in &self.running {
             for (m, lane) in run.lanes.iter().enumerate() {
@@ -509,8 +531,10 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
                 let others = run.lanes.iter().enumerate().filter(|(j, _)| *j != m).filter_map(|(_, o)| *o);
                 teammates.extend(others.map(|o| get_v3(&self.vectors[o / N].position, o % N)));
                 let (v, l) = (&self.vectors[lane / N], lane % N);
-                let readings = sonar::readings(get_v3(&v.position, l), get_quat(&v.attitude, l), &s.surroundings(&teammates), &s.sonar);
-                self.sonar[lane * SONAR_COUNT..(lane + 1) * SONAR_COUNT].copy_from_slice(&s.sonar.levels(&readings));
+                let readings = sonar::readings_near(get_v3(&v.position, l), get_quat(&v.attitude, l), &s.surroundings(&teammates), &s.sonar, &self.near[lane]);
+                for (k, level) in self.level_steps.levels(&readings).into_iter().enumerate() {
+                    self.sonar[lane / N][k].0[lane % N] = level;
+                }
             }
         }
     }
@@ -567,24 +591,18 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
             let mut x = [Lanes::splat(0.0); I];
             x[..PAPER_INPUTS].copy_from_slice(&paper);
             if I > PAPER_INPUTS {
-                // Lane by lane, as the scalar path arranges them.
-                for l in 0..N {
-                    let lane = index * N + l;
-                    let levels = std::array::from_fn(|k| self.sonar.get(lane * SONAR_COUNT + k).copied().unwrap_or(0.0));
-                    let context = v.context.map(|c| c.0[l]);
-                    let heard = self.heard.get(lane).copied().unwrap_or_default();
-                    let mut all = [0.0; MAX_INPUTS];
-                    episode::extra_inputs(&self.layout, &levels, &context, &heard, &mut all);
-                    for (input, value) in x[PAPER_INPUTS..].iter_mut().zip(&all[PAPER_INPUTS..I]) {
-                        input.0[l] = *value;
+                // Whole vectors, as the scalar path arranges single inputs. The sonar levels were
+                // stored in lanes before this pass, so they load as vectors.
+                let levels = self.sonar.get(index).copied().unwrap_or([Lanes::splat(0.0); SONAR_COUNT]);
+                let (mut explicit, mut mean) = ([Lanes::splat(0.0); EXPLICIT_INPUTS], [Lanes::splat(0.0); SELF_ORGANISED_INPUTS]);
+                for (l, heard) in self.heard.iter().skip(index * N).take(N).enumerate() {
+                    for (lanes, value) in explicit.iter_mut().zip(heard.explicit).chain(mean.iter_mut().zip(heard.mean)) {
+                        lanes.0[l] = value;
                     }
                 }
+                episode::extra_inputs(&self.layout, &levels, &v.context, &explicit, &mean, &mut x);
             }
-            let mut unchanged = v.remembered;
-            for (now, before) in x.iter().zip(&v.last_inputs) {
-                unchanged = unchanged & now.same_bits(*before);
-            }
-            let changed = !unchanged;
+            let changed = !(v.remembered & Lanes::all_same_bits(&x, &v.last_inputs));
             if (changed & flying).any() {
                 let out = kernel::act::<_, G, I, H>(&v.genes, &x);
                 // What these outputs leave for the next step (unchanged lanes keep theirs: the same
@@ -620,7 +638,14 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
             v.energy = Lanes::select(movers, Lanes::select(spent.lt(c(0.0)), c(0.0), spent), v.energy);
             let exited = movers & !kernel::inside_box(v.position, s.arena_extent());
             let exhausted = movers & !exited & v.energy.lt(min_energy);
-            if (detonates | exited | exhausted).any() || may_crash {
+            // The movers whose step may enter a building: all of them, but for those the sonars
+            // found farther from every building than a step (and a hair for rounding) reaches.
+            let may_enter = match self.clear.get(index).filter(|_| self.layout.sonar.is_some()) {
+                _ if !may_crash => LaneMask::splat(false),
+                Some(clear) => movers & !clear.gt(c((s.speed_gu_per_step + CLEAR_MARGIN_GU).powi(2))),
+                None => movers,
+            };
+            if (detonates | exited | exhausted | may_enter).any() {
                 for l in 0..N {
                     let (episode, m) = self.owner[index * N + l];
                     let event = if detonates.lane(l) {
@@ -633,7 +658,7 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
                         Event::Detonated(Detonation { mav: m, step: progress.step + 1, position: unmoved, distance_gu, energy_fu: v.energy.0[l] as u32 })
                     } else if exited.lane(l) {
                         Event::Exited
-                    } else if may_crash && movers.lane(l) && map.segment_hits(get_v3(&v.before, l).to_array(), get_v3(&v.position, l).to_array()) {
+                    } else if may_enter.lane(l) && map.segment_hits(get_v3(&v.before, l).to_array(), get_v3(&v.position, l).to_array()) {
                         Event::Crashed
                     } else if exhausted.lane(l) {
                         Event::Exhausted

@@ -18,7 +18,7 @@ use crate::kernel::{self, V3};
 use crate::rules::{Event, Progress, Team};
 use crate::scenario::{Scenario, ScenarioSettings};
 use crate::sensors::{GrayCode, Inputs, RawInputs, TableEdges};
-use crate::signal::{self, Announcement, Heard, SignalSettings};
+use crate::signal::{self, Announcement, Heard, SignalSettings, EXPLICIT_INPUTS, SELF_ORGANISED_INPUTS};
 use crate::sonar::{self, SonarSettings, SONAR_COUNT};
 
 /// How a MAV's test ended.
@@ -132,22 +132,30 @@ pub fn command_of(
     let heard = if a.uses_signals() { heard() } else { Heard::default() };
     let mut x = [0.0; MAX_INPUTS];
     x[..PAPER_INPUTS].copy_from_slice(&inputs.as_array());
-    extra_inputs(&layout, &levels, &context, &heard, &mut x);
+    extra_inputs(&layout, &levels, &context, &heard.explicit, &heard.mean, &mut x);
     network.act_on(&x[..layout.count])
 }
 
 /// The inputs after the paper's 8, each kind where the architecture's layout puts it: the one
-/// arrangement the scalar, batched and DDS paths use.
-pub fn extra_inputs(layout: &InputLayout, levels: &[f64; SONAR_COUNT], context: &[f64; CONTEXT_INPUTS], heard: &Heard, x: &mut [f64; MAX_INPUTS]) {
-    let mut put = |at: Option<usize>, values: &[f64]| {
+/// arrangement the scalar, batched and DDS paths use (the batched path arranges whole vectors of
+/// lanes, `T` = [`crate::lanes::Lanes`]). `x` holds the layout's inputs.
+pub fn extra_inputs<T: Copy>(
+    layout: &InputLayout,
+    levels: &[T; SONAR_COUNT],
+    context: &[T; CONTEXT_INPUTS],
+    explicit: &[T; EXPLICIT_INPUTS],
+    mean: &[T; SELF_ORGANISED_INPUTS],
+    x: &mut [T],
+) {
+    let mut put = |at: Option<usize>, values: &[T]| {
         if let Some(at) = at {
             x[at..at + values.len()].copy_from_slice(values);
         }
     };
     put(layout.sonar, levels);
     put(layout.context, context);
-    put(layout.explicit, &heard.explicit);
-    put(layout.heard, &heard.mean);
+    put(layout.explicit, explicit);
+    put(layout.heard, mean);
 }
 
 /// The context units a command leaves for the next step: its yaw, pitch and roll outputs (0 at the

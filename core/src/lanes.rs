@@ -36,8 +36,6 @@ pub trait Real: Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Se
     fn le(self, other: Self) -> Self::Mask;
     fn gt(self, other: Self) -> Self::Mask;
     fn ge(self, other: Self) -> Self::Mask;
-    /// Lanes holding the same bits (so -0.0 and 0.0 differ).
-    fn same_bits(self, other: Self) -> Self::Mask;
     /// `if mask { a } else { b }`, lane by lane.
     fn select(mask: Self::Mask, a: Self, b: Self) -> Self;
     /// 2^k for lanes holding integers k in -1022..=1023 (exact; built from the exponent bits).
@@ -122,10 +120,6 @@ impl Real for f64 {
         self >= other
     }
     #[inline(always)]
-    fn same_bits(self, other: Self) -> bool {
-        self.to_bits() == other.to_bits()
-    }
-    #[inline(always)]
     fn select(mask: bool, a: Self, b: Self) -> Self {
         if mask {
             a
@@ -157,6 +151,20 @@ impl<const N: usize> LaneMask<N> {
 }
 
 impl<const N: usize> Lanes<N> {
+    /// The lanes where every vector of `a` holds the same bits as its partner in `b` (so -0.0 and
+    /// 0.0 differ, and a NaN matches its own bits): the differences or-ed as integers and tested
+    /// once, which compiles to plain vector integer operations.
+    #[inline(always)]
+    pub fn all_same_bits(a: &[Self], b: &[Self]) -> LaneMask<N> {
+        let mut differ = [0u64; N];
+        for (a, b) in a.iter().zip(b) {
+            for i in 0..N {
+                differ[i] |= a.0[i].to_bits() ^ b.0[i].to_bits();
+            }
+        }
+        LaneMask(differ.map(|d| if d == 0 { u64::MAX } else { 0 }))
+    }
+
     #[inline(always)]
     fn map2(self, other: Self, f: impl Fn(f64, f64) -> f64) -> Self {
         let mut out = [0.0; N];
@@ -294,14 +302,6 @@ impl<const N: usize> Real for Lanes<N> {
         self.compare(other, |a, b| a >= b)
     }
     #[inline(always)]
-    fn same_bits(self, other: Self) -> LaneMask<N> {
-        let mut out = [0u64; N];
-        for i in 0..N {
-            out[i] = if self.0[i].to_bits() == other.0[i].to_bits() { u64::MAX } else { 0 };
-        }
-        LaneMask(out)
-    }
-    #[inline(always)]
     fn select(mask: LaneMask<N>, a: Self, b: Self) -> Self {
         let mut out = [0.0; N];
         for i in 0..N {
@@ -341,6 +341,9 @@ mod tests {
         let m = x.gt(Lanes::splat(0.0));
         assert_eq!(Lanes::select(m, Lanes::splat(1.0), Lanes::splat(7.0)).0, [7.0, 7.0, 7.0, 1.0]);
         assert!(m.any() && !(!m & m).any());
+        let (a, b) = ([x, Lanes([f64::NAN, 1.0, 2.0, 3.0])], [Lanes([0.0, 0.0, -2.0, 3.0]), Lanes([f64::NAN, 1.0, 2.0, 3.5])]);
+        assert_eq!(Lanes::all_same_bits(&a, &b), LaneMask([0, u64::MAX, u64::MAX, 0]), "-0 is not 0; NaN is its own bits; 3.5 is not 3");
+        assert_eq!(Lanes::all_same_bits(&a[..1], &b[..1]), LaneMask([0, u64::MAX, u64::MAX, u64::MAX]));
     }
 }
 

@@ -84,6 +84,63 @@ impl SonarSettings {
     }
 }
 
+/// [`SonarSettings::levels`] as a step function found once per setting: the readings where the
+/// level drops, and the level from each on. The batched path bins nine readings with a few
+/// comparisons where the rule itself takes a division, a floor and another division per reading.
+/// It holds no rule of its own: every threshold and level is found by asking
+/// [`SonarSettings::level`] (a reading's level never rises with the reading), and a reading below 0
+/// or NaN, which no cast gives, is binned by the rule itself.
+#[derive(Debug, Clone)]
+pub struct LevelSteps {
+    settings: SonarSettings,
+    /// `from[j]`: the least reading whose level is `level[j]`; `from[0]` = 0.
+    from: Vec<f32>,
+    level: Vec<f64>,
+}
+
+impl LevelSteps {
+    pub fn new(settings: &SonarSettings) -> LevelSteps {
+        let of = |r: f32| settings.level(f64::from(r));
+        let (mut from, mut level) = (vec![0.0f32], vec![of(0.0)]);
+        while *level.last().expect("one step") != 0.0 {
+            let now = *level.last().expect("one step");
+            // The least reading above the last step's with a lower level (+inf has level 0): a
+            // search over the bits of non-negative f32s, which order as the numbers do.
+            let (mut lo, mut hi) = (from.last().expect("one step").to_bits(), f32::INFINITY.to_bits());
+            while hi - lo > 1 {
+                let mid = lo + (hi - lo) / 2;
+                if of(f32::from_bits(mid)) < now {
+                    hi = mid;
+                } else {
+                    lo = mid;
+                }
+            }
+            // Settings that `validate` refuses (an infinite or NaN range) may never reach level 0.
+            if of(f32::from_bits(hi)).partial_cmp(&now) != Some(std::cmp::Ordering::Less) {
+                break;
+            }
+            from.push(f32::from_bits(hi));
+            level.push(of(f32::from_bits(hi)));
+        }
+        LevelSteps { settings: *settings, from, level }
+    }
+
+    /// [`SonarSettings::levels`], bit for bit.
+    #[inline(always)]
+    pub fn levels(&self, readings: &[f32; SONAR_COUNT]) -> [f64; SONAR_COUNT] {
+        // Below 0 or NaN: by the rule itself.
+        if readings.iter().any(|r| r.is_nan() || *r < 0.0) {
+            return self.settings.levels(readings);
+        }
+        let r = Lanes(readings.map(f64::from));
+        let mut out = Rays::splat(self.level[0]);
+        for (from, level) in self.from.iter().zip(&self.level).skip(1) {
+            out = Rays::select(r.ge(Rays::splat(f64::from(*from))), Rays::splat(*level), out);
+        }
+        out.0
+    }
+}
+
 /// Unit direction vectors of the sensors in the body frame (FLU), computed once.
 pub fn body_directions() -> &'static [DVec3; SONAR_COUNT] {
     static DIRECTIONS: std::sync::OnceLock<[DVec3; SONAR_COUNT]> = std::sync::OnceLock::new();
@@ -113,6 +170,39 @@ const MATES_MAX: usize = 16;
 /// The nine rays side by side: one lane per sensor.
 type Rays = Lanes<SONAR_COUNT>;
 
+/// The buildings a MAV's casts test ([`near_buildings`]): `count` of `list`, or `None` for every
+/// building (a walk through the grid); and how far the nearest building is.
+#[derive(Clone, Copy, Default)]
+pub struct NearBuildings {
+    list: [u32; NEAR_MAX],
+    count: Option<usize>,
+    /// No building is nearer than the square root of this, GU^2 (0 when not known).
+    clear_squared: f64,
+}
+
+impl NearBuildings {
+    fn get(&self) -> Option<&[u32]> {
+        self.count.map(|n| &self.list[..n])
+    }
+
+    /// No building's box is nearer to the position than the square root of this, GU^2 (0 when not
+    /// known): the nearest listed one, and at most the range (every one not listed is farther).
+    pub fn clear_squared(&self) -> f64 {
+        self.clear_squared
+    }
+}
+
+/// The buildings that a sonar at `position` can meet within `range_gu` ([`WorldMap::near_point`]).
+/// Asked apart from the casts so that the batched path asks for every lane first: each ask is a
+/// short chain of dependent loads, and side by side they overlap.
+#[inline(always)]
+pub fn near_buildings(position: DVec3, map: &WorldMap, settings: &SonarSettings) -> NearBuildings {
+    let mut list = [0u32; NEAR_MAX];
+    let near = map.near_point(position.to_array(), settings.range_gu, &mut list);
+    let clear_squared = near.map_or(0.0, |(_, nearest)| nearest.min(settings.range_gu * settings.range_gu));
+    NearBuildings { list, count: near.map(|(n, _)| n), clear_squared }
+}
+
 /// The nine readings of a MAV at `position` with `attitude`, GU (`f32`; +inf: nothing in range).
 ///
 /// What cannot be met within `range_gu` is left out before the casts (exactly: a reading only says
@@ -121,11 +211,16 @@ type Rays = Lanes<SONAR_COUNT>;
 /// lane each ([`Lanes`]: the same IEEE arithmetic per lane as one ray alone).
 #[inline(always)]
 pub fn readings(position: DVec3, attitude: DQuat, around: &Surroundings, settings: &SonarSettings) -> [f32; SONAR_COUNT] {
+    readings_near(position, attitude, around, settings, &near_buildings(position, around.map, settings))
+}
+
+/// [`readings`] with the buildings near `position` already found ([`near_buildings`]).
+#[inline(always)]
+pub fn readings_near(position: DVec3, attitude: DQuat, around: &Surroundings, settings: &SonarSettings, near: &NearBuildings) -> [f32; SONAR_COUNT] {
     let range = settings.range_gu;
     let p = position.to_array();
     let reach = range + NEAR_MARGIN_GU;
-    let mut near = [0u32; NEAR_MAX];
-    let buildings = around.map.near_point(p, range, &mut near).map(|n| &near[..n]);
+    let buildings = near.get();
     let mut close = [DVec3::ZERO; MATES_MAX];
     let mut n = 0;
     let mate_reach = reach + around.teammate_radius_gu;
@@ -195,7 +290,7 @@ fn cast(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: &[DVec3], build
     }
     match buildings {
         Some(list) => {
-            let all = around.map.buildings();
+            let all = around.map.boxes();
             for &i in list {
                 let (hit, t) = all[i as usize].entry(p, &lines, best);
                 best = Rays::select(hit & t.lt(best), t, best);
@@ -259,6 +354,35 @@ mod tests {
             s.levels(&[0.0, 49.9, 50.0, 100.0, 150.0, 150.5, f32::INFINITY, f32::NAN, 1e-30]),
             [1.0, 1.0, 2.0 / 3.0, 1.0 / 3.0, 1.0 / 3.0, 0.0, 0.0, 0.0, 1.0]
         );
+    }
+
+    /// The steps bin every reading as the rule does: for every level count and some ranges, every
+    /// reading near each step, a sweep of the range, and the odd ones (0, -0, negatives, NaN, inf).
+    #[test]
+    fn level_steps_equal_the_rule() {
+        let mut rng = ModelRng::from_seed(3);
+        for range_gu in [f64::INFINITY, f64::NAN] {
+            LevelSteps::new(&SonarSettings { range_gu, ..SonarSettings::default() });
+            // ends
+        }
+        for levels in 1..=100 {
+            for range_gu in [150.0, 1.0, 33.3, 1000.0 / 7.0, rng.uniform(0.5, 500.0)] {
+                let s = SonarSettings { levels, range_gu, ..SonarSettings::default() };
+                let steps = LevelSteps::new(&s);
+                assert_eq!(steps.from.len(), levels as usize + 1, "{levels} levels and nothing sensed");
+                let mut readings: Vec<f32> = vec![0.0, -0.0, -1.0, -1e-30, f32::NAN, f32::INFINITY, f32::MAX, range_gu as f32, f32::MIN_POSITIVE];
+                for from in &steps.from {
+                    let b = from.to_bits() as i64;
+                    readings.extend((b - 3..=b + 3).filter(|b| *b >= 0).map(|b| f32::from_bits(b as u32)));
+                }
+                readings.extend((0..400).map(|_| rng.uniform(0.0, range_gu * 1.1) as f32));
+                for chunk in readings.chunks(SONAR_COUNT) {
+                    let mut r = [0.0f32; SONAR_COUNT];
+                    r[..chunk.len()].copy_from_slice(chunk);
+                    assert_eq!(steps.levels(&r).map(f64::to_bits), s.levels(&r).map(f64::to_bits), "{levels} levels, range {range_gu}: {r:?}");
+                }
+            }
+        }
     }
 
     /// One ray alone, scalar, against everything: walls and ground, every teammate, every building

@@ -64,6 +64,36 @@ impl Building {
         hit.then_some(t)
     }
 
+    /// Where several lines from `p` first touch the closed box within `t_max`: [`Aabb::entry`] of
+    /// its corners.
+    #[inline(always)]
+    pub fn entry<R: Real>(&self, p: [f64; 3], lines: &Lines<R>, t_max: R) -> (R::Mask, R) {
+        Aabb::of(self).entry(p, lines, t_max)
+    }
+}
+
+/// A building's corners, computed once per world ([`Building::min`], [`Building::max`]) so that the
+/// many box tests of a step do not recompute them.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aabb {
+    pub lo: [f64; 3],
+    pub hi: [f64; 3],
+}
+
+impl Aabb {
+    #[inline(always)]
+    pub fn of(b: &Building) -> Aabb {
+        Aabb { lo: b.min(), hi: b.max() }
+    }
+
+    /// Squared distance from `p` to the closed box, GU^2 (0 inside).
+    #[inline(always)]
+    pub fn distance_squared(&self, p: [f64; 3]) -> f64 {
+        let outside = |k: usize| (self.lo[k] - p[k]).max(p[k] - self.hi[k]).max(0.0);
+        let (dx, dy, dz) = (outside(0), outside(1), outside(2));
+        dx * dx + dy * dy + dz * dz
+    }
+
     /// Where several lines from `p` (one per lane of `lines`) first touch the closed box within
     /// `t_max`: which of them do, and where (meaningful where they do). Slab clipping
     /// (Liang-Barsky), deterministic f64 arithmetic, the same on every path; stops as soon as no
@@ -75,7 +105,7 @@ impl Building {
     /// face counts as inside the closed slab.
     #[inline(always)]
     pub fn entry<R: Real>(&self, p: [f64; 3], lines: &Lines<R>, t_max: R) -> (R::Mask, R) {
-        let (lo, hi) = (self.min(), self.max());
+        let (lo, hi) = (self.lo, self.hi);
         let (mut t0, mut t1) = (R::splat(0.0), t_max);
         let mut hit = R::Mask::splat(true);
         for k in 0..3 {
@@ -147,6 +177,8 @@ pub const MAX_WORLD_GU: f64 = 10_000.0;
 #[derive(Debug, Clone)]
 pub struct WorldMap {
     file: WorldFile,
+    /// Each building's corners, in the file's order.
+    boxes: Vec<Aabb>,
     /// Where it came from ("params/worlds/urban.yaml", "random:3", "inline"), for messages.
     origin: String,
     cells_x: usize,
@@ -155,8 +187,10 @@ pub struct WorldMap {
     cell_ranges: Vec<(u32, u32)>,
     indices: Vec<u32>,
     /// Per cell, its `min(NEAR_MAX, buildings)` nearest buildings, nearest first: (horizontal
-    /// distance from the cell to the footprint, GU; building index).
-    near: Vec<(f64, u32)>,
+    /// distance from the cell to the footprint, GU, rounded down to `f32`; building index). Half the
+    /// bytes of an `f64` pair, so a sonar's scan of a list touches fewer cache lines; a lower bound
+    /// serves every use (leaving out what is farther).
+    near: Vec<(f32, u32)>,
     /// Per cell: the horizontal distance to the nearest building its list leaves out (+inf if none),
     /// so the list holds every building nearer than this.
     near_complete: Vec<f64>,
@@ -227,10 +261,11 @@ impl WorldMap {
                 f64::INFINITY
             };
             gaps.sort_unstable_by(order);
-            near.extend_from_slice(&gaps);
+            near.extend(gaps.iter().map(|&(gap, i)| (f32_below(gap), i)));
             near_complete.push(complete);
         }
-        WorldMap { file, origin, cells_x, cells_y, cell_ranges, indices, near, near_complete }
+        let boxes = file.buildings.iter().map(Aabb::of).collect();
+        WorldMap { file, boxes, origin, cells_x, cells_y, cell_ranges, indices, near, near_complete }
     }
 
     pub fn file(&self) -> &WorldFile {
@@ -239,6 +274,11 @@ impl WorldMap {
 
     pub fn buildings(&self) -> &[Building] {
         &self.file.buildings
+    }
+
+    /// The buildings' corners, in the file's order.
+    pub fn boxes(&self) -> &[Aabb] {
+        &self.boxes
     }
 
     pub fn is_empty(&self) -> bool {
@@ -261,12 +301,9 @@ impl WorldMap {
         let (cx0, cx1) = (cell_of(x0, self.cells_x), cell_of(x1, self.cells_x));
         let (cy0, cy1) = (cell_of(y0, self.cells_y), cell_of(y1, self.cells_y));
         let empty = self.is_empty();
-        (cy0..=cy1).filter(move |_| !empty).flat_map(move |cy| {
-            (cx0..=cx1).flat_map(move |cx| {
-                let (a, b) = self.cell_ranges[cy * self.cells_x + cx];
-                self.indices[a as usize..b as usize].iter().map(|&i| &self.file.buildings[i as usize])
-            })
-        })
+        (cy0..=cy1)
+            .filter(move |_| !empty)
+            .flat_map(move |cy| (cx0..=cx1).flat_map(move |cx| self.cell(cy * self.cells_x + cx).iter().map(|&i| &self.file.buildings[i as usize])))
     }
 
     /// Does the step segment p0 -> p1 enter a building (paper VI.A's no-fly zones)? The segment's
@@ -275,8 +312,22 @@ impl WorldMap {
         if self.is_empty() {
             return false;
         }
+        let (cx0, cx1) = (cell_of(p0[0].min(p1[0]), self.cells_x), cell_of(p0[0].max(p1[0]), self.cells_x));
+        let (cy0, cy1) = (cell_of(p0[1].min(p1[1]), self.cells_y), cell_of(p0[1].max(p1[1]), self.cells_y));
+        let cells = || (cy0..=cy1).flat_map(move |cy| (cx0..=cx1).map(move |cx| self.cell(cy * self.cells_x + cx)));
+        // Most steps pass over open ground: no box, no segment to set up.
+        if cells().all(<[u32]>::is_empty) {
+            return false;
+        }
         let lines = Lines::new([p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]]);
-        self.near(p0[0].min(p1[0]), p0[0].max(p1[0]), p0[1].min(p1[1]), p0[1].max(p1[1])).any(|b| b.entry(p0, &lines, 1.0).0)
+        cells().any(|list| list.iter().any(|&i| self.boxes[i as usize].entry(p0, &lines, 1.0).0))
+    }
+
+    /// The buildings overlapping grid cell `cell`.
+    #[inline(always)]
+    fn cell(&self, cell: usize) -> &[u32] {
+        let (a, b) = self.cell_ranges[cell];
+        &self.indices[a as usize..b as usize]
     }
 
     /// Distance along the unit ray `d` from `p` to the first building it meets, if below `limit`
@@ -302,16 +353,15 @@ impl WorldMap {
         let (mut cy, step_y, mut next_y, delta_y) = axis(1);
         let (nx, ny) = (self.cells_x as i64, self.cells_y as i64);
         // The cell's clearance: a ray shorter than its nearest building's distance meets none.
-        if (0..nx).contains(&cx) && (0..ny).contains(&cy) && self.near_list((cy * nx + cx) as usize)[0].0 > limit {
+        if (0..nx).contains(&cx) && (0..ny).contains(&cy) && f64::from(self.near_list((cy * nx + cx) as usize)[0].0) > limit {
             return best;
         }
         let lines = Lines::new(d);
         let mut entry = 0.0f64;
         while entry <= limit.min(best) {
             if (0..nx).contains(&cx) && (0..ny).contains(&cy) {
-                let (a, b) = self.cell_ranges[(cy * nx + cx) as usize];
-                for &i in &self.indices[a as usize..b as usize] {
-                    let (hit, t) = self.file.buildings[i as usize].entry(p, &lines, limit.min(best));
+                for &i in self.cell((cy * nx + cx) as usize) {
+                    let (hit, t) = self.boxes[i as usize].entry(p, &lines, limit.min(best));
                     if hit {
                         best = best.min(t);
                     }
@@ -339,40 +389,44 @@ impl WorldMap {
     }
 
     /// Cell `cell`'s nearest buildings (never empty: a world with cells has buildings).
-    fn near_list(&self, cell: usize) -> &[(f64, u32)] {
+    fn near_list(&self, cell: usize) -> &[(f32, u32)] {
         let k = self.file.buildings.len().min(NEAR_MAX);
         &self.near[cell * k..(cell + 1) * k]
     }
 
     /// The buildings within `radius` GU of `p` (3D, box distance; a box a ray from `p` meets within
-    /// `radius` is always among them), written to `out`: their count, or `None` when the grid cell's
-    /// near list cannot tell (more than [`NEAR_MAX`] buildings near it; then walk the grid).
+    /// `radius` is always among them), written to `out`: their count and the least squared box
+    /// distance among them (+inf if none), or `None` when the grid cell's near list cannot tell
+    /// (more than [`NEAR_MAX`] buildings near it; then walk the grid).
     ///
     /// A point outside the grid uses the grid's nearest cell: moving a point towards the grid's
     /// rectangle, which holds every building, brings it nearer to each of them.
-    pub fn near_point(&self, p: [f64; 3], radius: f64, out: &mut [u32; NEAR_MAX]) -> Option<usize> {
+    #[inline(always)]
+    pub fn near_point(&self, p: [f64; 3], radius: f64, out: &mut [u32; NEAR_MAX]) -> Option<(usize, f64)> {
         if self.is_empty() {
-            return Some(0);
+            return Some((0, f64::INFINITY));
         }
-        let cell = cell_of(p[1], self.cells_y) * self.cells_x + cell_of(p[0], self.cells_x);
+        // A multiplication, not cell_of's division: a point within rounding of a cell's edge may be
+        // taken to the cell beside it, far less than NEAR_MARGIN_GU away, which the margin covers.
+        let near_cell = |v: f64, cells: usize| ((v * (1.0 / CELL_GU)) as i64).clamp(0, cells as i64 - 1) as usize;
+        let cell = near_cell(p[1], self.cells_y) * self.cells_x + near_cell(p[0], self.cells_x);
         let reach = radius + NEAR_MARGIN_GU;
         if reach.is_nan() || reach >= self.near_complete[cell] {
             return None;
         }
-        let mut n = 0;
+        let (mut n, mut nearest) = (0, f64::INFINITY);
         for &(gap, i) in self.near_list(cell) {
-            if gap > reach {
+            if f64::from(gap) > reach {
                 break;
             }
-            let (lo, hi) = (self.file.buildings[i as usize].min(), self.file.buildings[i as usize].max());
-            let outside = |k: usize| (lo[k] - p[k]).max(p[k] - hi[k]).max(0.0);
-            let (dx, dy, dz) = (outside(0), outside(1), outside(2));
-            if dx * dx + dy * dy + dz * dz <= reach * reach {
-                out[n] = i;
-                n += 1;
-            }
+            // Written always, kept (counted) only when near: no branch on the distance.
+            out[n] = i;
+            let d2 = self.boxes[i as usize].distance_squared(p);
+            let kept = d2 <= reach * reach;
+            n += kept as usize;
+            nearest = if kept { nearest.min(d2) } else { nearest };
         }
-        Some(n)
+        Some((n, nearest))
     }
 
     /// Horizontal distance from (x, y) to the nearest building footprint within `radius` GU, or
@@ -414,12 +468,24 @@ fn empty_map() -> &'static Arc<WorldMap> {
     EMPTY.get_or_init(|| Arc::new(WorldMap::build(WorldFile::default(), "empty".into())))
 }
 
+/// The largest `f32` not above `v` (>= 0).
+fn f32_below(v: f64) -> f32 {
+    let r = v as f32;
+    if f64::from(r) > v {
+        f32::from_bits(r.to_bits() - 1)
+    } else {
+        r
+    }
+}
+
 /// The grid cell holding coordinate `v` (clamped to the grid).
 fn cell_of(v: f64, cells: usize) -> usize {
-    if cells == 0 || v.is_nan() || v <= 0.0 {
+    if cells == 0 {
         return 0;
     }
-    ((v / CELL_GU) as usize).min(cells - 1)
+    // Through i64, whose saturating conversion is one instruction and a check where usize's takes
+    // several: NaN gives 0, and negatives clamp to cell 0, as below-grid points do.
+    ((v / CELL_GU) as i64).clamp(0, cells as i64 - 1) as usize
 }
 
 /// Default share of the ground that `random:SEED` covers with buildings.
