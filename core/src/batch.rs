@@ -356,9 +356,6 @@ struct Pool<'s, const N: usize, const G: usize, const I: usize, const H: usize> 
     sonar: Vec<[Lanes<N>; SONAR_COUNT]>,
     /// The buildings near every lane at the start of the step (sonar architectures only).
     near: Vec<sonar::NearBuildings>,
-    /// Per vector of lanes, how far every building is at the start of the step, squared, GU^2
-    /// ([`sonar::NearBuildings::clear_squared`]; sonar architectures only).
-    clear: Vec<Lanes<N>>,
     /// The sonar levels' steps ([`sonar::LevelSteps`]).
     level_steps: sonar::LevelSteps,
     /// Where the architecture's inputs are.
@@ -453,7 +450,6 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
             spare: Vec::new(),
             sonar: if I > PAPER_INPUTS { vec![[Lanes::splat(0.0); SONAR_COUNT]; lanes / N] } else { Vec::new() },
             near: if I > PAPER_INPUTS { vec![sonar::NearBuildings::default(); lanes] } else { Vec::new() },
-            clear: if I > PAPER_INPUTS { vec![Lanes::splat(0.0); lanes / N] } else { Vec::new() },
             level_steps: sonar::LevelSteps::new(&settings.sonar),
             layout: architecture.input_layout(),
             signals: architecture.uses_signals(),
@@ -518,9 +514,7 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
         let map = s.world.map();
         for run in &self.running {
             for lane in run.lanes.iter().flatten() {
-                let near = sonar::near_buildings(get_v3(&self.vectors[lane / N].position, lane % N), map, &s.sonar);
-                self.clear[lane / N].0[lane % N] = near.clear_squared();
-                self.near[*lane] = near;
+                self.near[*lane] = sonar::near_buildings(get_v3(&self.vectors[lane / N].position, lane % N), map, &s.sonar);
             }
         }
         let mut teammates = Vec::with_capacity(s.team_size);
@@ -640,10 +634,13 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
             let exhausted = movers & !exited & v.energy.lt(min_energy);
             // The movers whose step may enter a building: all of them, but for those the sonars
             // found farther from every building than a step (and a hair for rounding) reaches.
-            let may_enter = match self.clear.get(index).filter(|_| self.layout.sonar.is_some()) {
-                _ if !may_crash => LaneMask::splat(false),
-                Some(clear) => movers & !clear.gt(c((s.speed_gu_per_step + CLEAR_MARGIN_GU).powi(2))),
-                None => movers,
+            let may_enter = if !may_crash {
+                LaneMask::splat(false)
+            } else if self.layout.sonar.is_some() {
+                let clear = Lanes(std::array::from_fn(|l| self.near[index * N + l].clear_squared()));
+                movers & !clear.gt(c((s.speed_gu_per_step + CLEAR_MARGIN_GU).powi(2)))
+            } else {
+                movers
             };
             if (detonates | exited | exhausted | may_enter).any() {
                 for l in 0..N {

@@ -102,11 +102,11 @@ impl LevelSteps {
     pub fn new(settings: &SonarSettings) -> LevelSteps {
         let of = |r: f32| settings.level(f64::from(r));
         let (mut from, mut level) = (vec![0.0f32], vec![of(0.0)]);
-        while *level.last().expect("one step") != 0.0 {
-            let now = *level.last().expect("one step");
-            // The least reading above the last step's with a lower level (+inf has level 0): a
+        let (mut start, mut now) = (0.0f32, of(0.0));
+        while now != 0.0 {
+            // The least reading above `start` with a level below `now` (+inf has level 0): a
             // search over the bits of non-negative f32s, which order as the numbers do.
-            let (mut lo, mut hi) = (from.last().expect("one step").to_bits(), f32::INFINITY.to_bits());
+            let (mut lo, mut hi) = (start.to_bits(), f32::INFINITY.to_bits());
             while hi - lo > 1 {
                 let mid = lo + (hi - lo) / 2;
                 if of(f32::from_bits(mid)) < now {
@@ -115,12 +115,14 @@ impl LevelSteps {
                     lo = mid;
                 }
             }
+            let next = of(f32::from_bits(hi));
             // Settings that `validate` refuses (an infinite or NaN range) may never reach level 0.
-            if of(f32::from_bits(hi)).partial_cmp(&now) != Some(std::cmp::Ordering::Less) {
+            if next.partial_cmp(&now) != Some(std::cmp::Ordering::Less) {
                 break;
             }
-            from.push(f32::from_bits(hi));
-            level.push(of(f32::from_bits(hi)));
+            (start, now) = (f32::from_bits(hi), next);
+            from.push(start);
+            level.push(now);
         }
         LevelSteps { settings: *settings, from, level }
     }

@@ -314,13 +314,16 @@ impl WorldMap {
         }
         let (cx0, cx1) = (cell_of(p0[0].min(p1[0]), self.cells_x), cell_of(p0[0].max(p1[0]), self.cells_x));
         let (cy0, cy1) = (cell_of(p0[1].min(p1[1]), self.cells_y), cell_of(p0[1].max(p1[1]), self.cells_y));
-        let cells = || (cy0..=cy1).flat_map(move |cy| (cx0..=cx1).map(move |cx| self.cell(cy * self.cells_x + cx)));
-        // Most steps pass over open ground: no box, no segment to set up.
-        if cells().all(<[u32]>::is_empty) {
-            return false;
-        }
-        let lines = Lines::new([p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]]);
-        cells().any(|list| list.iter().any(|&i| self.boxes[i as usize].entry(p0, &lines, 1.0).0))
+        // Most steps pass over open ground: the segment is set up for its first box, if any.
+        let mut lines = None;
+        (cy0..=cy1).any(|cy| {
+            (cx0..=cx1).any(|cx| {
+                self.cell(cy * self.cells_x + cx).iter().any(|&i| {
+                    let lines = lines.get_or_insert_with(|| Lines::new([p1[0] - p0[0], p1[1] - p0[1], p1[2] - p0[2]]));
+                    self.boxes[i as usize].entry(p0, lines, 1.0).0
+                })
+            })
+        })
     }
 
     /// The buildings overlapping grid cell `cell`.
@@ -408,8 +411,7 @@ impl WorldMap {
         }
         // A multiplication, not cell_of's division: a point within rounding of a cell's edge may be
         // taken to the cell beside it, far less than NEAR_MARGIN_GU away, which the margin covers.
-        let near_cell = |v: f64, cells: usize| ((v * (1.0 / CELL_GU)) as i64).clamp(0, cells as i64 - 1) as usize;
-        let cell = near_cell(p[1], self.cells_y) * self.cells_x + near_cell(p[0], self.cells_x);
+        let cell = clamp_cell(p[1] * (1.0 / CELL_GU), self.cells_y) * self.cells_x + clamp_cell(p[0] * (1.0 / CELL_GU), self.cells_x);
         let reach = radius + NEAR_MARGIN_GU;
         if reach.is_nan() || reach >= self.near_complete[cell] {
             return None;
@@ -480,12 +482,17 @@ fn f32_below(v: f64) -> f32 {
 
 /// The grid cell holding coordinate `v` (clamped to the grid).
 fn cell_of(v: f64, cells: usize) -> usize {
+    clamp_cell(v / CELL_GU, cells)
+}
+
+/// The cell of coordinate / CELL_GU `q`, clamped to the grid's `cells`.
+fn clamp_cell(q: f64, cells: usize) -> usize {
     if cells == 0 {
         return 0;
     }
     // Through i64, whose saturating conversion is one instruction and a check where usize's takes
     // several: NaN gives 0, and negatives clamp to cell 0, as below-grid points do.
-    ((v / CELL_GU) as i64).clamp(0, cells as i64 - 1) as usize
+    (q as i64).clamp(0, cells as i64 - 1) as usize
 }
 
 /// Default share of the ground that `random:SEED` covers with buildings.

@@ -152,7 +152,7 @@ fn sonar_networks_every_lane_width_and_batch_size() {
     check(&ScenarioSettings { team_size: 16, ..built_up(3) }, &jobs(&genomes, 2));
     // The batched path skips the crash test of a lane its sonars found clear of every building: the
     // comparison above covers it only where sonar teams do crash.
-    let crashed: u32 = batch::run(&built_up(1), &jobs(&genomes, 8)).iter().map(|e| e.summary().causes[mavteam_core::Cause::Crashed as usize]).sum();
+    let crashed: u32 = batch::run(&built_up(1), &jobs(&genomes, 8)).iter().map(|e| e.summary().causes[mavteam_core::Cause::Crashed.index()]).sum();
     assert!(crashed > 20, "sonar teams crash in the built-up world: {crashed}");
 }
 
