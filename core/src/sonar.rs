@@ -299,10 +299,18 @@ fn cast(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: &[DVec3], build
             }
             best
         }
-        None => Lanes(std::array::from_fn(|k| {
-            let (b, ray) = (best.0[k], [d[0].0[k], d[1].0[k], d[2].0[k]]);
-            b.min(around.map.ray_distance(p, ray, b))
-        })),
+        None => {
+            // The rays that cannot meet a building skip the walk, found for all nine at once.
+            let clear = around.map.passes_clear(p, d, best);
+            Lanes(std::array::from_fn(|k| {
+                let (b, ray) = (best.0[k], [d[0].0[k], d[1].0[k], d[2].0[k]]);
+                if clear.0[k] != 0 {
+                    b
+                } else {
+                    b.min(around.map.ray_distance(p, ray, b))
+                }
+            }))
+        }
     }
 }
 
@@ -470,30 +478,45 @@ mod tests {
         assert!(walked > 1000 && listed > 10_000 && in_range > 50_000, "{walked} {listed} {in_range}");
     }
 
-    /// The grid walk finds what testing every building finds.
+    /// The grid walk finds what testing every building finds: in a generated world, and in a block
+    /// of towers in the middle of the arena seen from all round it and from above, where most rays
+    /// pass beside or above every building ([`WorldMap::passes_clear`]) or cross cells above their
+    /// tallest building.
     #[test]
     fn grid_walk_agrees_with_a_scan() {
         let layout = Layout::corners_only([1000.0, 750.0, 600.0], 135.0);
-        let file = random_world(3, 0.3, layout);
-        let map = WorldMap::build(file.clone(), "t".into());
+        let towers = WorldFile {
+            name: String::new(),
+            buildings: (0..30 * 20)
+                .map(|i| Building { centre: [300.0 + 13.0 * (i % 30) as f64, 250.0 + 13.0 * (i / 30) as f64], size: [5.0, 5.0, 20.0 + (i % 11) as f64 * 17.0] })
+                .collect(),
+        };
         let mut rng = ModelRng::from_seed(5);
-        let mut hits = 0;
-        for _ in 0..100_000 {
-            let p = [rng.uniform(0.0, 1000.0), rng.uniform(0.0, 750.0), rng.uniform(0.0, 450.0)];
-            if file.buildings.iter().any(|b| b.clip(p, [1.0, 0.0, 0.0], 0.0).is_some()) {
-                continue; // inside a building
+        for (file, min_clear) in [(random_world(3, 0.3, layout), 3_000), (towers, 30_000)] {
+            let map = WorldMap::build(file.clone(), "t".into());
+            let top = file.buildings.iter().map(|b| b.max()[2]).fold(0.0, f64::max);
+            let (mut hits, mut from_above, mut clear) = (0, 0, 0);
+            for _ in 0..100_000 {
+                let p = [rng.uniform(0.0, 1000.0), rng.uniform(0.0, 750.0), rng.uniform(0.0, 450.0)];
+                if file.buildings.iter().any(|b| b.clip(p, [1.0, 0.0, 0.0], 0.0).is_some()) {
+                    continue; // inside a building
+                }
+                let v = DVec3::new(rng.symmetric(1.0), rng.symmetric(1.0), rng.symmetric(0.5) - 0.2).normalize();
+                let d = v.to_array();
+                // Reaches of every length, so that the cells' clearances are tried near their edge.
+                let limit = if rng.uniform(0.0, 2.0) < 1.0 { 150.0 } else { rng.uniform(1.0, 150.0) };
+                let scan = file.buildings.iter().filter_map(|b| b.clip(p, d, limit)).fold(f64::INFINITY, f64::min);
+                let walk = map.ray_distance(p, d, limit);
+                clear += map.passes_clear(p, d, limit) as u32;
+                if scan <= limit {
+                    hits += 1;
+                    from_above += (p[2] > top) as u32;
+                    assert_eq!(walk.to_bits(), scan.to_bits(), "{p:?} {d:?}");
+                } else {
+                    assert!(walk >= limit, "{p:?} {d:?}: {walk}");
+                }
             }
-            let v = DVec3::new(rng.symmetric(1.0), rng.symmetric(1.0), rng.symmetric(0.5)).normalize();
-            let d = v.to_array();
-            let scan = file.buildings.iter().filter_map(|b| b.clip(p, d, 150.0)).fold(f64::INFINITY, f64::min);
-            let walk = map.ray_distance(p, d, 150.0);
-            if scan <= 150.0 {
-                hits += 1;
-                assert_eq!(walk.to_bits(), scan.to_bits(), "{p:?} {d:?}");
-            } else {
-                assert!(walk >= 150.0, "{p:?} {d:?}: {walk}");
-            }
+            assert!(hits > 3_000 && from_above > 200 && clear > min_clear, "{hits} {from_above} {clear}");
         }
-        assert!(hits > 5_000, "{hits}");
     }
 }

@@ -185,6 +185,11 @@ pub struct WorldMap {
     cells_y: usize,
     /// Per cell (row-major, x fastest), the range of `indices` holding the buildings overlapping it.
     cell_ranges: Vec<(u32, u32)>,
+    /// Per cell, the height of its tallest building, GU (0 if none): a ray above it there meets
+    /// none of them there.
+    cell_tops: Vec<f64>,
+    /// The box holding every building (all zero if none).
+    extent: Aabb,
     indices: Vec<u32>,
     /// Per cell, its `min(NEAR_MAX, buildings)` nearest buildings, nearest first: (horizontal
     /// distance from the cell to the footprint, GU, rounded down to `f32`; building index). Half the
@@ -233,6 +238,7 @@ impl WorldMap {
         }
         let mut cell_ranges = Vec::with_capacity(per_cell.len());
         let mut indices = Vec::new();
+        let cell_tops: Vec<f64> = per_cell.iter().map(|list| list.iter().map(|&i| file.buildings[i as usize].max()[2]).fold(0.0, f64::max)).collect();
         for list in per_cell {
             let start = indices.len() as u32;
             indices.extend(list);
@@ -264,8 +270,10 @@ impl WorldMap {
             near.extend(gaps.iter().map(|&(gap, i)| (f32_below(gap), i)));
             near_complete.push(complete);
         }
-        let boxes = file.buildings.iter().map(Aabb::of).collect();
-        WorldMap { file, boxes, origin, cells_x, cells_y, cell_ranges, indices, near, near_complete }
+        let boxes: Vec<Aabb> = file.buildings.iter().map(Aabb::of).collect();
+        let extent = boxes.iter().copied().reduce(|a, b| Aabb { lo: [0, 1, 2].map(|k| a.lo[k].min(b.lo[k])), hi: [0, 1, 2].map(|k| a.hi[k].max(b.hi[k])) });
+        let extent = extent.unwrap_or(Aabb { lo: [0.0; 3], hi: [0.0; 3] });
+        WorldMap { file, boxes, origin, cells_x, cells_y, cell_ranges, cell_tops, extent, indices, near, near_complete }
     }
 
     pub fn file(&self) -> &WorldFile {
@@ -335,15 +343,18 @@ impl WorldMap {
 
     /// Distance along the unit ray `d` from `p` to the first building it meets, if below `limit`
     /// (else +infinity): a walk through the grid cells under the ray (Amanatides-Woo), testing each
-    /// cell's buildings, stopping once a hit is nearer than the next cell. Its cost follows the cells
-    /// crossed and their buildings, not the building count.
+    /// cell's buildings unless the ray passes above them all there, stopping once a hit is nearer
+    /// than the next cell; no walk at all for a ray [`WorldMap::passes_clear`] finds clear. Its cost
+    /// follows the cells crossed and their buildings, not the building count.
     pub fn ray_distance(&self, p: [f64; 3], d: [f64; 3], limit: f64) -> f64 {
         let mut best = f64::INFINITY;
-        if self.is_empty() {
+        if self.passes_clear(p, d, limit) {
             return best;
         }
+        let cell = [0, 1].map(|k| crate::lanes::floor(p[k] / CELL_GU));
+        let (nx, ny) = (self.cells_x as i64, self.cells_y as i64);
         let axis = |k: usize| {
-            let cell = crate::lanes::floor(p[k] / CELL_GU);
+            let cell = cell[k];
             if d[k] > 0.0 {
                 (cell as i64, 1i64, ((cell + 1.0) * CELL_GU - p[k]) / d[k], CELL_GU / d[k])
             } else if d[k] < 0.0 {
@@ -354,19 +365,23 @@ impl WorldMap {
         };
         let (mut cx, step_x, mut next_x, delta_x) = axis(0);
         let (mut cy, step_y, mut next_y, delta_y) = axis(1);
-        let (nx, ny) = (self.cells_x as i64, self.cells_y as i64);
-        // The cell's clearance: a ray shorter than its nearest building's distance meets none.
-        if (0..nx).contains(&cx) && (0..ny).contains(&cy) && f64::from(self.near_list((cy * nx + cx) as usize)[0].0) > limit {
-            return best;
-        }
         let lines = Lines::new(d);
         let mut entry = 0.0f64;
         while entry <= limit.min(best) {
             if (0..nx).contains(&cx) && (0..ny).contains(&cy) {
-                for &i in self.cell((cy * nx + cx) as usize) {
-                    let (hit, t) = self.boxes[i as usize].entry(p, &lines, limit.min(best));
-                    if hit {
-                        best = best.min(t);
+                let cell = (cy * nx + cx) as usize;
+                // Where the ray is in this cell (up to the nearer of its exit and the reach), it is
+                // above every building there: none is met here (one that reaches another cell the
+                // ray crosses is tested there). The margin is far above the rounding of t and z.
+                let exit = next_x.min(next_y).min(limit.min(best));
+                let low = (p[2] + entry * d[2]).min(p[2] + exit * d[2]);
+                let above = low > self.cell_tops[cell] + NEAR_MARGIN_GU;
+                if !above {
+                    for &i in self.cell(cell) {
+                        let (hit, t) = self.boxes[i as usize].entry(p, &lines, limit.min(best));
+                        if hit {
+                            best = best.min(t);
+                        }
                     }
                 }
             }
@@ -391,6 +406,28 @@ impl WorldMap {
         }
     }
 
+    /// Rays from `p` along unit `d` (one per lane) that meet no building within `limit` for a reason
+    /// found with a few multiplications, before any walk's set-up and its divisions: their reach
+    /// (a segment, whose least and greatest coordinates are at its ends) passes beside or above the
+    /// box holding every building, or is shorter than the distance to the nearest building of the
+    /// cell holding `p`. False for a ray that may meet one; true for every ray in an empty world.
+    #[inline(always)]
+    pub fn passes_clear<R: Real>(&self, p: [f64; 3], d: [R; 3], limit: R) -> R::Mask {
+        if self.is_empty() {
+            return R::Mask::splat(true);
+        }
+        let m = NEAR_MARGIN_GU;
+        let (start, end) = (p.map(R::splat), [0, 1, 2].map(|k| R::splat(p[k]) + limit * d[k]));
+        let below = |k: usize, v: f64| start[k].lt(R::splat(v)) & end[k].lt(R::splat(v));
+        let above = |k: usize, v: f64| start[k].gt(R::splat(v)) & end[k].gt(R::splat(v));
+        let (lo, hi) = (self.extent.lo, self.extent.hi);
+        let beside = below(0, lo[0] - m) | above(0, hi[0] + m) | below(1, lo[1] - m) | above(1, hi[1] + m) | above(2, hi[2] + m);
+        // The clearance of p's cell (for a point outside the grid, of the nearest cell, which is
+        // nearer to every building).
+        let clearance = f64::from(self.near_list(self.near_cell(p))[0].0) - m;
+        beside | R::splat(clearance).gt(limit)
+    }
+
     /// Cell `cell`'s nearest buildings (never empty: a world with cells has buildings).
     fn near_list(&self, cell: usize) -> &[(f32, u32)] {
         let k = self.file.buildings.len().min(NEAR_MAX);
@@ -400,18 +437,14 @@ impl WorldMap {
     /// The buildings within `radius` GU of `p` (3D, box distance; a box a ray from `p` meets within
     /// `radius` is always among them), written to `out`: their count and the least squared box
     /// distance among them (+inf if none), or `None` when the grid cell's near list cannot tell
-    /// (more than [`NEAR_MAX`] buildings near it; then walk the grid).
-    ///
-    /// A point outside the grid uses the grid's nearest cell: moving a point towards the grid's
-    /// rectangle, which holds every building, brings it nearer to each of them.
+    /// (more than [`NEAR_MAX`] buildings near it; then walk the grid). The list is
+    /// [`WorldMap::near_cell`]'s.
     #[inline(always)]
     pub fn near_point(&self, p: [f64; 3], radius: f64, out: &mut [u32; NEAR_MAX]) -> Option<(usize, f64)> {
         if self.is_empty() {
             return Some((0, f64::INFINITY));
         }
-        // A multiplication, not cell_of's division: a point within rounding of a cell's edge may be
-        // taken to the cell beside it, far less than NEAR_MARGIN_GU away, which the margin covers.
-        let cell = clamp_cell(p[1] * (1.0 / CELL_GU), self.cells_y) * self.cells_x + clamp_cell(p[0] * (1.0 / CELL_GU), self.cells_x);
+        let cell = self.near_cell(p);
         let reach = radius + NEAR_MARGIN_GU;
         if reach.is_nan() || reach >= self.near_complete[cell] {
             return None;
@@ -429,6 +462,16 @@ impl WorldMap {
             nearest = if kept { nearest.min(d2) } else { nearest };
         }
         Some((n, nearest))
+    }
+
+    /// The grid cell whose near list serves `p`: its own, or for a point outside the grid the
+    /// nearest one (moving a point towards the grid's rectangle, which holds every building, brings
+    /// it nearer to each of them). A multiplication, not cell_of's division: a point within rounding
+    /// of a cell's edge may be taken to the cell beside it, far less than NEAR_MARGIN_GU away, which
+    /// the users' margins cover. A world with buildings only.
+    #[inline(always)]
+    fn near_cell(&self, p: [f64; 3]) -> usize {
+        clamp_cell(p[1] * (1.0 / CELL_GU), self.cells_y) * self.cells_x + clamp_cell(p[0] * (1.0 / CELL_GU), self.cells_x)
     }
 
     /// Horizontal distance from (x, y) to the nearest building footprint within `radius` GU, or
