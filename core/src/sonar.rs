@@ -307,7 +307,7 @@ fn cast(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: &[DVec3], build
                 if clear.0[k] != 0 {
                     b
                 } else {
-                    b.min(around.map.ray_distance(p, ray, b))
+                    b.min(around.map.walk_ray(p, ray, b))
                 }
             }))
         }

@@ -216,18 +216,16 @@ impl WorldMap {
     /// Index `file`'s buildings (geometry checked by [`WorldMap::check`]). A world beyond the bounds
     /// ([`MAX_BUILDINGS`], [`MAX_WORLD_GU`]) is not indexed, at no cost: `check` refuses it.
     pub fn build(file: WorldFile, origin: String) -> WorldMap {
-        let (mut max_x, mut max_y) = (0.0f64, 0.0f64);
-        for b in &file.buildings {
-            let hi = b.max();
-            max_x = max_x.max(hi[0]);
-            max_y = max_y.max(hi[1]);
-        }
+        let boxes: Vec<Aabb> = file.buildings.iter().map(Aabb::of).collect();
+        let extent = boxes.iter().copied().reduce(|a, b| Aabb { lo: [0, 1, 2].map(|k| a.lo[k].min(b.lo[k])), hi: [0, 1, 2].map(|k| a.hi[k].max(b.hi[k])) });
+        let extent = extent.unwrap_or(Aabb { lo: [0.0; 3], hi: [0.0; 3] });
+        let (max_x, max_y) = (extent.hi[0].max(0.0), extent.hi[1].max(0.0));
         let indexable = file.buildings.len() <= MAX_BUILDINGS && max_x <= MAX_WORLD_GU && max_y <= MAX_WORLD_GU;
         let cells = |extent: f64| if file.buildings.is_empty() || !indexable { 0 } else { (extent / CELL_GU).floor() as usize + 1 };
         let (cells_x, cells_y) = (cells(max_x), cells(max_y));
         let mut per_cell: Vec<Vec<u32>> = vec![Vec::new(); cells_x * cells_y];
-        for (i, b) in file.buildings.iter().enumerate().filter(|_| cells_x * cells_y > 0) {
-            let (lo, hi) = (b.min(), b.max());
+        for (i, b) in boxes.iter().enumerate().filter(|_| cells_x * cells_y > 0) {
+            let (lo, hi) = (b.lo, b.hi);
             let (x0, x1) = (cell_of(lo[0], cells_x), cell_of(hi[0], cells_x));
             let (y0, y1) = (cell_of(lo[1], cells_y), cell_of(hi[1], cells_y));
             for cy in y0..=y1 {
@@ -238,7 +236,7 @@ impl WorldMap {
         }
         let mut cell_ranges = Vec::with_capacity(per_cell.len());
         let mut indices = Vec::new();
-        let cell_tops: Vec<f64> = per_cell.iter().map(|list| list.iter().map(|&i| file.buildings[i as usize].max()[2]).fold(0.0, f64::max)).collect();
+        let cell_tops: Vec<f64> = per_cell.iter().map(|list| list.iter().map(|&i| boxes[i as usize].hi[2]).fold(0.0, f64::max)).collect();
         for list in per_cell {
             let start = indices.len() as u32;
             indices.extend(list);
@@ -252,8 +250,8 @@ impl WorldMap {
             let (x0, y0) = ((c % cells_x) as f64 * CELL_GU, (c / cells_x) as f64 * CELL_GU);
             let gap = |lo: f64, hi: f64, a: f64, b: f64| (a - hi).max(lo - b).max(0.0);
             gaps.clear();
-            gaps.extend(file.buildings.iter().enumerate().map(|(i, b)| {
-                let (lo, hi) = (b.min(), b.max());
+            gaps.extend(boxes.iter().enumerate().map(|(i, b)| {
+                let (lo, hi) = (b.lo, b.hi);
                 let (dx, dy) = (gap(x0, x0 + CELL_GU, lo[0], hi[0]), gap(y0, y0 + CELL_GU, lo[1], hi[1]));
                 ((dx * dx + dy * dy).sqrt(), i as u32)
             }));
@@ -270,9 +268,6 @@ impl WorldMap {
             near.extend(gaps.iter().map(|&(gap, i)| (f32_below(gap), i)));
             near_complete.push(complete);
         }
-        let boxes: Vec<Aabb> = file.buildings.iter().map(Aabb::of).collect();
-        let extent = boxes.iter().copied().reduce(|a, b| Aabb { lo: [0, 1, 2].map(|k| a.lo[k].min(b.lo[k])), hi: [0, 1, 2].map(|k| a.hi[k].max(b.hi[k])) });
-        let extent = extent.unwrap_or(Aabb { lo: [0.0; 3], hi: [0.0; 3] });
         WorldMap { file, boxes, origin, cells_x, cells_y, cell_ranges, cell_tops, extent, indices, near, near_complete }
     }
 
@@ -347,10 +342,16 @@ impl WorldMap {
     /// than the next cell; no walk at all for a ray [`WorldMap::passes_clear`] finds clear. Its cost
     /// follows the cells crossed and their buildings, not the building count.
     pub fn ray_distance(&self, p: [f64; 3], d: [f64; 3], limit: f64) -> f64 {
-        let mut best = f64::INFINITY;
         if self.passes_clear(p, d, limit) {
-            return best;
+            return f64::INFINITY;
         }
+        self.walk_ray(p, d, limit)
+    }
+
+    /// [`WorldMap::ray_distance`] for a ray that `passes_clear` did not find clear (the sonars ask
+    /// it of nine rays at once, and walk only the others).
+    pub fn walk_ray(&self, p: [f64; 3], d: [f64; 3], limit: f64) -> f64 {
+        let mut best = f64::INFINITY;
         let cell = [0, 1].map(|k| crate::lanes::floor(p[k] / CELL_GU));
         let (nx, ny) = (self.cells_x as i64, self.cells_y as i64);
         let axis = |k: usize| {
