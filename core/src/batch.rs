@@ -514,7 +514,7 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
         let map = s.world.map();
         for run in &self.running {
             for lane in run.lanes.iter().flatten() {
-                self.near[*lane] = sonar::near_buildings(get_v3(&self.vectors[lane / N].position, lane % N), map, &s.sonar);
+                self.near[*lane].find(get_v3(&self.vectors[lane / N].position, lane % N), map, &s.sonar);
             }
         }
         let mut teammates = Vec::with_capacity(s.team_size);

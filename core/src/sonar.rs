@@ -14,7 +14,7 @@ use glam::{DQuat, DVec3};
 use serde::{Deserialize, Serialize};
 
 use crate::kernel::{Quat, V3};
-use crate::lanes::{Lanes, Real};
+use crate::lanes::{Lanes, Mask, Real};
 use crate::worldmap::{Lines, WorldMap, NEAR_MARGIN_GU, NEAR_MAX};
 use crate::ModelError;
 
@@ -165,10 +165,6 @@ pub struct Surroundings<'a> {
     pub teammate_radius_gu: f64,
 }
 
-/// Most teammates a MAV's casts test one by one after leaving out those beyond reach; a larger
-/// crowd within reach is tested whole, with the same result.
-const MATES_MAX: usize = 16;
-
 /// The nine rays side by side: one lane per sensor.
 type Rays = Lanes<SONAR_COUNT>;
 
@@ -195,14 +191,23 @@ impl NearBuildings {
 }
 
 /// The buildings that a sonar at `position` can meet within `range_gu` ([`WorldMap::near_point`]).
-/// Asked apart from the casts so that the batched path asks for every lane first: each ask is a
-/// short chain of dependent loads, and side by side they overlap.
 #[inline(always)]
 pub fn near_buildings(position: DVec3, map: &WorldMap, settings: &SonarSettings) -> NearBuildings {
-    let mut list = [0u32; NEAR_MAX];
-    let near = map.near_point(position.to_array(), settings.range_gu, &mut list);
-    let clear_squared = near.map_or(0.0, |(_, nearest)| nearest.min(settings.range_gu * settings.range_gu));
-    NearBuildings { list, count: near.map(|(n, _)| n), clear_squared }
+    let mut near = NearBuildings::default();
+    near.find(position, map, settings);
+    near
+}
+
+impl NearBuildings {
+    /// [`near_buildings`] in place. The batched path asks for every lane before any cast: each ask
+    /// is a short chain of dependent loads, and side by side they overlap; in place, the list is
+    /// neither cleared nor copied (it takes a tenth of the urban step otherwise).
+    #[inline(always)]
+    pub fn find(&mut self, position: DVec3, map: &WorldMap, settings: &SonarSettings) {
+        let near = map.near_point(position.to_array(), settings.range_gu, &mut self.list);
+        self.clear_squared = near.map_or(0.0, |(_, nearest)| nearest.min(settings.range_gu * settings.range_gu));
+        self.count = near.map(|(n, _)| n);
+    }
 }
 
 /// The nine readings of a MAV at `position` with `attitude`, GU (`f32`; +inf: nothing in range).
@@ -223,25 +228,14 @@ pub fn readings_near(position: DVec3, attitude: DQuat, around: &Surroundings, se
     let p = position.to_array();
     let reach = range + NEAR_MARGIN_GU;
     let buildings = near.get();
-    let mut close = [DVec3::ZERO; MATES_MAX];
-    let mut n = 0;
     let mate_reach = reach + around.teammate_radius_gu;
-    for c in around.teammates {
-        if c.distance_squared(position) <= mate_reach * mate_reach {
-            if n == MATES_MAX {
-                n = usize::MAX;
-                break;
-            }
-            close[n] = *c;
-            n += 1;
-        }
-    }
-    let mates = if n == usize::MAX { around.teammates } else { &close[..n] };
+    let within = |c: &&DVec3| c.distance_squared(position) <= mate_reach * mate_reach;
     let [ax, ay, _] = around.arena;
     let walls = p[0].min(p[1]).min(p[2]).min(ax - p[0]).min(ay - p[1]);
-    if walls > reach && mates.is_empty() && buildings.is_some_and(|b| b.is_empty()) {
+    if walls > reach && buildings.is_some_and(|b| b.is_empty()) && !around.teammates.iter().any(|c| within(&c)) {
         return [f32::INFINITY; SONAR_COUNT];
     }
+    let mates = around.teammates.iter().filter(within);
     let q = Quat::<f64>::from(attitude);
     let q = Quat { x: Rays::splat(q.x), y: Rays::splat(q.y), z: Rays::splat(q.z), w: Rays::splat(q.w) };
     let d = q.rotate(body_rays());
@@ -266,16 +260,21 @@ fn min(a: Rays, b: Rays) -> Rays {
 /// (beyond: > range): the walls, the ground, `mates`, and the `buildings` listed (or, with `None`,
 /// every building, by a walk through the grid).
 #[inline(always)]
-fn cast(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: &[DVec3], buildings: Option<&[u32]>, range: f64) -> Rays {
+fn cast<'m>(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: impl Iterator<Item = &'m DVec3>, buildings: Option<&[u32]>, range: f64) -> Rays {
     let (zero, inf) = (Rays::splat(0.0), Rays::splat(f64::INFINITY));
     let mut best = Rays::splat(range + 1.0);
     let lines = Lines::new(d);
-    // Ground and side walls: where a ray leaves the arena's sides or goes below z = 0.
+    // Ground and side walls: where a ray leaves the arena's sides or goes below z = 0, towards the
+    // face its reciprocal's sign points at. A ray along a face (a zero component, reciprocal +-inf)
+    // gets +inf, or NaN on that face (0 * inf), which `min` leaves out as it does inf: no compare is
+    // true of NaN. (From outside the arena, where no flying MAV is, such a ray would get -inf.)
     for k in 0..3 {
-        let pk = Rays::splat(p[k]);
-        let down = (-pk) * lines.inverse[k];
-        let up = if k < 2 { (Rays::splat(around.arena[k]) - pk) * lines.inverse[k] } else { inf };
-        let t = Rays::select(d[k].lt(zero), down, Rays::select(d[k].gt(zero), up, inf));
+        let pk = p[k];
+        let t = if k < 2 {
+            Rays::select(lines.negative[k], Rays::splat(-pk), Rays::splat(around.arena[k] - pk)) * lines.inverse[k]
+        } else {
+            Rays::select(lines.negative[k], Rays::splat(-pk) * lines.inverse[k], inf)
+        };
         best = min(best, Rays::select(t.lt(zero), zero, t));
     }
     // Teammates: the nearer intersection with each bounding sphere.
@@ -285,6 +284,10 @@ fn cast(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: &[DVec3], build
         let b = Rays::splat(o[0]) * d[0] + Rays::splat(o[1]) * d[1] + Rays::splat(o[2]) * d[2];
         let cc = Rays::splat(o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - r2);
         let disc = b * b - cc;
+        if !disc.ge(zero).any() {
+            // No ray meets this sphere: skip the roots.
+            continue;
+        }
         let root = disc.sqrt();
         let near = -b - root;
         let t = Rays::select(near.lt(zero), -b + root, near);
@@ -428,7 +431,7 @@ mod tests {
     /// Leaving out what is out of range changes no reading: the readings equal nine casts against
     /// every teammate and, by the grid walk, every building (which equals a scan, below), bit for bit,
     /// in generated worlds, in a dense grid of small boxes (more than NEAR_MAX near a point: the
-    /// walk), with crowds of teammates (more than MATES_MAX within reach) and near walls and ground.
+    /// walk), with crowds of teammates (up to 40, some within reach) and near and on walls and ground.
     #[test]
     fn readings_equal_casts_against_everything() {
         let layout = Layout::corners_only([1000.0, 750.0, 600.0], 135.0);
@@ -444,7 +447,17 @@ mod tests {
         for file in [random_world(3, 0.3, layout), random_world(4, 0.1, layout), dense, WorldFile::default()] {
             let map = WorldMap::build(file.clone(), "t".into());
             for _ in 0..4_000 {
-                let position = DVec3::new(rng.uniform(0.0, 1000.0), rng.uniform(0.0, 750.0), rng.uniform(0.0, 450.0));
+                let mut position = DVec3::new(rng.uniform(0.0, 1000.0), rng.uniform(0.0, 750.0), rng.uniform(0.0, 450.0));
+                // One in eight on a wall or the ground (faces are inside the arena), where a ray
+                // along the face meets it at 0 * inf.
+                match rng.uniform(0.0, 40.0) as usize {
+                    0 => position.x = 0.0,
+                    1 => position.x = 1000.0,
+                    2 => position.y = 0.0,
+                    3 => position.y = 750.0,
+                    4 => position.z = 0.0,
+                    _ => {}
+                }
                 let mates: Vec<DVec3> = (0..rng.uniform(0.0, 40.0) as usize)
                     .map(|_| position + DVec3::new(rng.symmetric(200.0), rng.symmetric(200.0), rng.symmetric(100.0)))
                     .collect();
