@@ -4,7 +4,7 @@
 Usage: scripts/grid-worlds.py OUT_DIR [N ...]   (default N: 20 200 2000)
 
 For each N: OUT_DIR/worlds/grid-N.yaml, about N buildings on a regular grid over the arena's centre
-(x 150-850, y 125-625 GU; nx * ny cells with nx / ny near 700 / 500, so 2000 gives 53 x 38 = 2014),
+(x 200-800, y 150-600 GU; nx * ny cells with nx / ny near 600 / 450, so 2000 gives 52 x 38 = 1976),
 square footprints 40% of the grid step, heights 30-300 GU (a fixed pseudo-random sequence, so every
 run writes the same bytes); and OUT_DIR/grid-N-sonar.yaml, params/evolution-urban.yaml's GA on that
 world (perceptron-sonar-9) with a target clearance of 1 GU (the streets of the densest grid are
@@ -16,7 +16,7 @@ import os
 import random
 import sys
 
-ARENA_X, ARENA_Y = (150.0, 850.0), (125.0, 625.0)
+ARENA_X, ARENA_Y = (200.0, 800.0), (150.0, 600.0)
 
 
 def grid_world(n: int) -> str:

@@ -568,10 +568,13 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
         let map: &WorldMap = s.world.map();
         let may_crash = !map.is_empty();
         let dynamic = crate::target::TargetState::dynamic(s);
-        if self.layout.sonar.is_some() {
+        // Sonars and signals come with inputs beyond the paper's 8: the paper network's pools compile
+        // without them (I is a constant), so their code cannot change the paper scenario's.
+        let (sonar, signals) = (I > PAPER_INPUTS && self.layout.sonar.is_some(), I > PAPER_INPUTS && self.signals);
+        if sonar {
             self.sense_sonar();
         }
-        if self.signals {
+        if signals {
             self.sense_signals();
         }
         // The vector pass: sense, act, detonate, turn, fly, exit, for every flying lane at once; then
@@ -636,7 +639,7 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
             // found farther from every building than a step (and a hair for rounding) reaches.
             let may_enter = if !may_crash {
                 LaneMask::splat(false)
-            } else if self.layout.sonar.is_some() {
+            } else if sonar {
                 let clear = Lanes(std::array::from_fn(|l| self.near[index * N + l].clear_squared()));
                 movers & !clear.gt(c((s.speed_gu_per_step + CLEAR_MARGIN_GU).powi(2)))
             } else {
@@ -666,7 +669,7 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
                 }
             }
         }
-        if self.signals {
+        if signals {
             self.announce();
         }
         // The rules, episode by episode, on its events.

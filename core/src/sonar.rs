@@ -264,17 +264,12 @@ fn cast<'m>(p: [f64; 3], d: [Rays; 3], around: &Surroundings, mates: impl Iterat
     let (zero, inf) = (Rays::splat(0.0), Rays::splat(f64::INFINITY));
     let mut best = Rays::splat(range + 1.0);
     let lines = Lines::new(d);
-    // Ground and side walls: where a ray leaves the arena's sides or goes below z = 0, towards the
-    // face its reciprocal's sign points at. A ray along a face (a zero component, reciprocal +-inf)
-    // gets +inf, or NaN on that face (0 * inf), which `min` leaves out as it does inf: no compare is
-    // true of NaN. (From outside the arena, where no flying MAV is, such a ray would get -inf.)
+    // Ground and side walls: where a ray leaves the arena's sides or goes below z = 0.
     for k in 0..3 {
-        let pk = p[k];
-        let t = if k < 2 {
-            Rays::select(lines.negative[k], Rays::splat(-pk), Rays::splat(around.arena[k] - pk)) * lines.inverse[k]
-        } else {
-            Rays::select(lines.negative[k], Rays::splat(-pk) * lines.inverse[k], inf)
-        };
+        let pk = Rays::splat(p[k]);
+        let down = (-pk) * lines.inverse[k];
+        let up = if k < 2 { (Rays::splat(around.arena[k]) - pk) * lines.inverse[k] } else { inf };
+        let t = Rays::select(d[k].lt(zero), down, Rays::select(d[k].gt(zero), up, inf));
         best = min(best, Rays::select(t.lt(zero), zero, t));
     }
     // Teammates: the nearer intersection with each bounding sphere.

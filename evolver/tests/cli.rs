@@ -463,3 +463,26 @@ fn validation_by_the_fewest_crashes_picks_the_safest_replication() {
     assert_eq!(overall.genes, GenomeFile::load(&t.0.join(format!("crashes/rep_{fewest}/best.genome.json"))).unwrap().genes);
     assert_ne!(f["best_replication"], c["best_replication"], "here the two rules pick differently");
 }
+
+/// scripts/grid-worlds.py writes the benchmark grids of docs/performance.md: about N buildings each
+/// (20, 192, 1976), worlds and settings that load, validate (every start and the target area clear
+/// of buildings) and run a generation of `mav-evolve bench`.
+#[test]
+fn the_benchmark_grid_worlds_load_and_run() {
+    let t = TempDir::new("grid-worlds");
+    let script = repo().join("scripts/grid-worlds.py");
+    let out = Command::new("python3").arg(&script).arg(&t.0).args(["20", "200", "2000"]).output().expect("python3 runs");
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for (n, buildings) in [(20, 20), (200, 192), (2000, 1976)] {
+        let world = fs::read_to_string(t.0.join(format!("worlds/grid-{n}.yaml"))).unwrap();
+        assert_eq!(world.matches("centre:").count(), buildings, "grid-{n}");
+        let config = t.0.join(format!("grid-{n}-sonar.yaml"));
+        let out = run_ok(bin().args(["bench", "--generations", "1", "--population", "20", "--path", "batched", "--config"]).arg(&config));
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        let figures: Value = serde_json::from_str(stdout.lines().find(|l| l.starts_with("{\"figures\"")).expect("bench prints its figures")).unwrap();
+        assert!(figures["figures"][0]["mav_steps"].as_u64().unwrap() > 1000, "grid-{n}: {figures}");
+    }
+    let again = TempDir::new("grid-worlds-again");
+    run_ok(Command::new("python3").arg(&script).arg(&again.0).arg("2000"));
+    assert_eq!(fs::read(again.0.join("worlds/grid-2000.yaml")).unwrap(), fs::read(t.0.join("worlds/grid-2000.yaml")).unwrap(), "the same bytes every run");
+}
