@@ -6,8 +6,8 @@ Usage: scripts/grid-worlds.py OUT_DIR [N ...]   (default N: 20 200 2000)
 For each N: OUT_DIR/worlds/grid-N.yaml, about N buildings on a regular grid over the arena's centre
 (x 200-800, y 150-600 GU; nx * ny cells with nx / ny near 600 / 450, so 2000 gives 52 x 38 = 1976),
 square footprints 40% of the grid step, heights 30-300 GU (a fixed pseudo-random sequence, so every
-run writes the same bytes); and OUT_DIR/grid-N-sonar.yaml, params/evolution-urban.yaml's GA on that
-world (perceptron-sonar-9) with a target clearance of 1 GU (the streets of the densest grid are
+run writes the same bytes); and OUT_DIR/grid-N-sonar.yaml, params/evolution-urban.yaml on that world
+(its GA, perceptron-sonar-9) with a target clearance of 1 GU (the streets of the densest grid are
 narrower than the default 30). Measure with
 `mav-evolve bench --config OUT_DIR/grid-N-sonar.yaml --generations 5 --path batched`.
 """
@@ -36,22 +36,21 @@ def grid_world(n: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def settings(n: int, params: str) -> str:
-    return (
-        f"# params/evolution-urban.yaml's GA on grid-{n}: scripts/grid-worlds.py\n"
-        "scenario:\n"
-        f"  world: worlds/grid-{n}.yaml\n"
-        "  target_clearance_gu: 1.0\n"
-        "fitness:\n"
-        "  success_bonus: 2000.0\n"
-        "  crash_penalty: 30.0\n"
-        "ga:\n"
-        "  population: 300\n"
-        "  parents: 30\n"
-        "  replications: 1\n"
-        "  architecture: perceptron-sonar-9\n"
-        f"  seed_genome: {params}/genomes/default.genome.json\n"
-    )
+def settings(n: int, params: str, world: str) -> str:
+    """params/evolution-urban.yaml with its world replaced by `world` (and a clearance added), and
+    its seed genome's path made absolute (paths in a settings file are relative to that file)."""
+    out = [f"# params/evolution-urban.yaml on grid-{n}: scripts/grid-worlds.py"]
+    with open(os.path.join(params, "evolution-urban.yaml")) as f:
+        for line in f.read().splitlines():
+            key = line.strip().split(":", 1)[0]
+            indent = line[: len(line) - len(line.lstrip())]
+            if key == "world" and indent:
+                out += [f"{indent}world: {world}", f"{indent}target_clearance_gu: 1.0"]
+            elif key == "seed_genome" and indent:
+                out.append(f"{indent}seed_genome: {os.path.join(params, line.split(':', 1)[1].strip())}")
+            else:
+                out.append(line)
+    return "\n".join(out) + "\n"
 
 
 def main() -> None:
@@ -65,7 +64,7 @@ def main() -> None:
         with open(os.path.join(out, "worlds", f"grid-{n}.yaml"), "w") as f:
             f.write(grid_world(n))
         with open(os.path.join(out, f"grid-{n}-sonar.yaml"), "w") as f:
-            f.write(settings(n, params))
+            f.write(settings(n, params, os.path.abspath(os.path.join(out, "worlds", f"grid-{n}.yaml"))))
 
 
 if __name__ == "__main__":

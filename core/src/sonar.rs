@@ -443,8 +443,8 @@ mod tests {
             let map = WorldMap::build(file.clone(), "t".into());
             for _ in 0..4_000 {
                 let mut position = DVec3::new(rng.uniform(0.0, 1000.0), rng.uniform(0.0, 750.0), rng.uniform(0.0, 450.0));
-                // One in eight on a wall or the ground (faces are inside the arena), where a ray
-                // along the face meets it at 0 * inf.
+                // One in eight on a wall or the ground (faces are inside the arena): rays there
+                // start on the face, and a level one runs along it.
                 match rng.uniform(0.0, 40.0) as usize {
                     0 => position.x = 0.0,
                     1 => position.x = 1000.0,

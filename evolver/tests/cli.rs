@@ -477,6 +477,7 @@ fn the_benchmark_grid_worlds_load_and_run() {
         let world = fs::read_to_string(t.0.join(format!("worlds/grid-{n}.yaml"))).unwrap();
         assert_eq!(world.matches("centre:").count(), buildings, "grid-{n}");
         let config = t.0.join(format!("grid-{n}-sonar.yaml"));
+        assert!(fs::read_to_string(&config).unwrap().contains("architecture: perceptron-sonar-9"), "params/evolution-urban.yaml's GA");
         let out = run_ok(bin().args(["bench", "--generations", "1", "--population", "20", "--path", "batched", "--config"]).arg(&config));
         let stdout = String::from_utf8_lossy(&out.stdout);
         let figures: Value = serde_json::from_str(stdout.lines().find(|l| l.starts_with("{\"figures\"")).expect("bench prints its figures")).unwrap();
