@@ -61,10 +61,11 @@ def main() -> None:
     params = os.path.normpath(os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "params"))
     os.makedirs(os.path.join(out, "worlds"), exist_ok=True)
     for n in counts:
-        with open(os.path.join(out, "worlds", f"grid-{n}.yaml"), "w") as f:
+        world = os.path.abspath(os.path.join(out, "worlds", f"grid-{n}.yaml"))
+        with open(world, "w") as f:
             f.write(grid_world(n))
         with open(os.path.join(out, f"grid-{n}-sonar.yaml"), "w") as f:
-            f.write(settings(n, params, os.path.abspath(os.path.join(out, "worlds", f"grid-{n}.yaml"))))
+            f.write(settings(n, params, world))
 
 
 if __name__ == "__main__":

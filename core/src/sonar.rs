@@ -188,17 +188,7 @@ impl NearBuildings {
     pub fn clear_squared(&self) -> f64 {
         self.clear_squared
     }
-}
 
-/// The buildings that a sonar at `position` can meet within `range_gu` ([`WorldMap::near_point`]).
-#[inline(always)]
-pub fn near_buildings(position: DVec3, map: &WorldMap, settings: &SonarSettings) -> NearBuildings {
-    let mut near = NearBuildings::default();
-    near.find(position, map, settings);
-    near
-}
-
-impl NearBuildings {
     /// [`near_buildings`] in place. The batched path asks for every lane before any cast: each ask
     /// is a short chain of dependent loads, and side by side they overlap; in place, the list is
     /// neither cleared nor copied (it takes a tenth of the urban step otherwise).
@@ -208,6 +198,14 @@ impl NearBuildings {
         self.clear_squared = near.map_or(0.0, |(_, nearest)| nearest.min(settings.range_gu * settings.range_gu));
         self.count = near.map(|(n, _)| n);
     }
+}
+
+/// The buildings that a sonar at `position` can meet within `range_gu` ([`WorldMap::near_point`]).
+#[inline(always)]
+pub fn near_buildings(position: DVec3, map: &WorldMap, settings: &SonarSettings) -> NearBuildings {
+    let mut near = NearBuildings::default();
+    near.find(position, map, settings);
+    near
 }
 
 /// The nine readings of a MAV at `position` with `attitude`, GU (`f32`; +inf: nothing in range).
