@@ -12,6 +12,7 @@ stamp=.venv/.installed-$(cat "${inputs[@]}" | sha256sum | cut -c1-16)
 # The mavteam Python package (python/), built from this checkout every time (the model may have
 # changed since the venv was made): `pip install ./python`, as the README says, with the venv's
 # pinned maturin (on PATH: its build hook runs it); cargo's build of it is kept in target/python.
+# Under scripts/test.sh the crate is linted in this build (clippy as its compiler, warnings are errors).
 install_package() {
   echo "== the mavteam Python package (python/: PyO3, maturin) into .venv"
   PATH=$here/.venv/bin:$PATH CARGO_TARGET_DIR=$here/target/python .venv/bin/pip install --quiet --no-cache-dir --disable-pip-version-check \

@@ -9,20 +9,31 @@ here=$(pwd)
 # A phase heading with the wall-clock time, so a slow CI run shows where its minutes went.
 phase() { echo "== $* [$(date +%T)]"; }
 
+# Clippy runs as the compiler of our own crates (as `cargo clippy` does, but in the build itself, warnings
+# are errors): its lints come with the one build instead of a second, check-only pass over the whole
+# tree. Cargo keys a crate's build on its compiler, so the test run below (and the Python package's
+# build in setup-python.sh) keeps the same settings: exported.
+if [[ -z "${RUSTC_WORKSPACE_WRAPPER:-}" ]]; then
+  RUSTC_WORKSPACE_WRAPPER=$(rustup which clippy-driver 2>/dev/null || command -v clippy-driver) \
+    || { echo "scripts/test.sh: needs clippy-driver (rustup component add clippy)" >&2; exit 2; }
+fi
+export RUSTC_WORKSPACE_WRAPPER
+export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+
 if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   # Outside the namespace: everything that needs the package registries.
-  phase "build (registries reachable here)"
+  phase "build and clippy (registries reachable here; warnings are errors)"
   cargo fetch --locked 2>/dev/null || cargo fetch
   # Tests build in the release profile, as the binaries the DDS and interop tests drive: one build
   # of the dependency tree instead of two (time and disk on a fresh machine). `cargo test` builds
   # every binary too (for the integration tests), with the dev-dependencies' features: a separate
   # `cargo build` would build the core crate and much of the tree a second time with other ones.
-  cargo test --workspace --release --no-run --quiet
-  phase "clippy (warnings are errors)"
-  cargo clippy --workspace --all-targets --quiet -- -D warnings
-  # The Python package's crate is outside the workspace (an extension module): its own lock, its own target.
-  CARGO_TARGET_DIR="$here/target/python" cargo clippy --manifest-path python/Cargo.toml --locked --all-targets --quiet -- -D warnings
+  # Every target is built, so linted: the benchmarks and examples too (what `--all-targets` would
+  # add besides the binaries as tests, which hold none: `test = false`; the binaries themselves are
+  # built for the integration tests).
+  cargo test --workspace --release --tests --benches --examples --no-run --quiet
   if [[ -x scripts/setup-python.sh ]]; then
+    phase "Python venv and the mavteam Python package (its crate linted in its build)"
     scripts/setup-python.sh
   fi
   if [[ $(id -u) -ne 0 ]]; then

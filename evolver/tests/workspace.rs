@@ -5,13 +5,19 @@ use std::path::Path;
 
 /// Every dependency of every member comes from `[workspace.dependencies]` (pinned once): each
 /// entry of a member's dependency tables says `workspace = true`.
-#[test]
-fn every_dependency_is_pinned_once_in_the_workspace() {
+/// The workspace's root and its members' folders.
+fn members() -> (std::path::PathBuf, Vec<String>) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let workspace = fs::read_to_string(root.join("Cargo.toml")).unwrap();
     let list = workspace.split_once("members = [").and_then(|(_, rest)| rest.split_once(']')).map(|(list, _)| list).unwrap();
     let members: Vec<String> = list.split('"').skip(1).step_by(2).map(str::to_string).collect();
     assert!(members.len() >= 5, "members found: {members:?}");
+    (root, members)
+}
+
+#[test]
+fn every_dependency_is_pinned_once_in_the_workspace() {
+    let (root, members) = members();
     let mut loose = Vec::new();
     for m in &members {
         let manifest = fs::read_to_string(root.join(m).join("Cargo.toml")).unwrap();
@@ -25,4 +31,35 @@ fn every_dependency_is_pinned_once_in_the_workspace() {
         }
     }
     assert!(loose.is_empty(), "dependencies not taken from [workspace.dependencies]: {loose:#?}");
+}
+
+/// The binaries are declared `test = false` (cargo test does not build them a second time as
+/// tests): so none may hold a unit test, which would never run. Every binary source (src/main.rs,
+/// src/bin/*.rs) is checked, and every binary a manifest declares says `test = false`.
+#[test]
+fn no_binary_holds_a_unit_test() {
+    let (root, members) = members();
+    let mut found = Vec::new();
+    let mut sources = Vec::new();
+    for m in &members {
+        let src = root.join(m).join("src");
+        sources.extend(fs::read_dir(src.join("bin")).into_iter().flatten().flatten().map(|e| e.path()));
+        sources.push(src.join("main.rs"));
+        let manifest = fs::read_to_string(root.join(m).join("Cargo.toml")).unwrap();
+        for bin in manifest.split("[[bin]]").skip(1) {
+            let table = bin.split("\n[").next().unwrap_or(bin);
+            if !table.lines().any(|l| l.trim() == "test = false") {
+                found.push(format!("{m}/Cargo.toml: a [[bin]] without `test = false`: {}", table.trim()));
+            }
+        }
+    }
+    let sources: Vec<_> = sources.into_iter().filter(|p| p.extension().is_some_and(|e| e == "rs") && p.exists()).collect();
+    assert!(sources.len() >= 9, "binary sources found: {sources:?}");
+    for path in sources {
+        let text = fs::read_to_string(&path).unwrap();
+        if text.contains("#[test]") || text.contains("#[cfg(test)]") {
+            found.push(format!("{}: a unit test in a binary", path.display()));
+        }
+    }
+    assert!(found.is_empty(), "{found:#?}");
 }
