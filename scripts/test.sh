@@ -28,10 +28,11 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   # of the dependency tree instead of two (time and disk on a fresh machine). `cargo test` builds
   # every binary too (for the integration tests), with the dev-dependencies' features: a separate
   # `cargo build` would build the core crate and much of the tree a second time with other ones.
-  # Every target is built, so linted: the benchmarks and examples too (what `--all-targets` would
-  # add besides the binaries as tests, which hold none: `test = false`; the binaries themselves are
-  # built for the integration tests).
-  cargo test --workspace --release --tests --benches --examples --no-run --quiet
+  # Every target is built, so linted: the benchmarks and examples too (what `--all-targets` adds,
+  # but for the binaries built a second time as tests, which hold none: `test = false`; the
+  # binaries themselves are built for the integration tests). `--bench '*'`, not `--benches`, which
+  # would build the library and every binary once more, as benchmarks.
+  cargo test --workspace --release --tests --bench '*' --examples --no-run --quiet
   if [[ -x scripts/setup-python.sh ]]; then
     phase "Python venv and the mavteam Python package (its crate linted in its build)"
     scripts/setup-python.sh
