@@ -9,16 +9,13 @@ here=$(pwd)
 # A phase heading with the wall-clock time, so a slow CI run shows where its minutes went.
 phase() { echo "== $* [$(date +%T)]"; }
 
-# Clippy runs as the compiler of our own crates (as `cargo clippy` does, but in the build itself, warnings
-# are errors): its lints come with the one build instead of a second, check-only pass over the whole
-# tree. Cargo keys a crate's build on its compiler, so the test run below (and the Python package's
-# build in setup-python.sh) keeps the same settings: exported.
-if [[ -z "${RUSTC_WORKSPACE_WRAPPER:-}" ]]; then
-  RUSTC_WORKSPACE_WRAPPER=$(rustup which clippy-driver 2>/dev/null || command -v clippy-driver) \
-    || { echo "scripts/test.sh: needs clippy-driver (rustup component add clippy)" >&2; exit 2; }
-fi
-export RUSTC_WORKSPACE_WRAPPER
-export CLIPPY_ARGS="-D__CLIPPY_HACKERY__warnings__CLIPPY_HACKERY__"
+# Clippy lints our crates in the one build (scripts/clippy-wrapper.sh: rustc builds each, then
+# clippy checks it, warnings are errors) instead of a second, check-only pass over the whole tree.
+# Cargo keys a crate's build on its wrapper, so the test run below (and the Python package's build
+# in setup-python.sh) keeps the same one: exported.
+rustup which clippy-driver > /dev/null 2>&1 || command -v clippy-driver > /dev/null \
+  || { echo "scripts/test.sh: needs clippy-driver (rustup component add clippy)" >&2; exit 2; }
+export RUSTC_WORKSPACE_WRAPPER="$here/scripts/clippy-wrapper.sh"
 
 if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   # Outside the namespace: everything that needs the package registries.

@@ -517,15 +517,14 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
                 self.near[*lane].find(get_v3(&self.vectors[lane / N].position, lane % N), map, &s.sonar);
             }
         }
-        let mut teammates = Vec::with_capacity(s.team_size);
+        // One list of each team's flying MAVs, split around each of them.
+        let mut team = Vec::with_capacity(s.team_size);
         for run in &self.running {
-            for (m, lane) in run.lanes.iter().enumerate() {
-                let Some(lane) = *lane else { continue };
-                teammates.clear();
-                let others = run.lanes.iter().enumerate().filter(|(j, _)| *j != m).filter_map(|(_, o)| *o);
-                teammates.extend(others.map(|o| get_v3(&self.vectors[o / N].position, o % N)));
+            team.clear();
+            team.extend(run.lanes.iter().flatten().map(|o| get_v3(&self.vectors[o / N].position, o % N)));
+            for (me, lane) in run.lanes.iter().flatten().enumerate() {
                 let (v, l) = (&self.vectors[lane / N], lane % N);
-                let readings = sonar::readings_near(get_v3(&v.position, l), get_quat(&v.attitude, l), &s.surroundings(&teammates), &s.sonar, &self.near[lane]);
+                let readings = sonar::readings_near(team[me], get_quat(&v.attitude, l), &s.surroundings(sonar::others(&team, me)), &s.sonar, &self.near[*lane]);
                 for (k, level) in self.level_steps.levels(&readings).into_iter().enumerate() {
                     self.sonar[lane / N][k].0[lane % N] = level;
                 }
@@ -585,22 +584,33 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
                 continue;
             }
             let (paper, _) = kernel::sense(v.position, &v.axes, v.target, self.tables);
-            let mut x = [Lanes::splat(0.0); I];
-            x[..PAPER_INPUTS].copy_from_slice(&paper);
+            // The inputs are compared with the last ones where they are (the sonar levels stored
+            // before this pass, the context in the lanes) and arranged only for a network to run:
+            // arranged first, their fresh copies were read back at once, a tenth of the urban step.
+            let zeros = [Lanes::splat(0.0); SONAR_COUNT];
+            let levels = self.sonar.get(index).unwrap_or(&zeros);
+            let (mut explicit, mut mean) = ([Lanes::splat(0.0); EXPLICIT_INPUTS], [Lanes::splat(0.0); SELF_ORGANISED_INPUTS]);
             if I > PAPER_INPUTS {
-                // Whole vectors, as the scalar path arranges single inputs. The sonar levels were
-                // stored in lanes before this pass, so they load as vectors.
-                let levels = self.sonar.get(index).copied().unwrap_or([Lanes::splat(0.0); SONAR_COUNT]);
-                let (mut explicit, mut mean) = ([Lanes::splat(0.0); EXPLICIT_INPUTS], [Lanes::splat(0.0); SELF_ORGANISED_INPUTS]);
                 for (l, heard) in self.heard.iter().skip(index * N).take(N).enumerate() {
                     for (lanes, value) in explicit.iter_mut().zip(heard.explicit).chain(mean.iter_mut().zip(heard.mean)) {
                         lanes.0[l] = value;
                     }
                 }
-                episode::extra_inputs(&self.layout, &levels, &v.context, &explicit, &mean, &mut x);
             }
-            let changed = !(v.remembered & Lanes::all_same_bits(&x, &v.last_inputs));
+            let mut same = Lanes::all_same_bits(&paper, &v.last_inputs[..PAPER_INPUTS]);
+            if I > PAPER_INPUTS {
+                for (at, values) in episode::extra_input_parts(&self.layout, levels, &v.context, &explicit, &mean) {
+                    same = same & Lanes::all_same_bits(values, &v.last_inputs[at..at + values.len()]);
+                }
+            }
+            let changed = !(v.remembered & same);
             if (changed & flying).any() {
+                let mut x = [Lanes::splat(0.0); I];
+                x[..PAPER_INPUTS].copy_from_slice(&paper);
+                if I > PAPER_INPUTS {
+                    // Whole vectors, as the scalar path arranges single inputs.
+                    episode::extra_inputs(&self.layout, levels, &v.context, &explicit, &mean, &mut x);
+                }
                 let out = kernel::act::<_, G, I, H>(&v.genes, &x);
                 // What these outputs leave for the next step (unchanged lanes keep theirs: the same
                 // inputs gave the same outputs).

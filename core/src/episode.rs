@@ -147,15 +147,23 @@ pub fn extra_inputs<T: Copy>(
     mean: &[T; SELF_ORGANISED_INPUTS],
     x: &mut [T],
 ) {
-    let mut put = |at: Option<usize>, values: &[T]| {
-        if let Some(at) = at {
-            x[at..at + values.len()].copy_from_slice(values);
-        }
-    };
-    put(layout.sonar, levels);
-    put(layout.context, context);
-    put(layout.explicit, explicit);
-    put(layout.heard, mean);
+    for (at, values) in extra_input_parts(layout, levels, context, explicit, mean) {
+        x[at..at + values.len()].copy_from_slice(values);
+    }
+}
+
+/// Where [`extra_inputs`] puts each kind of input the layout has: (first index, values). The
+/// batched path compares them in place with the last inputs, without arranging them first.
+#[inline(always)]
+pub fn extra_input_parts<'a, T>(
+    layout: &InputLayout,
+    levels: &'a [T; SONAR_COUNT],
+    context: &'a [T; CONTEXT_INPUTS],
+    explicit: &'a [T; EXPLICIT_INPUTS],
+    mean: &'a [T; SELF_ORGANISED_INPUTS],
+) -> impl Iterator<Item = (usize, &'a [T])> {
+    let parts: [(Option<usize>, &'a [T]); 4] = [(layout.sonar, levels), (layout.context, context), (layout.explicit, explicit), (layout.heard, mean)];
+    parts.into_iter().filter_map(|(at, values)| Some((at?, values)))
 }
 
 /// The context units a command leaves for the next step: its yaw, pitch and roll outputs (0 at the
@@ -258,9 +266,10 @@ impl World {
     /// walls and the other flying MAVs.
     pub fn sonar_readings(&self, i: usize) -> [f32; SONAR_COUNT] {
         let s = &self.settings;
-        let teammates: Vec<DVec3> = self.mavs.iter().enumerate().filter(|(j, m)| *j != i && m.flying()).map(|(_, m)| m.position).collect();
+        let team: Vec<DVec3> = self.mavs.iter().enumerate().filter(|(j, m)| *j == i || m.flying()).map(|(_, m)| m.position).collect();
+        let me = self.mavs[..i].iter().filter(|m| m.flying()).count();
         let m = &self.mavs[i];
-        sonar::readings(m.position, m.attitude, &s.surroundings(&teammates), &s.sonar)
+        sonar::readings(m.position, m.attitude, &s.surroundings(sonar::others(&team, me)), &s.sonar)
     }
 
     /// What MAV `i` hears at the current state: its teammates' announcements of the last step.

@@ -345,8 +345,8 @@ impl ScenarioSettings {
     }
 
     /// What a sonar ray can meet besides buildings: this arena, and these teammates' bounding spheres
-    /// (diameter `collision_distance_gu`).
-    pub fn surroundings<'a>(&'a self, teammates: &'a [glam::DVec3]) -> Surroundings<'a> {
+    /// (diameter `collision_distance_gu`; [`crate::sonar::others`]).
+    pub fn surroundings<'a>(&'a self, teammates: [&'a [glam::DVec3]; 2]) -> Surroundings<'a> {
         Surroundings { map: self.world.map(), arena: self.arena_extent(), teammates, teammate_radius_gu: self.collision_distance_gu / 2.0 }
     }
 

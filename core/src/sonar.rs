@@ -159,10 +159,17 @@ pub struct Surroundings<'a> {
     pub map: &'a WorldMap,
     /// Arena extent X, Y, Z, GU.
     pub arena: [f64; 3],
-    /// Centres of the other flying MAVs.
-    pub teammates: &'a [DVec3],
+    /// Centres of the other flying MAVs, in team order, as two runs: one list of the flying team
+    /// serves each of its MAVs, split around it ([`others`]) rather than copied without it.
+    pub teammates: [&'a [DVec3]; 2],
     /// Radius of a teammate's bounding sphere, GU.
     pub teammate_radius_gu: f64,
+}
+
+/// The flying team's centres but the `me`-th, in order: those before it and those after it.
+#[inline(always)]
+pub fn others(team: &[DVec3], me: usize) -> [&[DVec3]; 2] {
+    [&team[..me], &team[me + 1..]]
 }
 
 /// The nine rays side by side: one lane per sensor.
@@ -230,10 +237,11 @@ pub fn readings_near(position: DVec3, attitude: DQuat, around: &Surroundings, se
     let within = |c: &&DVec3| c.distance_squared(position) <= mate_reach * mate_reach;
     let [ax, ay, _] = around.arena;
     let walls = p[0].min(p[1]).min(p[2]).min(ax - p[0]).min(ay - p[1]);
-    if walls > reach && buildings.is_some_and(|b| b.is_empty()) && !around.teammates.iter().any(|c| within(&c)) {
+    let teammates = || around.teammates.iter().flat_map(|run| run.iter());
+    if walls > reach && buildings.is_some_and(|b| b.is_empty()) && !teammates().any(|c| within(&c)) {
         return [f32::INFINITY; SONAR_COUNT];
     }
-    let mates = around.teammates.iter().filter(within);
+    let mates = teammates().filter(within);
     let q = Quat::<f64>::from(attitude);
     let q = Quat { x: Rays::splat(q.x), y: Rays::splat(q.y), z: Rays::splat(q.z), w: Rays::splat(q.w) };
     let d = q.rotate(body_rays());
@@ -318,7 +326,7 @@ mod tests {
     use crate::worldmap::{random_world, Building, Layout, WorldFile};
 
     fn open(map: &WorldMap) -> Surroundings<'_> {
-        Surroundings { map, arena: [1000.0, 750.0, 600.0], teammates: &[], teammate_radius_gu: 2.5 }
+        Surroundings { map, arena: [1000.0, 750.0, 600.0], teammates: [&[], &[]], teammate_radius_gu: 2.5 }
     }
 
     #[test]
@@ -351,7 +359,7 @@ mod tests {
         let r = readings(DVec3::new(400.0, 375.0, 60.0), q, &open(&map), &s);
         assert_eq!(r[0], 40.0f32, "west face of the tower, 40 GU ahead");
         let mates = [DVec3::new(400.0, 425.0, 60.0)];
-        let around = Surroundings { teammates: &mates, ..open(&map) };
+        let around = Surroundings { teammates: [&mates, &[]], ..open(&map) };
         let r = readings(DVec3::new(400.0, 375.0, 60.0), q, &around, &s);
         assert_eq!(r[5], 47.5f32, "teammate 50 GU to the left, sphere radius 2.5");
         let levels = [r[0], r[5], 50.0, 99.9, 140.0, 150.0, 150.1, f32::INFINITY, f32::NAN].map(|x| s.level(x as f64));
@@ -406,7 +414,7 @@ mod tests {
             best = best.min(t.max(0.0));
         }
         let r2 = around.teammate_radius_gu * around.teammate_radius_gu;
-        for c in around.teammates {
+        for c in around.teammates.iter().flat_map(|run| run.iter()) {
             let o = [p[0] - c.x, p[1] - c.y, p[2] - c.z];
             let b = o[0] * d[0] + o[1] * d[1] + o[2] * d[2];
             let disc = b * b - (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - r2);
@@ -460,7 +468,7 @@ mod tests {
                 } else {
                     DQuat::from_euler(glam::EulerRot::ZYX, rng.symmetric(3.2), rng.symmetric(0.6), rng.symmetric(0.6))
                 };
-                let around = Surroundings { map: &map, arena: layout.arena, teammates: &mates, teammate_radius_gu: 2.5 };
+                let around = Surroundings { map: &map, arena: layout.arena, teammates: [&mates, &[]], teammate_radius_gu: 2.5 };
                 let got = readings(position, attitude, &around, &s);
                 let q = Quat::<f64>::from(attitude);
                 let expected = body_directions().map(|d| {
