@@ -12,19 +12,20 @@ stamp=.venv/.installed-$(cat "${inputs[@]}" | sha256sum | cut -c1-16)
 # The mavteam Python package (python/), built from this checkout every time (the model may have
 # changed since the venv was made): `pip install ./python`, as the README says, with the venv's
 # pinned maturin (on PATH: its build hook runs it); cargo's build of it is kept in target/python.
-# Under scripts/test.sh the crate is linted in this build (clippy as its compiler, warnings are errors).
+# Under scripts/test.sh the crate is also linted in this build (scripts/clippy-wrapper.sh, warnings are errors).
 install_package() {
-  echo "== the mavteam Python package (python/: PyO3, maturin) into .venv"
+  echo "== the mavteam Python package (python/: PyO3, maturin) into .venv [$(date +%T)]"
   PATH=$here/.venv/bin:$PATH CARGO_TARGET_DIR=$here/target/python .venv/bin/pip install --quiet --no-cache-dir --disable-pip-version-check \
     --no-deps --no-build-isolation --force-reinstall ./python
   .venv/bin/python -c "import mavteam, numpy"
+  echo "== the mavteam Python package is installed [$(date +%T)]"
 }
 
 if [[ -f $stamp ]]; then
   install_package
   exit 0
 fi
-echo "== python venv (.venv): rclpy, cyclonedds, pytest, colcon; then mav_team_msgs for rclpy"
+echo "== python venv (.venv): rclpy, cyclonedds, pytest, colcon; then mav_team_msgs for rclpy [$(date +%T)]"
 rm -rf .venv
 python3 -m venv .venv
 .venv/bin/pip install --no-cache-dir --quiet --disable-pip-version-check --no-input -r tests/interop/requirements.txt -c tests/interop/constraints.txt

@@ -19,8 +19,18 @@ export RUSTC_WORKSPACE_WRAPPER="$here/scripts/clippy-wrapper.sh"
 
 if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   # Outside the namespace: everything that needs the package registries.
-  phase "build and clippy (registries reachable here; warnings are errors)"
+  phase "build and clippy (registries reachable here; warnings are errors), beside them the Python venv and package"
   cargo fetch --locked 2>/dev/null || cargo fetch
+  # The Python venv and package (scripts/setup-python.sh: downloads, a colcon build, the package's
+  # own cargo build in target/python) need nothing of the build below, so they run beside it: each
+  # fills the other's waits (downloads, links). Their output is shown once they are done.
+  python_log=$(mktemp)
+  python_pid=
+  if [[ -x scripts/setup-python.sh ]]; then
+    scripts/setup-python.sh > "$python_log" 2>&1 &
+    python_pid=$!
+    trap 'kill "$python_pid" 2> /dev/null || true' EXIT
+  fi
   # Tests build in the release profile, as the binaries the DDS and interop tests drive: one build
   # of the dependency tree instead of two (time and disk on a fresh machine). `cargo test` builds
   # every binary too (for the integration tests), with the dev-dependencies' features: a separate
@@ -30,9 +40,14 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   # binaries themselves are built for the integration tests). `--bench '*'`, not `--benches`, which
   # would build the library and every binary once more, as benchmarks.
   cargo test --workspace --release --tests --bench '*' --examples --no-run --quiet
-  if [[ -x scripts/setup-python.sh ]]; then
-    phase "Python venv and the mavteam Python package (its crate linted in its build)"
-    scripts/setup-python.sh
+  if [[ -n $python_pid ]]; then
+    phase "the Rust build is done; waiting for the Python venv and package (the package's crate linted in its build)"
+    python_ok=0
+    wait "$python_pid" || python_ok=$?
+    trap - EXIT
+    cat "$python_log"
+    rm -f "$python_log"
+    [[ $python_ok -eq 0 ]] || { echo "scripts/test.sh: scripts/setup-python.sh failed (exit $python_ok)" >&2; exit 1; }
   fi
   if [[ $(id -u) -ne 0 ]]; then
     echo "scripts/test.sh: needs root for 'unshare -n' (a private loopback-only network namespace)" >&2
