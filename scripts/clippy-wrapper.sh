@@ -14,6 +14,7 @@ shift
 "$rustc" "$@"
 # Cargo's queries (`-vV`, `--print=...`) build nothing: nothing to lint.
 [[ " $* " == *" --emit="* && " $* " != *" --print"* ]] || exit 0
+# scripts/test.sh finds the driver once (MAVTEAM_CLIPPY_DRIVER); alone, the wrapper finds it itself.
 driver=${MAVTEAM_CLIPPY_DRIVER:-$(rustup which clippy-driver 2>/dev/null || command -v clippy-driver)}
 scratch=$(mktemp -d)
 trap 'rm -rf "$scratch"' EXIT

@@ -13,9 +13,12 @@ phase() { echo "== $* [$(date +%T)]"; }
 # clippy checks it, warnings are errors) instead of a second, check-only pass over the whole tree.
 # Cargo keys a crate's build on its wrapper, so the test run below (and the Python package's build
 # in setup-python.sh) keeps the same one: exported.
-rustup which clippy-driver > /dev/null 2>&1 || command -v clippy-driver > /dev/null \
-  || { echo "scripts/test.sh: needs clippy-driver (rustup component add clippy)" >&2; exit 2; }
-export RUSTC_WORKSPACE_WRAPPER="$here/scripts/clippy-wrapper.sh"
+# The driver is found once here, not by the wrapper at each crate.
+if [[ -z "${MAVTEAM_CLIPPY_DRIVER:-}" ]]; then
+  MAVTEAM_CLIPPY_DRIVER=$(rustup which clippy-driver 2>/dev/null || command -v clippy-driver) \
+    || { echo "scripts/test.sh: needs clippy-driver (rustup component add clippy)" >&2; exit 2; }
+fi
+export MAVTEAM_CLIPPY_DRIVER RUSTC_WORKSPACE_WRAPPER="$here/scripts/clippy-wrapper.sh"
 
 if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   # Outside the namespace: everything that needs the package registries.

@@ -166,6 +166,14 @@ pub struct Surroundings<'a> {
     pub teammate_radius_gu: f64,
 }
 
+impl Surroundings<'_> {
+    /// The other flying MAVs' centres, in team order (both runs of `teammates`).
+    #[inline(always)]
+    pub fn mates(&self) -> impl Iterator<Item = &DVec3> + Clone + '_ {
+        self.teammates.iter().flat_map(|run| run.iter())
+    }
+}
+
 /// The flying team's centres but the `me`-th, in order: those before it and those after it.
 #[inline(always)]
 pub fn others(team: &[DVec3], me: usize) -> [&[DVec3]; 2] {
@@ -237,11 +245,10 @@ pub fn readings_near(position: DVec3, attitude: DQuat, around: &Surroundings, se
     let within = |c: &&DVec3| c.distance_squared(position) <= mate_reach * mate_reach;
     let [ax, ay, _] = around.arena;
     let walls = p[0].min(p[1]).min(p[2]).min(ax - p[0]).min(ay - p[1]);
-    let teammates = || around.teammates.iter().flat_map(|run| run.iter());
-    if walls > reach && buildings.is_some_and(|b| b.is_empty()) && !teammates().any(|c| within(&c)) {
+    if walls > reach && buildings.is_some_and(|b| b.is_empty()) && !around.mates().any(|c| within(&c)) {
         return [f32::INFINITY; SONAR_COUNT];
     }
-    let mates = teammates().filter(within);
+    let mates = around.mates().filter(within);
     let q = Quat::<f64>::from(attitude);
     let q = Quat { x: Rays::splat(q.x), y: Rays::splat(q.y), z: Rays::splat(q.z), w: Rays::splat(q.w) };
     let d = q.rotate(body_rays());
@@ -414,7 +421,7 @@ mod tests {
             best = best.min(t.max(0.0));
         }
         let r2 = around.teammate_radius_gu * around.teammate_radius_gu;
-        for c in around.teammates.iter().flat_map(|run| run.iter()) {
+        for c in around.mates() {
             let o = [p[0] - c.x, p[1] - c.y, p[2] - c.z];
             let b = o[0] * d[0] + o[1] * d[1] + o[2] * d[2];
             let disc = b * b - (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] - r2);

@@ -3,8 +3,6 @@
 use std::fs;
 use std::path::Path;
 
-/// Every dependency of every member comes from `[workspace.dependencies]` (pinned once): each
-/// entry of a member's dependency tables says `workspace = true`.
 /// The workspace's root and its members' folders.
 fn members() -> (std::path::PathBuf, Vec<String>) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
@@ -15,6 +13,8 @@ fn members() -> (std::path::PathBuf, Vec<String>) {
     (root, members)
 }
 
+/// Every dependency of every member comes from `[workspace.dependencies]` (pinned once): each
+/// entry of a member's dependency tables says `workspace = true`.
 #[test]
 fn every_dependency_is_pinned_once_in_the_workspace() {
     let (root, members) = members();
