@@ -8,7 +8,7 @@
 //! `f64`; the vector pass finds each lane's rare event (a detonation, an exit, a crash into a
 //! building, an empty battery) and the end-of-step rules are [`crate::rules`]'s, the scalar path's
 //! own, run per episode: an episode gives the same bits here as in the scalar path for any lane
-//! count, batch size or thread count (`tests/batch.rs` compares them).
+//! count, batch size or thread count (`core/equivalence/tests/batch.rs` compares them).
 //!
 //! Lane width is picked at run time: 8 lanes compiled for AVX-512 or 4 for AVX2 where the CPU has
 //! them, else 4 lanes of the target's baseline SIMD (SSE2 on x86-64, NEON on aarch64). Same bits.

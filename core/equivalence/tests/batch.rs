@@ -16,7 +16,7 @@ use mavteam_core::worldmap::{Building, WorldFile, WorldMap, WorldSetting};
 use mavteam_core::{Architecture, GenomeFile, Network, ScenarioSettings};
 
 fn shipped_genomes() -> Vec<Network> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/genomes");
     ["default", "paper", "single-mav"]
         .iter()
         .map(|name| GenomeFile::load(&dir.join(format!("{name}.genome.json"))).expect("shipped genome loads").network())
@@ -65,8 +65,8 @@ fn check(settings: &ScenarioSettings, jobs: &[Job]) {
         }
         assert_eq!(expected.len(), got.len());
     };
-    // Widths 1, 8 and 16 here; 4, the baseline's and AVX2's, with the instruction sets below (each
-    // width is a compilation of the whole pool for every architecture: CI's time).
+    // Widths 1, 8 and 16 here, unoptimised (Cargo.toml); 4, the baseline's and AVX2's, and 8,
+    // AVX-512's, optimised, with the instruction sets below.
     compare("1 lane", batch::run_lanes::<1>(settings, jobs));
     compare("8 lanes", batch::run_lanes::<8>(settings, jobs));
     compare("16 lanes", batch::run_lanes::<16>(settings, jobs));
@@ -121,7 +121,7 @@ fn crowded_city() -> ScenarioSettings {
 /// Every shipped world file loads and fits the paper's arena and placements.
 #[test]
 fn every_shipped_world_loads_and_validates() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/worlds");
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/worlds");
     let mut seen = 0;
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
@@ -284,7 +284,7 @@ fn jordan_genomes() -> Vec<Network> {
     let mut all: Vec<Network> = shipped_genomes().iter().map(|n| n.widened(Architecture::JordanSonar9).unwrap()).collect();
     all.extend(random_networks(Architecture::JordanSonar9, 97));
     // The shipped urban genome with strong context weights: long flights that the memory steers.
-    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/urban.genome.json")).unwrap().network();
+    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/genomes/urban.genome.json")).unwrap().network();
     let mut genes = urban.widened(Architecture::JordanSonar9).unwrap().genes().to_vec();
     let layout = mavteam_core::architecture::GeneLayout::of(Architecture::JordanSonar9.inputs());
     for (block, w) in [(layout.yaw, 0.8), (layout.pitch, -0.6), (layout.roll, 0.5)] {
@@ -346,7 +346,7 @@ fn hidden_layer_networks_every_lane_width_and_batch_size() {
             );
         }
     }
-    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/urban.genome.json")).unwrap().network();
+    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/genomes/urban.genome.json")).unwrap().network();
     let mut genomes: Vec<Network> = sonar.iter().chain([&urban]).map(|n| n.widened(a).unwrap()).collect();
     let widened = genomes.len();
     genomes.extend(random_networks(a, 95));
@@ -367,7 +367,7 @@ fn hidden_layer_networks_every_lane_width_and_batch_size() {
 /// and the urban genome with strong weights on what it hears (and, for a self-organised signal, a
 /// signal unit that says how close the target is), whose teammates steer it.
 fn signal_genomes(a: Architecture) -> Vec<Network> {
-    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/urban.genome.json")).unwrap().network();
+    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/genomes/urban.genome.json")).unwrap().network();
     let mut all = vec![urban.widened(a).unwrap()];
     all.extend(random_networks(a, 96));
     all.push(steered_by_teammates(&urban, a));
@@ -413,7 +413,7 @@ fn signalling_networks_every_lane_width_and_batch_size() {
 #[test]
 fn what_a_mav_hears_steers_it_unless_the_signals_are_lost() {
     let s = lossy(built_up(5));
-    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/urban.genome.json")).unwrap().network();
+    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/genomes/urban.genome.json")).unwrap().network();
     let end = |s: &ScenarioSettings, n: &Network, seed| format!("{:?}", EpisodeEnd::of(&run_episode(s, n, seed, None)));
     for a in SIGNALLING {
         let steered = steered_by_teammates(&urban, a);
