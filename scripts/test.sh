@@ -29,10 +29,11 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   # fills the other's waits (downloads, links). Their output is shown once they are done.
   python_log=$(mktemp)
   python_pid=
+  # A failed build stops the set-up and leaves no log file behind.
+  trap 'if [[ -n $python_pid ]]; then kill "$python_pid" 2> /dev/null || true; fi; rm -f "$python_log"' EXIT
   if [[ -x scripts/setup-python.sh ]]; then
     scripts/setup-python.sh > "$python_log" 2>&1 &
     python_pid=$!
-    trap 'kill "$python_pid" 2> /dev/null || true' EXIT
   fi
   # Tests build in the release profile, as the binaries the DDS and interop tests drive: one build
   # of the dependency tree instead of two (time and disk on a fresh machine). `cargo test` builds
@@ -47,15 +48,16 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
     phase "the Rust build is done; waiting for the Python venv and package (the package's crate linted in its build)"
     python_ok=0
     wait "$python_pid" || python_ok=$?
-    trap - EXIT
+    python_pid=
     cat "$python_log"
-    rm -f "$python_log"
     [[ $python_ok -eq 0 ]] || { echo "scripts/test.sh: scripts/setup-python.sh failed (exit $python_ok)" >&2; exit 1; }
   fi
   if [[ $(id -u) -ne 0 ]]; then
     echo "scripts/test.sh: needs root for 'unshare -n' (a private loopback-only network namespace)" >&2
     exit 2
   fi
+  rm -f "$python_log"
+  trap - EXIT
   phase "tests (inside a private loopback-only network namespace)"
   exec unshare --net -- env MAVTEAM_IN_NETNS=1 bash "$here/scripts/test.sh" "$@"
 fi
