@@ -65,9 +65,11 @@ fn check(settings: &ScenarioSettings, jobs: &[Job]) {
         }
         assert_eq!(expected.len(), got.len());
     };
-    // Widths 1, 8 and 16 here, unoptimised (Cargo.toml); 4, the baseline's and AVX2's, and 8,
-    // AVX-512's, optimised, with the instruction sets below.
+    // Widths 1, 3 (odd: lanes free up and refill out of step with any instruction set's), 8 and
+    // 16 here, unoptimised (Cargo.toml); 4, the baseline's and AVX2's, and 8, AVX-512's,
+    // optimised, with the instruction sets below.
     compare("1 lane", batch::run_lanes::<1>(settings, jobs));
+    compare("3 lanes", batch::run_lanes::<3>(settings, jobs));
     compare("8 lanes", batch::run_lanes::<8>(settings, jobs));
     compare("16 lanes", batch::run_lanes::<16>(settings, jobs));
     compare(&format!("dispatched ({:?})", Isa::detect()), batch::run(settings, jobs));
