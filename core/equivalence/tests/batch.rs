@@ -3,7 +3,7 @@
 //! and `batch::run`, and the end states are compared as bytes (Debug text: every f64 printed
 //! round-trip exact, so -0.0 and 0.0 differ too).
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use std::sync::atomic::AtomicUsize;
 
@@ -15,8 +15,18 @@ use mavteam_core::target::{Behaviour, FixSettings, TargetSettings};
 use mavteam_core::worldmap::{Building, WorldFile, WorldMap, WorldSetting};
 use mavteam_core::{Architecture, GenomeFile, Network, ScenarioSettings};
 
+/// `relative` in the repository's params/.
+fn params(relative: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params").join(relative)
+}
+
+/// The shipped urban genome (params/genomes/urban.genome.json).
+fn urban_genome() -> Network {
+    GenomeFile::load(&params("genomes/urban.genome.json")).expect("shipped genome loads").network()
+}
+
 fn shipped_genomes() -> Vec<Network> {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/genomes");
+    let dir = params("genomes");
     ["default", "paper", "single-mav"]
         .iter()
         .map(|name| GenomeFile::load(&dir.join(format!("{name}.genome.json"))).expect("shipped genome loads").network())
@@ -123,7 +133,7 @@ fn crowded_city() -> ScenarioSettings {
 /// Every shipped world file loads and fits the paper's arena and placements.
 #[test]
 fn every_shipped_world_loads_and_validates() {
-    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/worlds");
+    let dir = params("worlds");
     let mut seen = 0;
     for entry in std::fs::read_dir(&dir).unwrap() {
         let path = entry.unwrap().path();
@@ -286,7 +296,7 @@ fn jordan_genomes() -> Vec<Network> {
     let mut all: Vec<Network> = shipped_genomes().iter().map(|n| n.widened(Architecture::JordanSonar9).unwrap()).collect();
     all.extend(random_networks(Architecture::JordanSonar9, 97));
     // The shipped urban genome with strong context weights: long flights that the memory steers.
-    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/genomes/urban.genome.json")).unwrap().network();
+    let urban = urban_genome();
     let mut genes = urban.widened(Architecture::JordanSonar9).unwrap().genes().to_vec();
     let layout = mavteam_core::architecture::GeneLayout::of(Architecture::JordanSonar9.inputs());
     for (block, w) in [(layout.yaw, 0.8), (layout.pitch, -0.6), (layout.roll, 0.5)] {
@@ -348,7 +358,7 @@ fn hidden_layer_networks_every_lane_width_and_batch_size() {
             );
         }
     }
-    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/genomes/urban.genome.json")).unwrap().network();
+    let urban = urban_genome();
     let mut genomes: Vec<Network> = sonar.iter().chain([&urban]).map(|n| n.widened(a).unwrap()).collect();
     let widened = genomes.len();
     genomes.extend(random_networks(a, 95));
@@ -369,7 +379,7 @@ fn hidden_layer_networks_every_lane_width_and_batch_size() {
 /// and the urban genome with strong weights on what it hears (and, for a self-organised signal, a
 /// signal unit that says how close the target is), whose teammates steer it.
 fn signal_genomes(a: Architecture) -> Vec<Network> {
-    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/genomes/urban.genome.json")).unwrap().network();
+    let urban = urban_genome();
     let mut all = vec![urban.widened(a).unwrap()];
     all.extend(random_networks(a, 96));
     all.push(steered_by_teammates(&urban, a));
@@ -415,7 +425,7 @@ fn signalling_networks_every_lane_width_and_batch_size() {
 #[test]
 fn what_a_mav_hears_steers_it_unless_the_signals_are_lost() {
     let s = lossy(built_up(5));
-    let urban = GenomeFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params/genomes/urban.genome.json")).unwrap().network();
+    let urban = urban_genome();
     let end = |s: &ScenarioSettings, n: &Network, seed| format!("{:?}", EpisodeEnd::of(&run_episode(s, n, seed, None)));
     for a in SIGNALLING {
         let steered = steered_by_teammates(&urban, a);
