@@ -20,17 +20,18 @@ fn params(relative: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../../params").join(relative)
 }
 
-/// The shipped urban genome (params/genomes/urban.genome.json).
+/// The shipped genome params/genomes/`name`.genome.json.
+fn shipped_genome(name: &str) -> Network {
+    GenomeFile::load(&params(&format!("genomes/{name}.genome.json"))).expect("shipped genome loads").network()
+}
+
+/// The shipped urban genome.
 fn urban_genome() -> Network {
-    GenomeFile::load(&params("genomes/urban.genome.json")).expect("shipped genome loads").network()
+    shipped_genome("urban")
 }
 
 fn shipped_genomes() -> Vec<Network> {
-    let dir = params("genomes");
-    ["default", "paper", "single-mav"]
-        .iter()
-        .map(|name| GenomeFile::load(&dir.join(format!("{name}.genome.json"))).expect("shipped genome loads").network())
-        .collect()
+    ["default", "paper", "single-mav"].map(shipped_genome).to_vec()
 }
 
 /// Random networks as in generation 0 and after mutation (early exits, collisions, spins).
