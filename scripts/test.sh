@@ -24,9 +24,10 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   # Outside the namespace: everything that needs the package registries.
   phase "build and clippy (registries reachable here; warnings are errors), beside them the Python venv and package"
   cargo fetch --locked 2>/dev/null || cargo fetch
-  # The Python venv and package (scripts/setup-python.sh: downloads, a colcon build, the package's
-  # own cargo build in target/python) need nothing of the build below, so they run beside it: each
-  # fills the other's waits (downloads, links). Their output is shown once they are done.
+  # The Python venv (scripts/setup-python.sh: downloads, a colcon build) needs nothing of the build
+  # below, so it runs beside it: each fills the other's waits (downloads, links). The package's own
+  # cargo build then waits for this one to release target/, and reuses its crates. The set-up's
+  # output is shown once it is done.
   python_log=$(mktemp)
   python_pid=
   # A failed build stops the set-up and leaves no log file behind.

@@ -1,5 +1,6 @@
 //! The workspace's own rules about its manifests.
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
 use std::path::Path;
 
@@ -62,4 +63,47 @@ fn no_binary_holds_a_unit_test() {
         }
     }
     assert!(found.is_empty(), "{found:#?}");
+}
+
+/// The feature sets cargo builds each crate with (`name vX.Y.Z` to them: a crate built for the
+/// build scripts and proc macros too can have two), by `cargo tree` over `edges`.
+fn features(select: &[&str], edges: &str) -> BTreeMap<String, BTreeSet<Vec<String>>> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
+    let out = std::process::Command::new(cargo)
+        .current_dir(&root)
+        .args(["tree", "--offline", "--locked", "--prefix", "none", "--format", "{p}|{f}", "-e", edges])
+        .args(select)
+        .output()
+        .expect("cargo tree runs");
+    assert!(out.status.success(), "cargo tree {select:?}: {}", String::from_utf8_lossy(&out.stderr));
+    let mut found = BTreeMap::<String, BTreeSet<Vec<String>>>::new();
+    for line in String::from_utf8(out.stdout).unwrap().lines() {
+        let Some((package, list)) = line.trim_end_matches(" (*)").split_once('|') else { continue };
+        // A path package prints its folder after the version, a proc macro says so.
+        let package = package.split(" (").next().unwrap().to_string();
+        found.entry(package).or_default().insert(list.split(',').filter(|f| !f.is_empty()).map(str::to_string).collect());
+    }
+    found
+}
+
+/// `pip install ./python` after scripts/test.sh's workspace build (its tests, benches and
+/// examples, so with the dev-dependencies) reuses that build's crates only if cargo, building the
+/// package alone, builds each crate they share with features the workspace build used
+/// (python/Cargo.toml's "workspace-hack" dependencies). Else core and its dependencies, or the
+/// evolver and its, compile a second time.
+#[test]
+fn the_python_package_builds_with_the_workspace_features() {
+    let workspace = features(&["--workspace"], "normal,build,dev");
+    let package = features(&["--package", "mavteam-py"], "normal,build");
+    assert!(package.len() > 50 && package.contains_key("mavteam-core v0.1.0"), "the package's tree: {:?}", package.keys());
+    let differ: Vec<String> = package
+        .iter()
+        .filter_map(|(name, own)| {
+            let all = workspace.get(name)?;
+            let new: Vec<_> = own.difference(all).collect();
+            (!new.is_empty()).then(|| format!("{name}: built with {new:?}, the workspace build with {all:?}"))
+        })
+        .collect();
+    assert!(differ.is_empty(), "make python/Cargo.toml's workspace-hack dependencies ask for the workspace's features: {differ:#?}");
 }
