@@ -30,11 +30,14 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   # output is shown once it is done.
   python_log=$(mktemp)
   python_pid=
-  # A failed build stops the set-up and leaves no log file behind.
-  trap 'if [[ -n $python_pid ]]; then kill "$python_pid" 2> /dev/null || true; fi; rm -f "$python_log"' EXIT
+  # A failed build stops the set-up, with what it runs (pip, maturin, its cargo build: a process
+  # group of their own, started with job control on), and leaves no log file behind.
+  trap 'if [[ -n $python_pid ]]; then kill -- "-$python_pid" 2> /dev/null || true; fi; rm -f "$python_log"' EXIT
   if [[ -x scripts/setup-python.sh ]]; then
-    scripts/setup-python.sh > "$python_log" 2>&1 &
+    set -m
+    scripts/setup-python.sh < /dev/null > "$python_log" 2>&1 &
     python_pid=$!
+    set +m
   fi
   # Tests build in the release profile, as the binaries the DDS and interop tests drive: one build
   # of the dependency tree instead of two (time and disk on a fresh machine). `cargo test` builds
