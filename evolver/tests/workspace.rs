@@ -8,10 +8,24 @@ use std::path::Path;
 fn members() -> (std::path::PathBuf, Vec<String>) {
     let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let workspace = fs::read_to_string(root.join("Cargo.toml")).unwrap();
-    let list = workspace.split_once("members = [").and_then(|(_, rest)| rest.split_once(']')).map(|(list, _)| list).unwrap();
+    let list = workspace.split_once("\nmembers = [").and_then(|(_, rest)| rest.split_once(']')).map(|(list, _)| list).unwrap();
     let members: Vec<String> = list.split('"').skip(1).step_by(2).map(str::to_string).collect();
     assert!(members.len() >= 5, "members found: {members:?}");
     (root, members)
+}
+
+/// A plain `cargo build` (the README's first command) builds every member but the Python package,
+/// which maturin builds: `default-members` lists the others, so a member added later is not left
+/// out of it.
+#[test]
+fn default_members_are_every_member_but_the_python_package() {
+    let (root, members) = members();
+    let workspace = fs::read_to_string(root.join("Cargo.toml")).unwrap();
+    let list = workspace.split_once("\ndefault-members = [").and_then(|(_, rest)| rest.split_once(']')).map(|(list, _)| list).unwrap();
+    let defaults: Vec<&str> = list.split('"').skip(1).step_by(2).collect();
+    let expected: Vec<&str> = members.iter().map(String::as_str).filter(|m| *m != "python").collect();
+    assert!(members.iter().any(|m| m == "python"), "members: {members:?}");
+    assert_eq!(defaults, expected);
 }
 
 /// Every dependency of every member comes from `[workspace.dependencies]` (pinned once): each
