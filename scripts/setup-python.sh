@@ -13,9 +13,9 @@ stamp=.venv/.installed-$(cat "${inputs[@]}" | sha256sum | cut -c1-16)
 # changed since the venv was made): `pip install ./python`, as the README says, with the venv's
 # pinned maturin (on PATH: its build hook runs it). The package is a member of the workspace, so
 # cargo builds it in target/ and reuses what the workspace's build compiled there (core, the
-# evolver and their dependencies, python/Cargo.toml says how); under scripts/test.sh, which runs this
-# beside that build, cargo waits for it to release target/. There the crate is also linted in this
-# build (scripts/clippy-wrapper.sh, warnings are errors).
+# evolver and their dependencies; python/Cargo.toml says how). Under scripts/test.sh, which runs
+# this beside that build, cargo waits for it to release target/, and the crate is also linted in
+# this build (scripts/clippy-wrapper.sh, warnings are errors).
 install_package() {
   echo "== the mavteam Python package (python/: PyO3, maturin) into .venv [$(date +%T)]"
   PATH=$here/.venv/bin:$PATH .venv/bin/pip install --quiet --no-cache-dir --disable-pip-version-check \
