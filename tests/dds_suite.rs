@@ -1241,3 +1241,27 @@ fn a_parameter_set_takes_effect_in_the_running_tracker() {
         l.name == "target_tracker" && l.msg.contains("parameters changed; the fix restarts with") && l.msg.contains("noise 5 GU")
     });
 }
+
+/// A reader that missed the sim's latched settings gets them again while a step waits: with no
+/// controller, step 0 waits `startup_wait_s` for mav_0's first command, and the sim re-publishes
+/// /sim/settings every second of that wait (docs/reliability.md: a tracker that missed them
+/// broadcast no target, and a team in CI never answered episode 0). Before, only the start-up and
+/// each episode start published them: two copies here.
+#[test]
+fn the_sim_re_sends_its_settings_while_a_step_waits() {
+    let domain = 161;
+    let mut peer = Peer::new(domain);
+    let settings = peer.subscribe_qos::<mavteam_msgs::std_msgs::String>("/sim/settings", qos_latched(1));
+    let mut procs = Procs::new(domain);
+    procs.start("mav_sim", "mav_sim", &["-p", "team_size:=1", "-p", "episodes:=1", "-p", "startup_wait_s:=5.0"]);
+    let first = settings.next(Duration::from_secs(30), "the sim's latched settings");
+    let mut copies = 1;
+    let deadline = Instant::now() + Duration::from_secs(20);
+    while copies < 4 && Instant::now() < deadline {
+        if let Some(again) = settings.try_next(Duration::from_millis(500)) {
+            assert_eq!(again.data, first.data, "a re-sent copy is the same text");
+            copies += 1;
+        }
+    }
+    assert!(copies >= 4, "only {copies} copies of /sim/settings while step 0 waited 5 s for a command");
+}

@@ -4,7 +4,10 @@
 //! rules; each has a unit test below).
 //!
 //! - A flying MAV is waited for until its command for the current step arrives, `timeout` after the
-//!   step was published. Until then its state is re-sent every `resend`. The first step a MAV is
+//!   step was published. Until then its state is re-sent every `resend`, and once a step has waited
+//!   [`SETTINGS_RESEND`], the sim's settings every [`SETTINGS_RESEND`] too: a tracker that missed
+//!   them broadcasts no target, and its team cannot answer (seen in CI: a late-matched
+//!   transient-local reader that never got the start-up sample). The first step a MAV is
 //!   waited for at all (since the sim started) waits up to `first_timeout` instead, if longer: its
 //!   controller may still be matching its inputs (a container of 64 starts in seconds).
 //! - A MAV without a command at the deadline flies the default command (straight, no detonation)
@@ -24,6 +27,10 @@ use std::time::{Duration, Instant};
 use mavteam_core::Command;
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::mav_team_msgs::MavCommand;
+
+/// How long a step waits before the sim's settings are re-sent with its state, and how often again.
+/// Long beside a step's usual wait, so that a run whose commands come in time sends no more of them.
+pub const SETTINGS_RESEND: Duration = Duration::from_secs(1);
 
 /// The gate's timing (the sim's parameters of the same names).
 #[derive(Debug, Clone, Copy)]
@@ -89,6 +96,8 @@ pub struct Gate {
     /// Not yet waited for in any step since the sim started.
     first: Vec<bool>,
     next_resend: Instant,
+    /// When the sim's settings are to be re-sent, if the step still waits.
+    next_settings: Instant,
     substituted: u32,
     notes: Vec<Note>,
 }
@@ -107,6 +116,7 @@ impl Gate {
             started: now,
             first: vec![true; n],
             next_resend: now,
+            next_settings: now + SETTINGS_RESEND,
             substituted: 0,
             notes: Vec::new(),
         }
@@ -126,6 +136,7 @@ impl Gate {
         self.got.iter_mut().for_each(|g| *g = None);
         self.started = now;
         self.next_resend = now + self.settings.resend;
+        self.next_settings = now + SETTINGS_RESEND;
     }
 
     /// A command from MAV `i` arrived (any stamp).
@@ -209,6 +220,16 @@ impl Gate {
         }
         self.next_resend = now + self.settings.resend;
         self.waiting()
+    }
+
+    /// True when the sim's settings are to be re-sent at `now`: some MAV is still waited for and the
+    /// step has waited [`SETTINGS_RESEND`] since it began or since the last re-send of them.
+    pub fn due_settings(&mut self, now: Instant) -> bool {
+        if now < self.next_settings || self.waiting().is_empty() {
+            return false;
+        }
+        self.next_settings = now + SETTINGS_RESEND;
+        true
     }
 
     /// The commands the step uses: each flying MAV's own, or the default one (substituted, noted).
@@ -342,6 +363,24 @@ mod tests {
         assert_eq!(g.due_resends(now + Duration::from_millis(50)), vec![1]);
         assert_eq!(g.wake_at(), now + Duration::from_millis(100));
         assert!(g.due_resends(now + Duration::from_millis(60)).is_empty());
+    }
+
+    #[test]
+    fn the_settings_are_resent_only_while_a_step_waits_long() {
+        let now = Instant::now();
+        let mut g = Gate::new(2, GateSettings { first_timeout: Duration::from_secs(10), ..SETTINGS }, now);
+        g.begin_step(t(1), &[true, true], now);
+        let at = |ms: u64| now + Duration::from_millis(ms);
+        assert!(!g.due_settings(at(999)), "not before a second of waiting");
+        assert!(g.due_settings(at(1000)));
+        assert!(!g.due_settings(at(1500)), "then once a second");
+        assert!(g.due_settings(at(2100)));
+        // A new step starts the count again; a step whose commands are all in sends none.
+        g.begin_step(t(2), &[true, true], at(2200));
+        assert!(!g.due_settings(at(3100)));
+        g.on_command(0, &cmd(2, 0.0));
+        g.on_command(1, &cmd(2, 0.0));
+        assert!(!g.due_settings(at(3300)), "nobody waits");
     }
 
     #[test]

@@ -132,9 +132,10 @@ struct Io {
     obstacles: Writer<MarkerArray>,
     markers: Writer<MarkerArray>,
     episode: Writer<EpisodeResult>,
-    /// `/sim/settings` (latched) and its JSON: published at start-up and again at every episode
-    /// start, so a reader that missed the latched copy still gets it (seen: a late-matched
-    /// transient-local reader that never received the start-up sample, docs/reliability.md).
+    /// `/sim/settings` (latched) and its JSON: published at start-up, again at every episode start,
+    /// and every second while a step waits long for a command (`gate::SETTINGS_RESEND`), so a
+    /// reader that missed the latched copy still gets it (seen: a late-matched transient-local
+    /// reader that never received the start-up sample, docs/reliability.md).
     settings: Writer<mavteam_msgs::std_msgs::String>,
     settings_json: String,
     mavs: Vec<MavIo>,
@@ -470,6 +471,9 @@ impl Sim {
             if !resend.is_empty() {
                 // Someone is late: ask DDS who is still there, then re-send to the rest.
                 self.gate.on_presence(&self.node.publishers_present(&self.cmd_topics));
+                if self.gate.due_settings(now) {
+                    self.io.publish_settings(&self.node);
+                }
                 let state = self.state(world, episode);
                 let out = &mut |m| self.io.publish(&self.node, m);
                 state.target(out);
