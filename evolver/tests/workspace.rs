@@ -2,16 +2,25 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::fs;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// The workspace's root.
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+/// The strings of the list `key = [...]` that starts a line of the workspace's Cargo.toml.
+fn workspace_list(key: &str) -> Vec<String> {
+    let workspace = fs::read_to_string(root().join("Cargo.toml")).unwrap();
+    let list = workspace.split_once(&format!("\n{key} = [")).and_then(|(_, rest)| rest.split_once(']')).map(|(list, _)| list);
+    list.unwrap_or_else(|| panic!("no `{key} = [...]` in the workspace's Cargo.toml")).split('"').skip(1).step_by(2).map(str::to_string).collect()
+}
 
 /// The workspace's root and its members' folders.
-fn members() -> (std::path::PathBuf, Vec<String>) {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let workspace = fs::read_to_string(root.join("Cargo.toml")).unwrap();
-    let list = workspace.split_once("\nmembers = [").and_then(|(_, rest)| rest.split_once(']')).map(|(list, _)| list).unwrap();
-    let members: Vec<String> = list.split('"').skip(1).step_by(2).map(str::to_string).collect();
+fn members() -> (PathBuf, Vec<String>) {
+    let members = workspace_list("members");
     assert!(members.len() >= 5, "members found: {members:?}");
-    (root, members)
+    (root(), members)
 }
 
 /// A plain `cargo build` (the README's first command) builds every member but the Python package,
@@ -19,13 +28,10 @@ fn members() -> (std::path::PathBuf, Vec<String>) {
 /// out of it.
 #[test]
 fn default_members_are_every_member_but_the_python_package() {
-    let (root, members) = members();
-    let workspace = fs::read_to_string(root.join("Cargo.toml")).unwrap();
-    let list = workspace.split_once("\ndefault-members = [").and_then(|(_, rest)| rest.split_once(']')).map(|(list, _)| list).unwrap();
-    let defaults: Vec<&str> = list.split('"').skip(1).step_by(2).collect();
-    let expected: Vec<&str> = members.iter().map(String::as_str).filter(|m| *m != "python").collect();
+    let (_, members) = members();
+    let expected: Vec<String> = members.iter().filter(|m| *m != "python").cloned().collect();
     assert!(members.iter().any(|m| m == "python"), "members: {members:?}");
-    assert_eq!(defaults, expected);
+    assert_eq!(workspace_list("default-members"), expected);
 }
 
 /// Every dependency of every member comes from `[workspace.dependencies]` (pinned once): each
@@ -82,10 +88,9 @@ fn no_binary_holds_a_unit_test() {
 /// The feature sets cargo builds each crate with (`name vX.Y.Z` to them: a crate built for the
 /// build scripts and proc macros too can have two), by `cargo tree` over `edges`.
 fn features(select: &[&str], edges: &str) -> BTreeMap<String, BTreeSet<Vec<String>>> {
-    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
     let out = std::process::Command::new(cargo)
-        .current_dir(&root)
+        .current_dir(root())
         .args(["tree", "--offline", "--locked", "--prefix", "none", "--format", "{p}|{f}", "-e", edges])
         .args(select)
         .output()
