@@ -12,8 +12,8 @@ stamp=.venv/.installed-$(cat "${inputs[@]}" | sha256sum | cut -c1-16)
 # The mavteam Python package (python/), built from this checkout every time (the model may have
 # changed since the venv was made): `pip install ./python`, as the README says, with the venv's
 # pinned maturin (on PATH: its build hook runs it). The package is a member of the workspace, so
-# cargo builds it in target/ and reuses what the workspace's build compiled there (core, the
-# evolver and their dependencies; python/Cargo.toml says how). Under scripts/test.sh, which runs
+# cargo builds it in target/ and reuses what the workspace's build compiled there (core and its
+# dependencies; python/Cargo.toml says how). Under scripts/test.sh, which runs
 # this beside that build, cargo waits for it to release target/, and the crate is also linted in
 # this build (scripts/clippy-wrapper.sh, warnings are errors).
 install_package() {

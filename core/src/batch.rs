@@ -176,6 +176,40 @@ pub fn run_claiming(isa: Isa, settings: &ScenarioSettings, jobs: &[Job], next: &
     per_architecture!(architecture, |pools| pools::baseline(settings, jobs, next))
 }
 
+/// Every team (clones of one of `networks`) through `tests` tests, test `t` of team `k` with the seed
+/// `seed(k, t)`, on the batched path on the current rayon pool, scored with equation (1): one
+/// evaluation per network, in order. The GA and the Python package evaluate through this.
+#[cfg(feature = "parallel")]
+pub fn evaluate_teams(
+    isa: Isa,
+    scenario: &ScenarioSettings,
+    networks: &[Network],
+    tests: usize,
+    seed: &(dyn Fn(usize, usize) -> u64 + Sync),
+    fitness: &crate::FitnessSettings,
+) -> Vec<crate::TeamEvaluation> {
+    let summaries = test_summaries(isa, scenario, networks, tests, seed);
+    summaries.chunks(tests.max(1)).map(|team_tests| crate::fitness::evaluate_tests(team_tests, fitness)).collect()
+}
+
+/// The tests of [`evaluate_teams`], unscored: team by team, test by test.
+#[cfg(feature = "parallel")]
+pub fn test_summaries(
+    isa: Isa,
+    scenario: &ScenarioSettings,
+    networks: &[Network],
+    tests: usize,
+    seed: &(dyn Fn(usize, usize) -> u64 + Sync),
+) -> Vec<TestSummary> {
+    use rayon::prelude::*;
+    let jobs: Vec<Job> = networks.iter().enumerate().flat_map(|(team, network)| (0..tests).map(move |test| Job { network, seed: seed(team, test) })).collect();
+    // One lane pool per thread, each claiming the next episode whenever it has room: the threads
+    // stay busy to the end of the generation.
+    let next = AtomicUsize::new(0);
+    let ends = (0..rayon::current_num_threads()).into_par_iter().flat_map_iter(|_| run_claiming(isa, scenario, &jobs, &next)).collect::<Vec<_>>();
+    in_job_order(jobs.len(), ends).iter().map(|end| end.summary()).collect()
+}
+
 /// Put (job index, end) pairs covering 0..count in job order.
 pub fn in_job_order(count: usize, ends: impl IntoIterator<Item = (usize, EpisodeEnd)>) -> Vec<EpisodeEnd> {
     let mut results: Vec<Option<EpisodeEnd>> = vec![None; count];

@@ -3,11 +3,10 @@
 //! Every random draw comes from a seed derived from (run seed, replication, generation, team, test),
 //! never from shared state, so a generation's result is the same for any thread count or order.
 
-use mavteam_core::batch::{self, Isa, Job};
+use mavteam_core::batch::{test_summaries, Isa};
 use mavteam_core::fitness::{evaluate_tests, TestSummary};
 use mavteam_core::rng::{derive_seed, ModelRng};
-use mavteam_core::{run_episode, Cause, FitnessSettings, Network, ScenarioSettings, TeamEvaluation};
-use std::sync::atomic::AtomicUsize;
+use mavteam_core::{run_episode, Cause, Network, TeamEvaluation};
 
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -109,31 +108,6 @@ pub fn evaluate_generation_with(
             evaluate_tests(&team_tests, &config.fitness)
         })
         .collect()
-}
-
-/// Every team (clones of one of `networks`) through `tests` tests, test `t` of team `k` with the seed
-/// `seed(k, t)`, on the batched path on the current rayon pool, scored with equation (1): one
-/// evaluation per network, in order. The GA and the Python package evaluate through this.
-pub fn evaluate_teams(
-    isa: Isa,
-    scenario: &ScenarioSettings,
-    networks: &[Network],
-    tests: usize,
-    seed: &(dyn Fn(usize, usize) -> u64 + Sync),
-    fitness: &FitnessSettings,
-) -> Vec<TeamEvaluation> {
-    let summaries = test_summaries(isa, scenario, networks, tests, seed);
-    summaries.chunks(tests.max(1)).map(|team_tests| evaluate_tests(team_tests, fitness)).collect()
-}
-
-/// The tests of [`evaluate_teams`], unscored: team by team, test by test.
-fn test_summaries(isa: Isa, scenario: &ScenarioSettings, networks: &[Network], tests: usize, seed: &(dyn Fn(usize, usize) -> u64 + Sync)) -> Vec<TestSummary> {
-    let jobs: Vec<Job> = networks.iter().enumerate().flat_map(|(team, network)| (0..tests).map(move |test| Job { network, seed: seed(team, test) })).collect();
-    // One lane pool per thread, each claiming the next episode whenever it has room: the threads
-    // stay busy to the end of the generation.
-    let next = AtomicUsize::new(0);
-    let ends = (0..rayon::current_num_threads()).into_par_iter().flat_map_iter(|_| batch::run_claiming(isa, scenario, &jobs, &next)).collect::<Vec<_>>();
-    batch::in_job_order(jobs.len(), ends).iter().map(|end| end.summary()).collect()
 }
 
 /// `ga.final_selection` ([`mavteam_core::evolution::FinalSelection`]) of a replication's last

@@ -71,6 +71,10 @@ pub struct TaskRecord {
     pub final_success_pct: f64,
     pub validation_success_rate: f64,
     pub validation_fitness: f64,
+    /// Share of the validation episodes' MAVs that crashed into a building, % (absent from the
+    /// records of versions before it).
+    #[serde(default)]
+    pub validation_crashed_pct: Option<f64>,
 }
 
 /// One row of `merged/sweep.csv`: a task and its result.
@@ -85,6 +89,9 @@ pub struct SweepRow {
     pub final_success_pct: f64,
     pub validation_success_rate: f64,
     pub validation_fitness: f64,
+    /// % of the validation episodes' MAVs crashed into a building (empty for a task recorded before
+    /// the field existed).
+    pub validation_crashed_pct: Option<f64>,
 }
 
 /// A loaded manifest: its folder and its tasks, in order.
@@ -161,6 +168,7 @@ impl Sweep {
             final_success_pct: r.final_success_pct,
             validation_success_rate: r.validation_success_rate,
             validation_fitness: r.validation_fitness,
+            validation_crashed_pct: Some(r.validation_crashed_pct),
         };
         // Written last, atomically: its presence is what "finished" means.
         write_atomic(&out.join("task.json"), (serde_json::to_string_pretty(&record)? + "\n").as_bytes())?;
@@ -222,6 +230,7 @@ impl Sweep {
                     final_success_pct: r.final_success_pct,
                     validation_success_rate: r.validation_success_rate,
                     validation_fitness: r.validation_fitness,
+                    validation_crashed_pct: r.validation_crashed_pct,
                 }),
                 None => missing.push(t.index),
             }
@@ -281,6 +290,16 @@ fn quote(s: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_record_from_before_the_crash_figure_still_loads() {
+        let old = r#"{"id": "t-0123456789abcdef", "config": "a.yaml", "seed": 1, "replication": 0, "settings_hash": "sha256:00",
+            "final_fitness": 1.0, "final_success_pct": 50.0, "validation_success_rate": 0.5, "validation_fitness": 2.0}"#;
+        let r: TaskRecord = serde_json::from_str(old).unwrap();
+        assert_eq!((r.validation_fitness, r.validation_crashed_pct), (2.0, None));
+        let now: TaskRecord = serde_json::from_str(&old.replace("2.0}", "2.0, \"validation_crashed_pct\": 3.5}")).unwrap();
+        assert_eq!(now.validation_crashed_pct, Some(3.5));
+    }
 
     #[test]
     fn task_ids_follow_what_the_task_computes() {

@@ -42,7 +42,9 @@ fn sweep_dir(name: &str) -> TempDir {
     let dir = std::env::temp_dir().join(format!("mavteam-sweep-{name}-{}", std::process::id()));
     let _ = fs::remove_dir_all(&dir);
     fs::create_dir_all(dir.join("configs")).unwrap();
-    fs::write(dir.join("configs/a.yaml"), CONFIG).unwrap();
+    // The paper's evolved team in a generated world, where it flies blind: validation counts crashes.
+    let default = Path::new(env!("CARGO_MANIFEST_DIR")).join("../params/genomes/default.genome.json");
+    fs::write(dir.join("configs/a.yaml"), format!("{CONFIG}  seed_genome: {}\nscenario:\n  world: random:3\n", default.display())).unwrap();
     fs::write(dir.join("configs/b.yaml"), format!("{CONFIG}fitness:\n  success_bonus: 100.0\n")).unwrap();
     fs::write(
         dir.join("manifest.yaml"),
@@ -79,7 +81,7 @@ fn the_emitted_slurm_array_runs_every_task_once_and_merge_gathers_them() {
     // Task 0 is `evolve --config a.yaml --seed 1 --replication 1` in its own folder: the same genome.
     let folders: Vec<String> = listed.lines().map(|l| l.split('\t').nth(1).unwrap().to_string()).collect();
     let plain = t.0.join("plain");
-    ok(bin()
+    let printed = ok(bin()
         .args(["evolve", "--quiet", "--no-timing", "--seed", "1", "--replication", "1", "--config"])
         .arg(t.0.join("configs/a.yaml"))
         .arg("--out")
@@ -92,6 +94,17 @@ fn the_emitted_slurm_array_runs_every_task_once_and_merge_gathers_them() {
     assert!(merged.contains("sweep.csv") && merged.contains("fig4_fitness.png"), "{merged}");
     let mut rows = csv::Reader::from_path(out.join("sweep.csv")).unwrap();
     let rows: Vec<SweepRow> = rows.deserialize().map(|r| r.unwrap()).collect();
+    // Task 0's row carries the figures its plain run prints for replication 1.
+    let printed: serde_json::Value = serde_json::from_str(&printed).unwrap();
+    let rep = &printed["replications"][0];
+    assert_eq!(rep["replication"], 1, "{printed}");
+    let figure = |k: &str| rep[k].as_f64().unwrap();
+    assert_eq!(
+        (rows[0].final_fitness, rows[0].validation_success_rate, rows[0].validation_fitness),
+        (figure("final_fitness"), figure("validation_success_rate"), figure("validation_fitness"))
+    );
+    assert_eq!(rows[0].validation_crashed_pct, Some(figure("validation_crashed_pct")));
+    assert!(figure("validation_crashed_pct") > 0.0, "MAVs crash in the generated world: {printed}");
     let keys: Vec<(usize, String, u64, u32)> = rows.iter().map(|r| (r.task, r.config.clone(), r.seed, r.replication)).collect();
     assert_eq!(
         keys,

@@ -1,7 +1,7 @@
 //! `mavteam` for Python: the core model on numpy arrays, for optimisers of one's own (pycma,
 //! Nevergrad, EvoTorch, evosax). Every function is a thin shell over the crates `mav-evolve` runs:
-//! settings through the core's one loader, evaluation through the GA's batched path
-//! (`ga::evaluate_teams`), episodes through `run_episode`, genome files through `GenomeFile`; so a
+//! settings through the core's one loader, evaluation through the batched path the GA runs
+//! (`batch::evaluate_teams`), episodes through `run_episode`, genome files through `GenomeFile`; so a
 //! result equals `mav-evolve`'s for the same genome, settings and seeds, bit for bit. The GIL is
 //! released while the model runs.
 
@@ -144,7 +144,7 @@ fn evaluate<'py>(
     if threads == Some(0) {
         return Err(PyValueError::new_err("threads: expected at least 1 (or None: one per core)"));
     }
-    let run = || mavteam_evolver::ga::evaluate_teams(Isa::detect(), &config.scenario, &networks, seeds.len(), &|_, test| seeds[test], &config.fitness);
+    let run = || mavteam_core::batch::evaluate_teams(Isa::detect(), &config.scenario, &networks, seeds.len(), &|_, test| seeds[test], &config.fitness);
     // None: rayon's global pool (one thread per core), built once for the process; an optimiser
     // calls this in a loop, so a pool of its own is built only when a count is asked for.
     let scores = py.detach(|| match threads {
