@@ -16,11 +16,11 @@ fn workspace_list(key: &str) -> Vec<String> {
     list.unwrap_or_else(|| panic!("no `{key} = [...]` in the workspace's Cargo.toml")).split('"').skip(1).step_by(2).map(str::to_string).collect()
 }
 
-/// The workspace's root and its members' folders.
-fn members() -> (PathBuf, Vec<String>) {
+/// The workspace members' folders, relative to [`root`].
+fn members() -> Vec<String> {
     let members = workspace_list("members");
     assert!(members.len() >= 5, "members found: {members:?}");
-    (root(), members)
+    members
 }
 
 /// A plain `cargo build` (the README's first command) builds every member but the Python package,
@@ -28,7 +28,7 @@ fn members() -> (PathBuf, Vec<String>) {
 /// out of it.
 #[test]
 fn default_members_are_every_member_but_the_python_package() {
-    let (_, members) = members();
+    let members = members();
     let expected: Vec<String> = members.iter().filter(|m| *m != "python").cloned().collect();
     assert!(members.iter().any(|m| m == "python"), "members: {members:?}");
     assert_eq!(workspace_list("default-members"), expected);
@@ -38,7 +38,7 @@ fn default_members_are_every_member_but_the_python_package() {
 /// entry of a member's dependency tables says `workspace = true`.
 #[test]
 fn every_dependency_is_pinned_once_in_the_workspace() {
-    let (root, members) = members();
+    let (root, members) = (root(), members());
     let mut loose = Vec::new();
     for m in &members {
         let manifest = fs::read_to_string(root.join(m).join("Cargo.toml")).unwrap();
@@ -59,7 +59,7 @@ fn every_dependency_is_pinned_once_in_the_workspace() {
 /// src/bin/*.rs) is checked, and every binary a manifest declares says `test = false`.
 #[test]
 fn no_binary_holds_a_unit_test() {
-    let (root, members) = members();
+    let (root, members) = (root(), members());
     let mut found = Vec::new();
     let mut sources = Vec::new();
     for m in &members {
