@@ -2,6 +2,10 @@
 //! domain id (110..=159) and kills its processes on drop.
 
 mod common;
+#[path = "dds/hostile.rs"]
+mod hostile;
+#[path = "dds/recovery.rs"]
+mod recovery;
 
 use std::process::Stdio;
 use std::sync::Arc;
@@ -462,9 +466,14 @@ fn signal(pid: u32, sig: i32) {
 
 /// SIGSTOP for `pause`, then SIGCONT (Ctrl-Z and `fg`, a debugger, a frozen cgroup).
 fn pause_process(pid: u32, pause: Duration) {
-    signal(pid, libc::SIGSTOP);
+    pause_pids(&[pid], pause);
+}
+
+/// [`pause_process`] for several processes at once.
+fn pause_pids(pids: &[u32], pause: Duration) {
+    pids.iter().for_each(|&p| signal(p, libc::SIGSTOP));
     std::thread::sleep(pause);
-    signal(pid, libc::SIGCONT);
+    pids.iter().for_each(|&p| signal(p, libc::SIGCONT));
 }
 
 /// Every node kind stopped and continued, for 50 ms and for 3 s (longer than every timeout): no node

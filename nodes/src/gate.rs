@@ -17,7 +17,9 @@
 //!   command topic is gone, the gate stops waiting for the MAV (*dropped*). This is remembered across episodes, so
 //!   a dead controller costs its timeouts once, not in every episode.
 //! - A dropped MAV is waited for again after any sign of life: a command of any stamp, or a writer
-//!   on its command topic appearing again.
+//!   on its command topic appearing again. While every flying MAV is dropped, each step still
+//!   listens for `resend` (and re-sends the settings as a waiting step does): a team that was
+//!   stopped all at once then finds the sim pacing, not racing, and its first answer brings it back.
 //! - Commands: only the current step's stamp counts (older ones answer re-sends; newer ones are
 //!   from another run and are noted); non-finite values are refused, values outside [-1, 1]
 //!   clamped; each with a note for the log.
@@ -136,7 +138,9 @@ impl Gate {
         self.got.iter_mut().for_each(|g| *g = None);
         self.started = now;
         self.next_resend = now + self.settings.resend;
-        self.next_settings = now + SETTINGS_RESEND;
+        if !self.listening() {
+            self.next_settings = now + SETTINGS_RESEND;
+        }
     }
 
     /// A command from MAV `i` arrived (any stamp).
@@ -193,15 +197,26 @@ impl Gate {
         self.flying[i] && self.got[i].is_none() && !self.dropped[i]
     }
 
-    /// True when the step can go: every awaited command is in, or the deadline has passed.
-    pub fn ready(&self, now: Instant) -> bool {
-        now >= self.current_deadline() || !(0..self.got.len()).any(|i| self.is_waiting(i))
+    /// Every flying MAV is dropped (none waited for): the step listens `resend` for a sign of life.
+    /// Racing through steps instead flooded the controllers, so that a team stopped all at once
+    /// never caught up, and the sim's loop never yielded (deaf to its commands and to SIGTERM).
+    fn listening(&self) -> bool {
+        let flying = || (0..self.got.len()).filter(|&i| self.flying[i]);
+        flying().next().is_some() && flying().all(|i| self.dropped[i] && self.got[i].is_none())
     }
 
-    /// The step's deadline: the longer one while it waits for a MAV's very first command.
+    /// True when the step can go: every awaited command is in, or the deadline has passed.
+    pub fn ready(&self, now: Instant) -> bool {
+        now >= self.current_deadline() || !self.listening() && !(0..self.got.len()).any(|i| self.is_waiting(i))
+    }
+
+    /// The step's deadline: the longer one while it waits for a MAV's very first command; `resend`
+    /// while it only listens.
     fn current_deadline(&self) -> Instant {
         let timeout = self.settings.timeout;
-        if (0..self.got.len()).any(|i| self.first[i] && self.is_waiting(i)) {
+        if self.listening() {
+            self.started + self.settings.resend
+        } else if (0..self.got.len()).any(|i| self.first[i] && self.is_waiting(i)) {
             self.started + timeout.max(self.settings.first_timeout)
         } else {
             self.started + timeout
@@ -222,10 +237,11 @@ impl Gate {
         self.waiting()
     }
 
-    /// True when the sim's settings are to be re-sent at `now`: some MAV is still waited for and the
-    /// step has waited [`SETTINGS_RESEND`] since it began or since the last re-send of them.
+    /// True when the sim's settings are to be re-sent at `now`: some MAV is still waited for (or every
+    /// one is dropped) and the step has waited [`SETTINGS_RESEND`] since it began or since the last
+    /// re-send of them (across steps, while every MAV is dropped: `next_settings` is kept then).
     pub fn due_settings(&mut self, now: Instant) -> bool {
-        if now < self.next_settings || self.waiting().is_empty() {
+        if now < self.next_settings || self.waiting().is_empty() && !self.listening() {
             return false;
         }
         self.next_settings = now + SETTINGS_RESEND;
@@ -427,6 +443,44 @@ mod tests {
         assert_eq!(g.take_notes(), vec![Note::Back { mav: 1 }]);
         g.begin_step(t(11), &[true, true], now);
         assert_eq!(g.waiting(), vec![0, 1]);
+    }
+
+    /// A whole team dropped (all stopped at once): each step listens `resend` instead of going at
+    /// once, re-sends the settings every second across steps, and a command of any stamp brings its
+    /// MAV back; one answering the current step is flown.
+    #[test]
+    fn a_team_dropped_whole_is_listened_for_each_step() {
+        let now = Instant::now();
+        let at = |ms: u64| now + Duration::from_millis(ms);
+        let mut g = Gate::new(2, SETTINGS, now);
+        g.begin_episode();
+        for step in 0..3 {
+            g.begin_step(t(step), &[true, true], at(0));
+            g.finish(step as u32);
+        }
+        assert!(g.take_notes().iter().filter(|n| matches!(n, Note::Dropped { .. })).count() == 2);
+        g.begin_step(t(3), &[true, true], at(0));
+        assert!(g.waiting().is_empty());
+        assert!(!g.ready(at(49)), "listens for the resend period");
+        assert_eq!(g.wake_at(), at(50));
+        assert!(g.ready(at(50)));
+        g.finish(3);
+        let mut settings = 0;
+        for (k, step) in (4..44).enumerate() {
+            g.begin_step(t(step), &[true, true], at(50 * (k as u64 + 1)));
+            settings += g.due_settings(at(50 * (k as u64 + 1) + 10)) as u32;
+            g.finish(step as u32);
+        }
+        assert_eq!(settings, 2, "the settings go out once a second while the team is gone (2 s of steps)");
+        g.begin_step(t(44), &[true, true], at(3000));
+        g.on_command(1, &cmd(44, 0.75));
+        assert_eq!(g.take_notes(), vec![Note::Back { mav: 1 }]);
+        assert!(g.ready(at(3000)), "mav_1's command answers the step; mav_0 is still dropped");
+        let c = g.finish(44);
+        assert_eq!(c[1].yaw, 0.75, "the answer of a MAV coming back is flown");
+        g.begin_step(t(45), &[true, true], at(3001));
+        assert_eq!(g.waiting(), vec![1]);
+        assert!(!g.ready(at(3001) + SETTINGS.timeout - Duration::from_millis(1)), "the back MAV is waited for again");
     }
 
     #[test]

@@ -467,13 +467,13 @@ impl Sim {
             if self.gate.ready(now) {
                 break;
             }
+            if self.gate.due_settings(now) {
+                self.io.publish_settings(&self.node);
+            }
             let resend = self.gate.due_resends(now);
             if !resend.is_empty() {
                 // Someone is late: ask DDS who is still there, then re-send to the rest.
                 self.gate.on_presence(&self.node.publishers_present(&self.cmd_topics));
-                if self.gate.due_settings(now) {
-                    self.io.publish_settings(&self.node);
-                }
                 let state = self.state(world, episode);
                 let out = &mut |m| self.io.publish(&self.node, m);
                 state.target(out);

@@ -6,6 +6,8 @@
 //! ROS domain id.
 #![allow(dead_code)]
 
+pub mod rtps;
+
 use std::fs::File;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -78,6 +80,9 @@ pub struct Procs {
     pub domain: u16,
     pub children: Vec<(String, Child)>,
     logs: PathBuf,
+    /// An address-space limit (bytes, `ulimit -v`) for the processes started from now on: a test that
+    /// provokes huge allocations makes a runaway abort its own process, not wake the OOM killer.
+    pub address_space_limit: Option<u64>,
     _share: std::sync::RwLockReadGuard<'static, ()>,
 }
 
@@ -108,18 +113,56 @@ pub fn command(program: &Path, domain: u16) -> Command {
     cmd
 }
 
+/// `ulimit -v BYTES` for the process `cmd` starts.
+pub fn limit_address_space(cmd: &mut Command, bytes: u64) {
+    unsafe {
+        use std::os::unix::process::CommandExt;
+        cmd.pre_exec(move || {
+            let limit = libc::rlimit { rlim_cur: bytes, rlim_max: bytes };
+            if libc::setrlimit(libc::RLIMIT_AS, &limit) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}
+
+/// The peak resident set of process `pid` so far (bytes, `VmHWM` in /proc): a transient allocation
+/// counts too.
+pub fn peak_rss_bytes(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        .map_or(0, |kb| kb * 1024)
+}
+
 impl Procs {
     pub fn new(domain: u16) -> Self {
         assert_private_network();
         let logs = std::env::temp_dir().join(format!("mavteam-dds-logs-{domain}-{}", std::process::id()));
         std::fs::create_dir_all(&logs).unwrap();
-        Procs { domain, children: Vec::new(), logs, _share: share() }
+        Procs { domain, children: Vec::new(), logs, address_space_limit: None, _share: share() }
     }
 
     /// Start `bin` with `--ros-args ARGS`; stdout and stderr to `<tag>.log`.
     pub fn start(&mut self, tag: &str, binary: &str, ros_args: &[&str]) -> u32 {
-        let cmd = command(&bin(binary), self.domain);
+        let mut cmd = command(&bin(binary), self.domain);
+        if let Some(bytes) = self.address_space_limit {
+            limit_address_space(&mut cmd, bytes);
+        }
         self.spawn_logged(tag, cmd, ros_args)
+    }
+
+    /// Whether process `tag` still runs or has ended with exit code 0 (not aborted, not killed).
+    pub fn running_or_done(&mut self, tag: &str) -> bool {
+        let (_, child) = self.children.iter_mut().find(|(t, _)| t == tag).unwrap_or_else(|| panic!("no process {tag}"));
+        match child.try_wait() {
+            Ok(None) => true,
+            Ok(Some(status)) => status.success(),
+            Err(_) => false,
+        }
     }
 
     /// Spawn `cmd --ros-args ARGS` as process `tag`, stdout and stderr to `<tag>.log`.

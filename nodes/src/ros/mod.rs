@@ -243,6 +243,7 @@ impl Dds {
     }
 
     pub fn new(domain: u16, localhost_only: bool) -> Result<Self> {
+        rustdds::fragment_limits::set_max_process_bytes(MAX_REASSEMBLY_BYTES);
         let mut builder = DomainParticipantBuilder::new(domain);
         if localhost_only {
             builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
@@ -448,6 +449,22 @@ impl RosNode {
         let writers: std::collections::HashSet<String> =
             self.participant.discovered_writers().into_iter().map(|w| w.publication_topic_data.topic_name).collect();
         topics.iter().map(|t| writers.contains(&format!("rt{t}"))).collect()
+    }
+
+    /// The GUIDs (16 bytes: prefix, entity id) of the remote writers DDS has discovered on
+    /// `topic` (a resolved ROS name), or on every ROS topic with `None`; for the tests that act as
+    /// a hostile peer, which forges datagrams in those writers' names.
+    pub fn discovered_writer_guids(&self, topic: Option<&str>) -> Vec<[u8; 16]> {
+        let dds_name = topic.map(|t| format!("rt{t}"));
+        self.participant
+            .discovered_writers()
+            .into_iter()
+            .filter(|w| {
+                let name = &w.publication_topic_data.topic_name;
+                dds_name.as_ref().map_or(name.starts_with("rt/"), |n| n == name)
+            })
+            .map(|w| w.writer_proxy.remote_writer_guid.to_bytes())
+            .collect()
     }
 
     /// How many remote readers and writers DDS has discovered (all topics): while it still grows,
@@ -735,9 +752,11 @@ where
     let executor = Arc::new(smol::Executor::new());
     let result = start(executor.clone()).and_then(|main| {
         let dds_threads = thread_names("self", DDS_THREAD_PREFIX);
+        let reporter = report_refused_fragments(binary.to_string());
         run_node(executor, async move {
             futures::select! {
                 r = Box::pin(main).fuse() => r,
+                _ = Box::pin(reporter).fuse() => Ok(()),
                 e = Box::pin(watch_threads(dds_threads, DDS_THREAD_PREFIX, Duration::from_millis(500))).fuse() => Err(e),
             }
         })
@@ -758,6 +777,33 @@ fn raise_open_file_limit() {
         if libc::getrlimit(libc::RLIMIT_NOFILE, &mut limit) == 0 && limit.rlim_cur < limit.rlim_max {
             limit.rlim_cur = limit.rlim_max;
             libc::setrlimit(libc::RLIMIT_NOFILE, &limit);
+        }
+    }
+}
+
+/// The bytes a node process's incomplete fragmented samples may hold in all (RustDDS's
+/// `fragment_limits`; each sample at most its reader's bound, 1 MiB unless a topic says less):
+/// forged DATA_FRAGs grow a node by at most this much (docs/reliability.md, "A hostile network").
+pub const MAX_REASSEMBLY_BYTES: usize = 16 << 20;
+
+/// How often a node says how many fragmented samples it dropped over the bounds, when it dropped any.
+const REFUSED_REPORT_PERIOD: Duration = Duration::from_secs(5);
+
+/// Resolves never; says on stderr, at most every [`REFUSED_REPORT_PERIOD`], how many fragmented
+/// samples RustDDS dropped over its bounds (forged or faulty DATA_FRAGs), so that a node under
+/// such a flood says so once, not once per datagram.
+async fn report_refused_fragments(binary: String) {
+    let mut reported = 0;
+    loop {
+        smol::Timer::after(Duration::from_millis(250)).await;
+        let n = rustdds::fragment_limits::refused_count();
+        if n > reported {
+            if reported > 0 {
+                smol::Timer::after(REFUSED_REPORT_PERIOD).await;
+            }
+            let n = rustdds::fragment_limits::refused_count();
+            eprintln!("[WARN] [{binary}]: dropped {} fragmented DDS samples larger than their bounds ({n} since start)", n - reported);
+            reported = n;
         }
     }
 }
