@@ -359,7 +359,7 @@ impl mavteam_msgs::RosMessage for TruncatedCommand {
 }
 
 #[test]
-fn malformed_and_out_of_range_commands_are_dropped_or_clamped_with_a_log_line() {
+fn malformed_and_out_of_range_commands_are_refused_with_a_log_line() {
     use mavteam_msgs::nav_msgs::Odometry;
     use mavteam_msgs::rcl_interfaces::Log;
     let domain = 120;
@@ -370,8 +370,9 @@ fn malformed_and_out_of_range_commands_are_dropped_or_clamped_with_a_log_line() 
     let cmd = peer.publisher::<MavCommand>("/mav_0/cmd");
     let junk = peer.publisher::<TruncatedCommand>("/mav_0/cmd");
     let mut procs = Procs::new(domain);
-    // No controller: the test answers. A pitch of +5 (clamped to +1) loops the MAV into the ceiling
-    // or a wall quickly; each step also gets a NaN command, a stale one and a truncated one first.
+    // No controller: the test answers. A pitch of +1 loops the MAV into the ceiling or a wall
+    // quickly; each step first gets a NaN command, an earlier step's, a truncated one and one of
+    // pitch +5 (refused, not clamped: no network answers that).
     procs.start("mav_sim", "mav_sim", &["-p", "team_size:=1", "-p", "episodes:=1", "-p", "lockstep_timeout_ms:=2000", "-p", "startup_wait_s:=0.0"]);
     let mut previous: Option<mavteam_msgs::builtin_interfaces::Time> = None;
     let deadline = Instant::now() + Duration::from_secs(90);
@@ -398,24 +399,26 @@ fn malformed_and_out_of_range_commands_are_dropped_or_clamped_with_a_log_line() 
             })
             .unwrap();
         }
-        cmd.publish(MavCommand { header, yaw: 0.0, pitch: 5.0, roll: 0.0, detonate: false, inputs_stale: false }).unwrap();
+        cmd.publish(MavCommand { header: header.clone(), yaw: 0.0, pitch: 5.0, roll: 0.0, detonate: false, inputs_stale: false }).unwrap();
+        cmd.publish(MavCommand { header, yaw: 0.0, pitch: 1.0, roll: 0.0, detonate: false, inputs_stale: false }).unwrap();
         previous = Some(o.header.stamp);
     };
-    assert_eq!(result.mavs[0].cause, "exited", "flew with pitch clamped to +1 and never detonated: {result:?}");
+    assert_eq!(result.mavs[0].cause, "exited", "flew with pitch +1 and never detonated: {result:?}");
+    assert_eq!(result.substituted_commands, 0, "every step got its valid command after the refused ones");
     let mut seen_nan = false;
     let mut seen_clamp = false;
     let mut seen_malformed = false;
     while let Some(l) = rosout.try_next(Duration::from_millis(500)) {
         if l.name == "mav_sim" && l.level == 30 {
             seen_nan |= l.msg.contains("yaw = NaN is not finite; dropped");
-            seen_clamp |= l.msg.contains("pitch outside [-1, 1], clamped");
+            seen_clamp |= l.msg.contains("pitch outside [-1, 1]; dropped");
             seen_malformed |= l.msg.contains("malformed message dropped");
         }
         if seen_nan && seen_clamp && seen_malformed {
             break;
         }
     }
-    assert!(seen_nan && seen_clamp && seen_malformed, "rosout warnings: NaN {seen_nan}, clamp {seen_clamp}, malformed {seen_malformed}");
+    assert!(seen_nan && seen_clamp && seen_malformed, "rosout warnings: NaN {seen_nan}, out of range {seen_clamp}, malformed {seen_malformed}");
     // The pitch-only flight: the offline model with a constant pitch of +1 ends the same way.
     let offline = run_episode(
         &ScenarioSettings { team_size: 1, ..Default::default() },
@@ -532,7 +535,8 @@ fn stop_and_continue_of_any_node_leaves_the_team_whole() {
 }
 
 /// The tracker dies mid-episode: the controllers notice once (one timeout), then fly on the last
-/// fix, flagged stale; the target is static, so the episode is still the offline one.
+/// fix, flagged stale; the target is static, so the episode is still the offline one, but it and
+/// every later one (flown on the previous episode's fix) say they are not the model's.
 #[test]
 fn a_killed_tracker_leaves_the_last_fix_flying() {
     let domain = 134;
@@ -548,12 +552,17 @@ fn a_killed_tracker_leaves_the_last_fix_flying() {
     let commands = peer.subscribe::<MavCommand>("/mav_0/cmd");
     let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
     let mut procs = Procs::new(domain);
-    procs.team(2, &genome, &["-p", "episodes:=1", "-p", &format!("seed:={seed}")]);
+    procs.team(2, &genome, &["-p", "episodes:=3", "-p", &format!("seed:={seed}")]);
     status.until(Duration::from_secs(30), "mav_0 flying at step 20", |s| s.step >= 20);
     procs.kill("target_tracker");
     let r = results.next(Duration::from_secs(60), "the verdict after the tracker was killed");
     assert_eq!(r.substituted_commands, 0);
+    assert!(r.stale_commands > 0, "the episode flown on the last fix is flagged: {r:?}");
     assert_eq!(serde_json::to_string(&outcome_of(&r)).unwrap(), offline_json(&genome, 2, seed));
+    for k in 1..3 {
+        let r = results.next(Duration::from_secs(120), &format!("episode {k} without a tracker"));
+        assert!(r.stale_commands > 0, "episode {k}, flown on an earlier episode's fix, is flagged: {r:?}");
+    }
     commands.until(Duration::from_secs(5), "a command flagged inputs_stale", |c| c.inputs_stale);
     assert!(procs.log("mav_0").contains("flying on the last fix"), "{}", procs.log("mav_0"));
 }

@@ -434,6 +434,7 @@ pub fn episode_result(world: &World, episode: u32, stamp: Time) -> EpisodeResult
             .collect(),
         // The sim fills it in: the world does not know who commanded it.
         substituted_commands: 0,
+        stale_commands: 0,
         hits: o.hits,
         target: Point { x: o.target[0], y: o.target[1], z: o.target[2] },
     }

@@ -171,6 +171,16 @@ pub struct Scenario {
 }
 
 impl ScenarioSettings {
+    /// Whether a satellite fix at `p` (GU, map frame) can be one of this scenario's: inside the
+    /// arena, widened horizontally by ten standard deviations of the fix's noise (a Gaussian draw
+    /// made from two f64 uniforms lies within 8.6 of them). No tracker of this scenario sends a fix
+    /// outside, so the controllers refuse one (docs/reliability.md, "A hostile network").
+    pub fn fix_is_plausible(&self, p: [f64; 3]) -> bool {
+        let margin = 10.0 * self.fix.noise_std_gu;
+        let within = |v: f64, hi: f64, m: f64| v.is_finite() && (-m..=hi + m).contains(&v);
+        within(p[0], self.arena_x_gu, margin) && within(p[1], self.arena_y_gu, margin) && within(p[2], self.arena_z_gu, 0.0)
+    }
+
     /// Check ranges; the error names the field and what was expected. Lengths are bounded by
     /// [`MAX_LENGTH_GU`] so that positions, distances and fitness stay well inside f64's range.
     pub fn validate(&self) -> Result<(), ModelError> {
@@ -534,5 +544,24 @@ mod tests {
         assert!(bad.validate().unwrap_err().to_string().contains("arena_x_gu"), "absurd lengths are refused");
         let bad = ScenarioSettings { collision_distance_gu: 1e300, ..Default::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("collision_distance_gu"));
+    }
+}
+
+#[cfg(test)]
+mod plausible_fix_tests {
+    use super::*;
+
+    #[test]
+    fn a_fix_outside_the_arena_is_implausible_but_noise_is_allowed() {
+        let mut s = ScenarioSettings::default();
+        assert!(s.fix_is_plausible([500.0, 375.0, 15.0]));
+        assert!(s.fix_is_plausible([0.0, s.arena_y_gu, 0.0]), "the arena's edges are inside");
+        assert!(!s.fix_is_plausible([1e308, 375.0, 15.0]));
+        assert!(!s.fix_is_plausible([-1.0, 375.0, 15.0]));
+        assert!(!s.fix_is_plausible([500.0, 375.0, s.arena_z_gu + 1.0]));
+        assert!(!s.fix_is_plausible([f64::NAN, 375.0, 15.0]));
+        s.fix.noise_std_gu = 5.0;
+        assert!(s.fix_is_plausible([-49.0, 375.0, 15.0]), "within ten noise deviations of the arena");
+        assert!(!s.fix_is_plausible([-51.0, 375.0, 15.0]));
     }
 }

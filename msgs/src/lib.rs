@@ -453,6 +453,8 @@ pub mod mav_team_msgs {
         pub mavs: Vec<MavResult>,
         /// Lockstep: default commands flown for controllers that did not answer (0: the model's).
         pub substituted_commands: u32,
+        /// Lockstep: commands that the controllers computed on stale inputs (`inputs_stale`; 0: the model's).
+        pub stale_commands: u32,
         /// Detonations within the success radius.
         pub hits: u32,
         /// The target's true centre at the end, map frame, GU.

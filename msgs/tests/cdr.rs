@@ -294,13 +294,14 @@ fn episode_result_layout() {
         energy_retained_fu: 856,
         mavs: vec![MavResult { id: 0, cause: "detonated".into(), steps: 145, energy_fu: 856, position: Point { x: 1.0, y: 2.0, z: 3.0 } }],
         substituted_commands: 7,
+        stale_commands: 4,
         hits: 2,
         target: Point { x: 500.5, y: 300.0, z: 15.0 },
     };
     let mut e = Cdr::default();
     e = e.header(9, 500, "map").u32(1).u64(5).u8(1).u32(145).u8(1).f64(14.25).u32(856);
     e = e.u32(1).u32(0).string("detonated").u32(145).u32(856).f64(1.0).f64(2.0).f64(3.0).u32(7);
-    e = e.u32(2).f64(500.5).f64(300.0).f64(15.0);
+    e = e.u32(4).u32(2).f64(500.5).f64(300.0).f64(15.0);
     assert_eq!(encode(&m), e.0);
     round_trip(&m);
 }
@@ -395,6 +396,7 @@ fn msg_files_match_the_structs() {
             "energy_retained_fu",
             "mavs",
             "substituted_commands",
+            "stale_commands",
             "hits",
             "target",
         ],

@@ -274,8 +274,10 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
     // Set while the sim's settings differ from ours where they matter: we do not fly then.
     let mut mismatch: Option<String> = None;
     let mut inbox = Inbox::default();
-    let mut last: Option<MavCommand> = None;
+    let mut last: Option<(MavCommand, Odometry, PointStamped)> = None;
     let mut warned_no_target = false;
+    let mut refused_fixes = 0u64;
+    let mut repeats = crate::ros::Repeats::new(Duration::from_secs(5));
     loop {
         if let Some(g) = swap_between_steps(&pending, &genome, inbox.waiting_stamp().is_some()) {
             node.logger.info(&format!("genome_file now {} ({})", g.path, &g.sha256[..12]));
@@ -334,10 +336,15 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
             m = targets.next().fuse() => match m {
                 Some(Ok(t)) => {
                     let p = t.point;
-                    if [p.x, p.y, p.z].iter().all(|v| v.is_finite()) {
+                    if settings.fix_is_plausible([p.x, p.y, p.z]) {
                         ready = inbox.on_target(t, wait_for_target, needs_sonar);
                     } else {
-                        node.logger.warn("/target/position: non-finite position dropped");
+                        refused_fixes += 1;
+                        if repeats.admit("fix outside", Instant::now()).is_some() {
+                            node.logger.warn(&format!(
+                                "/target/position: a fix outside the arena dropped ({refused_fixes} so far; a faulty or forged tracker: steps wait for a valid fix, then fly stale)"
+                            ));
+                        }
                     }
                 }
                 Some(Err(e)) => node.logger.warn(&format!("/target/position: malformed message dropped: {e}")),
@@ -355,7 +362,10 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                 None => break,
             },
             m = sim_settings.next().fuse() => match m {
-                Some(Ok(s)) => match settings_difference(&s.data, &settings).inspect(|_| sim_team = team_size_of(&s.data)) {
+                Some(Ok(s)) => match settings_difference(&s.data, &settings).inspect(|_| {
+                    sim_team = team_size_of(&s.data);
+                    inbox.on_settings();
+                }) {
                     Ok(d) if d != mismatch => {
                         match &d {
                             Some(field) => node.logger.log(
@@ -387,8 +397,15 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
                 }
                 InboxEvent::TrackerBack => node.logger.info("target broadcasts are back"),
                 InboxEvent::NewRun { from, to } => node.logger.warn(&format!(
-                    "sim time went back from {from:?} to {to:?}: a new run; the old run's target and sonar readings are dropped"
+                    "a new run: the sim's settings came again and step {to:?} is not newer than {from:?}; the old run's target and sonar readings are dropped"
                 )),
+                InboxEvent::NotThisRun { stamp, newest } => {
+                    if let Some(more) = repeats.admit("old state", Instant::now()) {
+                        node.logger.warn(&format!(
+                            "a state stamped {stamp:?}, older than the newest {newest:?}, without new /sim/settings: not a new run (forged or stray); dropped ({more} more such since the last line)"
+                        ));
+                    }
+                }
             }
         }
         let Some(ready) = ready else { continue };
@@ -399,9 +416,11 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
             node.logger.warn("a signalling genome needs the sim's team (/sim/settings), which has not come: step not answered");
             continue;
         }
-        // A re-sent odometry gets the same answer (its signal went out with the first).
+        // A re-sent step (the same odometry and fix) gets the same answer (its signal went out
+        // with the first). The stamp alone is not the step: a sim restarted during step 0 stamps
+        // its own step 0 as the last run's was, and that answer would fly the old run's inputs.
         let cmd = match &last {
-            Some(c) if c.header.stamp == ready.odom.header.stamp => c.clone(),
+            Some((c, odom, fix)) if *odom == ready.odom && *fix == ready.target => c.clone(),
             _ => {
                 let context = if inbox.needs_status {
                     memory.context(ready.status.as_ref()).unwrap_or_else(|why| {
@@ -431,7 +450,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pend
         if let Err(e) = sent {
             node.logger.warn(&format!("publishing the command failed: {e}"));
         }
-        last = Some(cmd);
+        last = Some((cmd, ready.odom, ready.target));
     }
     Ok(())
 }

@@ -21,8 +21,10 @@
 //!   listens for `resend` (and re-sends the settings as a waiting step does): a team that was
 //!   stopped all at once then finds the sim pacing, not racing, and its first answer brings it back.
 //! - Commands: only the current step's stamp counts (older ones answer re-sends; newer ones are
-//!   from another run and are noted); non-finite values are refused, values outside [-1, 1]
-//!   clamped; each with a note for the log.
+//!   from another run and are noted); non-finite values and values outside [-1, 1] are refused
+//!   (the MAV is still waited for, and flies the default command if nothing valid comes), each with
+//!   a note for the log. A command computed on stale inputs (`inputs_stale`) is flown and counted
+//!   ([`Gate::stale`]): like a substituted one, it makes the episode not the model's.
 
 use std::time::{Duration, Instant};
 
@@ -50,8 +52,6 @@ pub struct GateSettings {
 /// Something the sim logs.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Note {
-    /// Values outside [-1, 1] were clamped.
-    Clamped { mav: usize, what: String },
     /// The command was refused.
     Refused { mav: usize, why: String },
     /// A stamp later than the current step: another run's (a restarted sim) or a broken clock.
@@ -66,16 +66,19 @@ pub enum Note {
     Back { mav: usize },
 }
 
-/// Reject non-finite commands, clamp out-of-range ones. Returns the command and what was clamped.
-pub fn sanitise(c: &MavCommand) -> Result<(Command, Option<String>), String> {
+/// The command a message asks for, or why it is refused: a network's outputs are in [-1, 1], so
+/// a value outside (or not finite) is no controller's answer (a fault or a forgery). Clamping it,
+/// as this once did, flew a command no genome gave and passed the episode as the model's.
+pub fn sanitise(c: &MavCommand) -> Result<Command, String> {
     let values = [("yaw", c.yaw), ("pitch", c.pitch), ("roll", c.roll)];
     if let Some((name, v)) = values.iter().find(|(_, v)| !v.is_finite()) {
         return Err(format!("{name} = {v} is not finite"));
     }
-    let clamped: Vec<&str> = values.iter().filter(|(_, v)| v.abs() > 1.0).map(|(n, _)| *n).collect();
-    let cmd = Command { yaw: c.yaw.clamp(-1.0, 1.0), pitch: c.pitch.clamp(-1.0, 1.0), roll: c.roll.clamp(-1.0, 1.0), detonate: c.detonate, signal: 0.0 };
-    let note = (!clamped.is_empty()).then(|| format!("{} outside [-1, 1], clamped", clamped.join(", ")));
-    Ok((cmd, note))
+    let outside: Vec<&str> = values.iter().filter(|(_, v)| v.abs() > 1.0).map(|(n, _)| *n).collect();
+    if !outside.is_empty() {
+        return Err(format!("{} outside [-1, 1]", outside.join(", ")));
+    }
+    Ok(Command { yaw: c.yaw, pitch: c.pitch, roll: c.roll, detonate: c.detonate, signal: 0.0 })
 }
 
 /// The lockstep gate of a team of `n` MAVs.
@@ -93,6 +96,8 @@ pub struct Gate {
     stamp: Time,
     flying: Vec<bool>,
     got: Vec<Option<Command>>,
+    /// Whether the command in `got` was computed on stale inputs.
+    got_stale: Vec<bool>,
     /// When the current step was published (its deadlines count from it).
     started: Instant,
     /// Not yet waited for in any step since the sim started.
@@ -101,6 +106,7 @@ pub struct Gate {
     /// When the sim's settings are to be re-sent, if the step still waits.
     next_settings: Instant,
     substituted: u32,
+    stale: u32,
     notes: Vec<Note>,
 }
 
@@ -115,11 +121,13 @@ impl Gate {
             stamp: Time::default(),
             flying: vec![false; n],
             got: vec![None; n],
+            got_stale: vec![false; n],
             started: now,
             first: vec![true; n],
             next_resend: now,
             next_settings: now + SETTINGS_RESEND,
             substituted: 0,
+            stale: 0,
             notes: Vec::new(),
         }
     }
@@ -127,6 +135,7 @@ impl Gate {
     /// A new episode: its substituted-command count starts at 0 (who is dropped is remembered).
     pub fn begin_episode(&mut self) {
         self.substituted = 0;
+        self.stale = 0;
         self.missed.iter_mut().for_each(|m| *m = 0);
     }
 
@@ -160,11 +169,9 @@ impl Gate {
             return;
         }
         match sanitise(msg) {
-            Ok((cmd, note)) => {
-                if let Some(what) = note {
-                    self.notes.push(Note::Clamped { mav: i, what });
-                }
+            Ok(cmd) => {
                 self.got[i] = Some(cmd);
+                self.got_stale[i] = msg.inputs_stale;
             }
             Err(why) => self.notes.push(Note::Refused { mav: i, why }),
         }
@@ -257,6 +264,7 @@ impl Gate {
                 Some(c) => {
                     commands[i] = c;
                     self.missed[i] = 0;
+                    self.stale += self.got_stale[i] as u32;
                 }
                 None => {
                     self.substituted += 1;
@@ -277,6 +285,11 @@ impl Gate {
     /// Commands of this episode's steps that were not the controllers' (lockstep: 0 = the model's).
     pub fn substituted(&self) -> u32 {
         self.substituted
+    }
+
+    /// Commands of this episode's steps that their controllers computed on stale inputs.
+    pub fn stale(&self) -> u32 {
+        self.stale
     }
 
     /// The notes since the last call, oldest first.
@@ -353,19 +366,44 @@ mod tests {
         assert!(g.take_notes().is_empty(), "no MAV 7: ignored");
     }
 
+    /// Non-finite and out-of-range commands are refused, not clamped: the MAV is still waited for,
+    /// and without a valid answer its step is substituted (counted).
     #[test]
-    fn non_finite_commands_are_refused_and_large_ones_clamped() {
+    fn non_finite_and_out_of_range_commands_are_refused() {
         let now = Instant::now();
         let mut g = Gate::new(2, SETTINGS, now);
         g.begin_step(t(1), &[true, true], now);
         g.on_command(0, &cmd(1, f64::NAN));
-        g.on_command(1, &MavCommand { roll: -3.0, ..cmd(1, 2.0) });
+        g.on_command(1, &MavCommand { roll: -3.0, ..cmd(1, 1e308) });
         let notes = g.take_notes();
         assert!(matches!(&notes[0], Note::Refused { mav: 0, why } if why.contains("yaw = NaN")), "{notes:?}");
-        assert!(matches!(&notes[1], Note::Clamped { mav: 1, what } if what == "yaw, roll outside [-1, 1], clamped"), "{notes:?}");
-        assert_eq!(g.waiting(), vec![0]);
+        assert!(matches!(&notes[1], Note::Refused { mav: 1, why } if why == "yaw, roll outside [-1, 1]"), "{notes:?}");
+        assert_eq!(g.waiting(), vec![0, 1]);
+        g.on_command(1, &cmd(1, 1.0));
+        assert_eq!(g.waiting(), vec![0], "a valid answer after a refused one is taken");
         let c = g.finish(0);
-        assert_eq!((c[1].yaw, c[1].roll), (1.0, -1.0));
+        assert_eq!((c[0], c[1].yaw), (Command::default(), 1.0));
+        assert_eq!(g.substituted(), 1);
+    }
+
+    /// A command computed on stale inputs is flown and counted; the count is per episode.
+    #[test]
+    fn stale_answers_are_flown_and_counted() {
+        let now = Instant::now();
+        let mut g = Gate::new(2, SETTINGS, now);
+        g.begin_episode();
+        g.begin_step(t(1), &[true, true], now);
+        g.on_command(0, &MavCommand { inputs_stale: true, ..cmd(1, 0.5) });
+        g.on_command(1, &cmd(1, 0.25));
+        let c = g.finish(0);
+        assert_eq!((c[0].yaw, g.stale(), g.substituted()), (0.5, 1, 0));
+        g.begin_step(t(2), &[true, true], now);
+        g.on_command(0, &cmd(2, 0.5));
+        g.on_command(1, &cmd(2, 0.5));
+        g.finish(1);
+        assert_eq!(g.stale(), 1, "a fresh answer is not stale");
+        g.begin_episode();
+        assert_eq!(g.stale(), 0);
     }
 
     #[test]

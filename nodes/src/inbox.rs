@@ -64,8 +64,12 @@ pub enum Event {
     TrackerSilent,
     /// A fresh broadcast after a silence.
     TrackerBack,
-    /// Sim time jumped back from `from` to `to`: the old run's target and sonar readings dropped.
+    /// A new run of the sim (new settings, then a step not newer than the newest, `from`): the old
+    /// run's target and sonar readings dropped.
     NewRun { from: Time, to: Time },
+    /// An odometry older than the newest, with no `/sim/settings` since: not a new run (a forged or
+    /// stray state); dropped.
+    NotThisRun { stamp: Time, newest: Time },
 }
 
 #[derive(Debug, Default)]
@@ -82,6 +86,10 @@ pub struct Inbox {
     tracker_silent: bool,
     /// The newest odometry stamp seen (for noticing a restarted sim).
     newest_odom: Option<Time>,
+    /// A `/sim/settings` sample came after the newest odometry. A sim publishes its settings before
+    /// its first step (and at every episode start), so only then is an older stamp a new run: one
+    /// forged `/sim/team_state` stamped 0 must not make the controllers drop their run's inputs.
+    run_evidence: bool,
     events: Vec<Event>,
 }
 
@@ -141,6 +149,11 @@ impl Inbox {
         Some(Ready { odom, target, sonar, status, stale, said })
     }
 
+    /// A `/sim/settings` sample arrived (any content: the controller compares it itself).
+    pub fn on_settings(&mut self) {
+        self.run_evidence = true;
+    }
+
     /// An odometry message arrived at `now`.
     pub fn on_odom(&mut self, odom: Odometry, now: Instant, timeout: Duration, wait_for_target: bool, needs_sonar: bool) -> Option<Ready> {
         if !crate::convert::flying(&odom) {
@@ -148,20 +161,31 @@ impl Inbox {
         }
         let stamp = odom.header.stamp;
         match self.newest_odom {
-            Some(newest) if stamp < newest => {
+            Some(newest) if stamp < newest && !self.run_evidence => {
+                self.events.push(Event::NotThisRun { stamp, newest });
+                return None;
+            }
+            // Not newer, after new settings: a new run, perhaps stamped as the last run's step was
+            // (a sim restarted during step 0). What was stamped this step or later is the old run's;
+            // the new run's come again with the sim's re-sends.
+            Some(newest) if stamp <= newest && self.run_evidence => {
                 self.events.push(Event::NewRun { from: newest, to: stamp });
-                self.target = self.target.take().filter(|t| t.header.stamp <= stamp);
-                self.sonar.iter_mut().for_each(|r| *r = r.take().filter(|r| r.header.stamp <= stamp));
-                self.status = self.status.take().filter(|s| s.header.stamp <= stamp);
+                self.target = self.target.take().filter(|t| t.header.stamp < stamp);
+                self.sonar.iter_mut().for_each(|r| *r = r.take().filter(|r| r.header.stamp < stamp));
+                self.status = self.status.take().filter(|s| s.header.stamp < stamp);
                 if let Some(t) = &mut self.teammates {
                     t.new_run(stamp);
                 }
                 self.waiting = None;
                 self.tracker_silent = false;
                 self.newest_odom = Some(stamp);
+                self.run_evidence = false;
             }
             Some(newest) if stamp <= newest => {}
-            _ => self.newest_odom = Some(stamp),
+            _ => {
+                self.newest_odom = Some(stamp);
+                self.run_evidence = false;
+            }
         }
         if self.missing(odom.header.stamp, wait_for_target, needs_sonar).is_none() {
             self.waiting = None;
@@ -381,11 +405,46 @@ mod tests {
             inbox.on_sonar(k, range(50, 3.0), true, true);
         }
         assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, true).is_some());
+        inbox.on_settings();
         assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, true).is_none(), "the old run's target must not answer step 0");
         assert_eq!(inbox.take_events(), vec![Event::NewRun { from: t(50), to: t(0) }]);
         assert!(inbox.target().is_none());
         assert!(inbox.on_target(target(0), true, true).is_none(), "still waits for step 0's sonars");
         assert_eq!(inbox.missing(t(0), true, true), Some(Missing::Sonar((0..SONAR_COUNT).collect())));
+    }
+
+    /// An older stamp with no `/sim/settings` before it (a forged `/sim/team_state` stamped 0) is
+    /// not a new run: dropped, the run's inputs kept; the settings of a new run make the next one.
+    #[test]
+    fn an_older_stamp_without_new_settings_is_not_a_new_run() {
+        let mut inbox = Inbox::default();
+        let now = Instant::now();
+        inbox.on_settings();
+        inbox.on_target(target(50), true, false);
+        assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, false).is_some());
+        assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_none());
+        assert_eq!(inbox.take_events(), vec![Event::NotThisRun { stamp: t(0), newest: t(50) }]);
+        assert!(inbox.target().is_some(), "the run's fix is kept");
+        assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, false).is_some(), "and still answers its step");
+        inbox.on_settings();
+        inbox.on_odom(odom(0), now, TIMEOUT, true, false);
+        assert_eq!(inbox.take_events(), vec![Event::NewRun { from: t(50), to: t(0) }]);
+    }
+
+    /// A sim restarted during step 0 stamps its step 0 as the last run's: after its settings, that
+    /// run's fix of step 0 must not answer the new step 0.
+    #[test]
+    fn a_new_run_stamped_as_the_last_runs_step_drops_that_runs_fix() {
+        let mut inbox = Inbox::default();
+        let now = Instant::now();
+        inbox.on_settings();
+        inbox.on_target(target(0), true, false);
+        assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_some());
+        assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_some(), "a re-sent step is answered again");
+        inbox.on_settings();
+        assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_none(), "the new run's step 0 waits for its own fix");
+        assert_eq!(inbox.take_events(), vec![Event::NewRun { from: t(0), to: t(0) }]);
+        assert!(inbox.on_target(target(0), true, false).is_some());
     }
 
     /// A sim whose lockstep timeout is shorter than ours moves on to the next step while we wait:

@@ -299,7 +299,17 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         Instant::now(),
     );
     let cmd_topics = (0..n).map(|i| node.topic_name(&format!("/mav_{i}/cmd"))).collect();
-    let mut sim = Sim { node, params, io, global_step: 0, last_commands: vec![None; n], episode_start: Time::default(), gate, cmd_topics };
+    let mut sim = Sim {
+        node,
+        params,
+        io,
+        global_step: 0,
+        last_commands: vec![None; n],
+        episode_start: Time::default(),
+        gate,
+        cmd_topics,
+        repeats: ros::Repeats::new(REPEATS_PERIOD),
+    };
     let mut episode = 0u32;
     while sim.params.declared.episodes == 0 || episode < sim.params.declared.episodes {
         let result = sim.run_episode(episode).await?;
@@ -372,7 +382,12 @@ struct Sim {
     gate: Gate,
     /// `/mav_N/cmd`, resolved (for asking DDS who publishes them).
     cmd_topics: Vec<String>,
+    /// Repeated warnings about bad commands, per MAV and kind (refused, ahead).
+    repeats: ros::Repeats<(usize, bool)>,
 }
+
+/// How often a repeated warning about bad commands is said (with the count held back meanwhile).
+const REPEATS_PERIOD: Duration = Duration::from_secs(5);
 
 impl Sim {
     fn stamp(&self) -> Time {
@@ -435,6 +450,7 @@ impl Sim {
         let mut result = convert::episode_result(&world, episode, self.stamp());
         if self.params.mode == Mode::Lockstep {
             result.substituted_commands = self.gate.substituted();
+            result.stale_commands = self.gate.stale();
         }
         self.io.publish(&self.node, Message::Episode(result.clone()));
         self.node.logger.info(&format!(
@@ -445,10 +461,10 @@ impl Sim {
         if ticker.missed > 0 {
             self.node.logger.warn(&format!("episode {episode}: {} real-time ticks missed (the sim was late and skipped them)", ticker.missed));
         }
-        if result.substituted_commands > 0 {
+        if result.substituted_commands > 0 || result.stale_commands > 0 {
             self.node.logger.warn(&format!(
-                "episode {episode} (seed {seed}) is not the model's: {} commands were substituted for controllers that did not answer",
-                result.substituted_commands
+                "episode {episode} (seed {seed}) is not the model's: {} commands were substituted for controllers that did not answer, {} computed on stale inputs",
+                result.substituted_commands, result.stale_commands
             ));
         }
         self.global_step += 1;
@@ -502,12 +518,20 @@ impl Sim {
     fn log_notes(&mut self) {
         let timeout = self.params.declared.lockstep_timeout_ms;
         for note in self.gate.take_notes() {
+            // What a flood of bad commands repeats is said once per REPEATS_PERIOD per MAV, with
+            // the count held back meanwhile.
+            let held = |repeats: &mut ros::Repeats<(usize, bool)>, mav: usize, ahead: bool| {
+                repeats.admit((mav, ahead), Instant::now()).map(|n| if n > 0 { format!(" ({n} more such since the last line)") } else { String::new() })
+            };
             let line = match note {
-                Note::Clamped { mav, what } => format!("/mav_{mav}/cmd: {what}"),
-                Note::Refused { mav, why } => format!("/mav_{mav}/cmd: {why}; dropped"),
-                Note::Ahead { mav, stamp, step } => {
-                    format!("/mav_{mav}/cmd: stamp {stamp:?} is ahead of the current step {step:?} (another run's?); dropped")
-                }
+                Note::Refused { mav, why } => match held(&mut self.repeats, mav, false) {
+                    Some(more) => format!("/mav_{mav}/cmd: {why}; dropped{more}"),
+                    None => continue,
+                },
+                Note::Ahead { mav, stamp, step } => match held(&mut self.repeats, mav, true) {
+                    Some(more) => format!("/mav_{mav}/cmd: stamp {stamp:?} is ahead of the current step {step:?} (another run's?); dropped{more}"),
+                    None => continue,
+                },
                 Note::Missed { mav, step } => format!("mav_{mav}: no command for step {step} within {timeout} ms; it flies straight without detonating"),
                 Note::Dropped { mav, missed } => format!("mav_{mav}: {missed} steps without a command; no longer waiting for it"),
                 Note::Gone { mav } => format!("mav_{mav}: no publisher on /mav_{mav}/cmd any more; no longer waiting for it"),
@@ -529,7 +553,7 @@ impl Sim {
                 continue;
             }
             match crate::gate::sanitise(&msg) {
-                Ok((cmd, _)) => self.last_commands[i] = Some(cmd),
+                Ok(cmd) => self.last_commands[i] = Some(cmd),
                 Err(e) => self.node.logger.warn(&format!("/mav_{i}/cmd: {e}; dropped")),
             }
         }

@@ -25,24 +25,20 @@ fn resident(procs: &Procs, tags: &[String]) -> Vec<(String, u64)> {
     tags.iter().map(|t| (t.clone(), peak_rss_bytes(procs.pid(t)))).collect()
 }
 
-/// Items 1-3 of the hostile-network issue, against a flying team (sim, tracker, two controllers):
-/// DATA_FRAGs declaring samples of 4 GiB - 1 and 256 MiB and many of 900 KiB in every writer's
-/// name; HEARTBEATs claiming sequence numbers up to 2^62; eight HEARTBEATs claiming that the
-/// controllers' command writers start at 2^32. Each node stays up and within [`GROWTH`] of its
-/// size before, and every episode, the one in flight included, equals offline with no
-/// substituted command. Before the RustDDS patches (vendor/README.md: fragment bounds, claimed
-/// ranges, claimed floors) the nodes aborted on the first two, and the sim never took a command
-/// again after the third.
-#[test]
-fn forged_fragments_and_heartbeats_leave_memory_flat_and_episodes_as_offline() {
-    let domain = 170;
-    let (team, episodes, seed) = (2, 8, 600);
+/// A team (sim, tracker, two controllers, under [`ADDRESS_SPACE`]) flies `EPISODES` lockstep
+/// episodes from `seed`; after the first, `attack` sends forged datagrams in the names of every
+/// writer the peer discovered and of the two command writers. Each node must stay up and within
+/// [`GROWTH`] of its peak size before, and every episode, the one in flight included, must equal
+/// offline with no substituted command. Returns the sim's log.
+fn under_attack(domain: u16, seed: u64, attack: impl Fn(&Sender, &[Guid], &[Guid])) -> String {
+    const EPISODES: u32 = 8;
+    let team = 2;
     let genome = default_genome();
     let mut peer = Peer::new(domain);
     let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
     let mut procs = Procs::new(domain);
     procs.address_space_limit = Some(ADDRESS_SPACE);
-    procs.team(team, &genome, &["-p", &format!("episodes:={episodes}"), "-p", &format!("seed:={seed}")]);
+    procs.team(team, &genome, &["-p", &format!("episodes:={EPISODES}"), "-p", &format!("seed:={seed}")]);
     let tags: Vec<String> = ["mav_sim", "target_tracker", "mav_0", "mav_1"].map(String::from).to_vec();
 
     let mut got = vec![results.next(Duration::from_secs(60), "the first episode, before the attack")];
@@ -50,33 +46,11 @@ fn forged_fragments_and_heartbeats_leave_memory_flat_and_episodes_as_offline() {
     let commands: Vec<Guid> = (0..team).flat_map(|i| peer.node.discovered_writer_guids(Some(&format!("/mav_{i}/cmd")))).map(Guid::of).collect();
     assert!(writers.len() > 10 && commands.len() == team, "the team's writers discovered: {} writers, {} command writers", writers.len(), commands.len());
     let before = resident(&procs, &tags);
-
-    let forger = Sender::for_domain(domain);
-    let fragment = vec![0x5a; 1024];
-    let far = 1_i64 << 40;
-    for w in &writers {
-        // Item 1: one fragment of a sample declared 4 GiB - 1, of one declared 256 MiB, and of 64
-        // samples just under the 1 MiB sample bound (their total over the per-writer bound).
-        for (k, size) in [u32::MAX, 256 << 20].into_iter().enumerate() {
-            forger.send(&Message::new(w.prefix).data_frag(ANY_READER, w.entity, far + k as i64, 1, 1, 1024, size, &fragment));
-        }
-        for k in 0..64 {
-            forger.send(&Message::new(w.prefix).data_frag(ANY_READER, w.entity, far + 10 + k, 1, 1, 1024, 900 << 10, &fragment));
-        }
-        // Item 2: every sequence number up to 2^62 claimed available.
-        forger.send(&Message::new(w.prefix).heartbeat(ANY_READER, w.entity, 1, 1 << 62, 1_000_000, false));
-    }
-    // Item 3: the command writers' samples claimed to start at 2^32, with ever higher counts.
-    for c in &commands {
-        for k in 0..8 {
-            forger.send(&Message::new(c.prefix).heartbeat(ANY_READER, c.entity, 1 << 32, 1 << 32, 2_000_000 + k, true));
-        }
-    }
-
+    attack(&Sender::for_domain(domain), &writers, &commands);
     let next = |k: u32| results.next(Duration::from_secs(60), &format!("episode {k}, after the forged datagrams"));
     got.extend((1..4).map(next));
     let after = resident(&procs, &tags);
-    got.extend((4..episodes).map(next));
+    got.extend((4..EPISODES).map(next));
     for tag in &tags {
         assert!(procs.running_or_done(tag), "{tag} survived the forged datagrams:\n{}", procs.log(tag));
     }
@@ -88,6 +62,52 @@ fn forged_fragments_and_heartbeats_leave_memory_flat_and_episodes_as_offline() {
         assert_eq!((r.seed, r.substituted_commands), (s, 0), "episode {k}: {r:?}");
         assert_eq!(serde_json::to_string(&outcome_of(r)).unwrap(), offline_json(&genome, team, s), "seed {s} after the forged datagrams vs offline");
     }
-    let sim_log = procs.log("mav_sim");
-    assert!(sim_log.contains("fragmented DDS samples larger than their bounds"), "the sim says it dropped the forged samples:\n{sim_log}");
+    procs.log("mav_sim")
+}
+
+/// Far beyond any sequence number the team's writers reach in a test.
+const FAR: i64 = 1 << 40;
+
+/// Item 1 of the hostile-network issue: in every writer's name, one 1 KiB fragment of a sample
+/// declared 4 GiB - 1, one of 256 MiB, and one each of 64 samples of 900 KiB (under the 1 MiB
+/// sample bound, together over the per-writer bound). Before the fragment-bounds patch
+/// (vendor/README.md) every node aborted allocating.
+#[test]
+fn forged_fragments_of_huge_samples_leave_memory_flat() {
+    let log = under_attack(170, 600, |forger, writers, _| {
+        let fragment = vec![0x5a; 1024];
+        for w in writers {
+            for (k, size) in [u32::MAX, 256 << 20].into_iter().enumerate() {
+                forger.send(&Message::new(w.prefix).data_frag(ANY_READER, w.entity, FAR + k as i64, 1, 1, 1024, size, &fragment));
+            }
+            for k in 0..64 {
+                forger.send(&Message::new(w.prefix).data_frag(ANY_READER, w.entity, FAR + 10 + k, 1, 1, 1024, 900 << 10, &fragment));
+            }
+        }
+    });
+    assert!(log.contains("fragmented DDS samples larger than their bounds"), "the sim says it dropped the forged samples:\n{log}");
+}
+
+/// Item 2: a HEARTBEAT in every writer's name claiming every sequence number up to 2^62. Before
+/// the claimed-ranges patch readers built a vector of every "missing" number (and aborted).
+#[test]
+fn forged_heartbeats_claiming_huge_ranges_leave_memory_flat() {
+    under_attack(174, 610, |forger, writers, _| {
+        for w in writers {
+            forger.send(&Message::new(w.prefix).heartbeat(ANY_READER, w.entity, 1, 1 << 62, 1_000_000, false));
+        }
+    });
+}
+
+/// Item 3: eight HEARTBEATs claiming that the controllers' command writers start at 2^32 (ever
+/// higher counts). Before the claimed-floors patch the sim took their commands as old for good.
+#[test]
+fn forged_heartbeats_claiming_a_far_floor_do_not_deafen_the_sim() {
+    under_attack(175, 620, |forger, _, commands| {
+        for c in commands {
+            for k in 0..8 {
+                forger.send(&Message::new(c.prefix).heartbeat(ANY_READER, c.entity, 1 << 32, 1 << 32, 2_000_000 + k, true));
+            }
+        }
+    });
 }

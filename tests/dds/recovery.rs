@@ -65,7 +65,6 @@ fn a_stopped_container_comes_back() {
     later_episodes_equal_offline(&results, 4, "the container was stopped for 3.5 s");
 }
 
-
 /// One spoofed `/sim/settings` sample (another Gray code) makes every controller stop flying; the
 /// genuine settings, which the sim re-sends while its team is silent, undo it.
 #[test]
@@ -90,4 +89,64 @@ fn a_spoofed_settings_sample_is_undone_by_the_sims_own() {
     }
     later_episodes_equal_offline(&results, 2, "a spoofed /sim/settings sample");
     assert!(procs.log("mav_0").contains("settings agree with the sim's"), "{}", procs.log("mav_0"));
+}
+
+/// A sim restarted while it waits at step 0 stamps its own step 0 as the last run's was: the
+/// controller that answered the old step 0 must not fly the old run's answer or fix in the new
+/// run's step 0. The new run's episodes equal offline, with nothing substituted or stale.
+#[test]
+fn a_sim_restarted_during_step_0_is_answered_afresh() {
+    use mavteam_msgs::mav_team_msgs::MavCommand;
+    let domain = 176;
+    let genome = default_genome();
+    let mut peer = Peer::new(domain);
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let commands = peer.subscribe::<MavCommand>("/mav_0/cmd");
+    let mut procs = Procs::new(domain);
+    let g = format!("genome_file:={}", genome.display());
+    // Only mav_0's controller: the first sim waits at step 0 for mav_1's.
+    procs.start("mav_sim", "mav_sim", &["-p", "team_size:=2", "-p", "episodes:=1", "-p", "seed:=730"]);
+    procs.start("target_tracker", "target_tracker", &[]);
+    procs.start("mav_0", "mav_controller", &["-r", "__ns:=/mav_0", "-p", &g]);
+    commands.until(Duration::from_secs(30), "mav_0's answer to the first run's step 0", |c| c.header.stamp.sec == 0 && c.header.stamp.nanosec == 0);
+    procs.kill("mav_sim");
+    procs.start("mav_1", "mav_controller", &["-r", "__ns:=/mav_1", "-p", &g]);
+    procs.start("mav_sim_again", "mav_sim", &["-p", "team_size:=2", "-p", "episodes:=2", "-p", "seed:=740"]);
+    for seed in [740, 741] {
+        let r = results.until(Duration::from_secs(60), &format!("the new run's seed {seed}"), |r| r.seed == seed);
+        assert_eq!((r.substituted_commands, r.stale_commands), (0, 0), "seed {seed}: {r:?}");
+        assert_eq!(serde_json::to_string(&outcome_of(&r)).unwrap(), offline_json(&genome, 2, seed), "seed {seed} of the new run");
+    }
+}
+
+/// A forged `/sim/team_state` stamped 0 in the middle of a run does not restart the run of the
+/// controllers in a container: they drop it (and say so), and the episodes stay the model's.
+#[test]
+fn a_forged_team_state_does_not_restart_the_run() {
+    use mavteam_msgs::mav_team_msgs::TeamState;
+    use mavteam_nodes::convert::record::Qos;
+    let domain = 177;
+    let mut peer = Peer::new(domain);
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let states = peer.subscribe_qos::<TeamState>("/sim/team_state", Qos::team());
+    let forger = peer.node.publisher::<TeamState>("/sim/team_state", Qos::team()).unwrap();
+    let mut procs = Procs::new(domain);
+    procs.start("mav_sim", "mav_sim", &["-p", "team_size:=2", "-p", "episodes:=0", "-p", "seed:=750"]);
+    procs.start("target_tracker", "target_tracker", &[]);
+    let genome = format!("genome_file:={}", default_genome().display());
+    let mut cmd = command(&bin("controller_container"), domain);
+    cmd.args(["--mavs", "0-1"]);
+    procs.spawn_logged("controllers", cmd, &["-p", &genome]);
+    results.next(Duration::from_secs(60), "the first EpisodeResult");
+    let mut forged = states.until(Duration::from_secs(10), "a team state of a later step", |s| s.step > 5);
+    forged.header.stamp = Default::default();
+    forged.step = 0;
+    for _ in 0..5 {
+        forger.publish(forged.clone()).unwrap();
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    later_episodes_equal_offline(&results, 2, "a forged team state stamped 0");
+    let log = procs.log("controllers");
+    assert!(log.contains("not a new run"), "the members say they dropped it:\n{log}");
+    assert!(!log.contains("a new run:"), "and took no new run:\n{log}");
 }

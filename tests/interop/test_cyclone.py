@@ -147,6 +147,7 @@ class EpisodeResult(IdlStruct, typename=ros_type("mav_team_msgs", "EpisodeResult
     energy_retained_fu: t.uint32
     mavs: t.sequence[MavResult]
     substituted_commands: t.uint32
+    stale_commands: t.uint32
     hits: t.uint32
     target: Point
 

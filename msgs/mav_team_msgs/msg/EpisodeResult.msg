@@ -16,6 +16,10 @@ MavResult[] mavs
 # answer in time (summed over MAVs). 0 means the episode is the model's, equal to offline; more
 # means it is not, and the launcher exits non-zero. Real time: always 0 (not the model's anyway).
 uint32 substituted_commands
+# Lockstep: commands flown that their controller computed on stale inputs (MavCommand.inputs_stale:
+# the target broadcast or a sonar reading did not come in time). 0 means the model's; more means
+# not, and the launcher exits non-zero, as for substituted commands. Real time: always 0.
+uint32 stale_commands
 # Detonations within the success radius of the target (a robust or cooperative target needs several).
 uint32 hits
 # The target's true centre at the end, map frame, GU (an escaping target moves).

@@ -497,10 +497,10 @@ fn run(a: RunArgs) -> Result<ExitCode> {
         match rx.recv_timeout(Duration::from_millis(100)) {
             Ok(Event::Episode(r)) => {
                 out(&serde_json::to_string(&outcome_of(&r))?)?;
-                if r.substituted_commands > 0 {
+                if r.substituted_commands > 0 || r.stale_commands > 0 {
                     eprintln!(
-                        "mavteam: episode {} (seed {}) is not the model's: {} commands were substituted for controllers that did not answer in time",
-                        r.episode, r.seed, r.substituted_commands
+                        "mavteam: episode {} (seed {}) is not the model's: {} commands were substituted for controllers that did not answer in time, {} computed on stale inputs",
+                        r.episode, r.seed, r.substituted_commands, r.stale_commands
                     );
                     not_the_model.push(r.seed);
                 }

@@ -781,6 +781,55 @@ fn raise_open_file_limit() {
     }
 }
 
+/// At most one of a repeated log line per `period` (a flood of bad samples must not flood the
+/// log); the line itself carries the count so far.
+#[derive(Debug)]
+pub struct RateLimit {
+    period: Duration,
+    next: Option<std::time::Instant>,
+}
+
+impl RateLimit {
+    pub fn new(period: Duration) -> Self {
+        RateLimit { period, next: None }
+    }
+
+    /// Whether a line is due at `now` (the first always is); if so, the next is `period` later.
+    pub fn due(&mut self, now: std::time::Instant) -> bool {
+        if self.next.is_some_and(|n| now < n) {
+            return false;
+        }
+        self.next = Some(now + self.period);
+        true
+    }
+}
+
+/// [`RateLimit`] per kind of line: `admit` says whether a line of `key` is due, and how many
+/// of its kind were held back since the last one.
+#[derive(Debug)]
+pub struct Repeats<K: Ord> {
+    period: Duration,
+    kinds: BTreeMap<K, (RateLimit, u64)>,
+}
+
+impl<K: Ord> Repeats<K> {
+    pub fn new(period: Duration) -> Self {
+        Repeats { period, kinds: BTreeMap::new() }
+    }
+
+    /// `Some(held back)` when a line of `key` is due at `now`, else `None` (it is counted).
+    pub fn admit(&mut self, key: K, now: std::time::Instant) -> Option<u64> {
+        let period = self.period;
+        let (limit, held) = self.kinds.entry(key).or_insert_with(|| (RateLimit::new(period), 0));
+        if limit.due(now) {
+            Some(std::mem::take(held))
+        } else {
+            *held += 1;
+            None
+        }
+    }
+}
+
 /// The bytes a node process's incomplete fragmented samples may hold in all (RustDDS's
 /// `fragment_limits`; each sample at most its reader's bound, 1 MiB unless a topic says less):
 /// forged DATA_FRAGs grow a node by at most this much (docs/reliability.md, "A hostile network").
@@ -886,6 +935,25 @@ mod tests {
 
     /// Every shipped node parameter file names only declared parameters, with their types and the
     /// defaults the code declares (so the files document the code).
+    #[test]
+    fn a_rate_limit_lets_one_line_through_per_period() {
+        let t0 = std::time::Instant::now();
+        let mut r = RateLimit::new(Duration::from_secs(5));
+        let due: Vec<bool> = [0, 1, 4999, 5000, 5001, 12000].iter().map(|&ms| r.due(t0 + Duration::from_millis(ms))).collect();
+        assert_eq!(due, [true, false, false, true, false, true]);
+    }
+
+    #[test]
+    fn repeats_are_limited_per_kind_and_counted() {
+        let t0 = std::time::Instant::now();
+        let mut r = Repeats::new(Duration::from_secs(5));
+        assert_eq!(r.admit("ahead", t0), Some(0));
+        assert_eq!(r.admit("ahead", t0), None);
+        assert_eq!(r.admit("refused", t0), Some(0), "another kind has its own limit");
+        assert_eq!(r.admit("ahead", t0 + Duration::from_millis(10)), None);
+        assert_eq!(r.admit("ahead", t0 + Duration::from_secs(5)), Some(2), "two held back");
+    }
+
     #[test]
     fn shipped_parameter_files_match_the_node_specs() {
         let params = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params");
