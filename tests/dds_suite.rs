@@ -191,11 +191,11 @@ fn genome_swap_through_the_parameter_service() {
     }
     assert!(genome_info.try_next(Duration::from_millis(300)).is_none(), "no new genome info after a refusal");
 
-    // A refusal quoting a 70 kB architecture name is cut short, and the service still answers.
+    // A 70 kB architecture name is refused without being quoted, and the service still answers.
     let huge = dir.0.join("huge.genome.json");
     std::fs::write(&huge, std::fs::read_to_string(&pitch).unwrap().replace("paper3d-8in-4out", &"x".repeat(70_000))).unwrap();
     let (ok, reason) = peer.set_parameter("/mav_0/mav_controller", "genome_file", ParamValue::String(huge.display().to_string()));
-    assert!(!ok && reason.contains("huge.genome.json") && reason.contains("more bytes") && reason.len() <= 1100, "{} bytes: {}", reason.len(), &reason[..200]);
+    assert!(!ok && reason.contains("huge.genome.json") && !reason.contains("xxxx") && reason.len() <= 1100, "{} bytes: {reason}", reason.len());
     // A FIFO is refused at once (reading one would block the node).
     let fifo = dir.0.join("fifo.genome.json");
     let c_path = std::ffi::CString::new(fifo.display().to_string()).unwrap();
@@ -686,6 +686,10 @@ fn help_never_touches_the_network() {
         assert!(help.status.success() && text.contains(parameter) && text.contains("Usage:"), "{binary} --help: {text}");
         let node = run(args);
         assert!(!node.status.success() && String::from_utf8_lossy(&node.stderr).contains("ROS_DOMAIN_ID"), "{binary} without --help reads the environment");
+        // Bad ROS arguments are refused before the environment is read (so before DDS opens).
+        let bad = run(&[args, &["--ros-args", "--bogus"]].concat());
+        let err = String::from_utf8_lossy(&bad.stderr);
+        assert!(!bad.status.success() && err.contains("--bogus") && !err.contains("ROS_DOMAIN_ID"), "{binary} --ros-args --bogus: {err}");
     }
 }
 

@@ -505,7 +505,7 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("mavteam-evocfg-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         for (text, field) in [
-            ("scenario: {team_size: 2}\nga: {populaton: 10}\n", "populaton"),
+            ("scenario: {team_size: 2}\nga: {populaton: 10}\n", "ga: a field that is not in the schema"),
             ("ga: {population: 100000000}\n", "ga.population"),
             ("ga: {parents: 10, offspring_per_parent: 9}\n", "ga.offspring_per_parent"),
             ("fitness: {success_bonus: 1.0e300}\n", "fitness.success_bonus"),

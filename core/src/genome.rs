@@ -96,30 +96,29 @@ impl GenomeFile {
         Self::from_json(text, path)
     }
 
-    /// Parse and validate; `path` is only used in error messages (which quote at most 500 bytes of
-    /// the input).
+    /// Parse and validate; `path` is only used in error messages, which name the field, the kind
+    /// of error and its line and column, never the input ([`crate::content_free`]).
     pub fn from_json(text: &str, path: &Path) -> Result<Self, GenomeError> {
         let invalid = |field: &str, message: String| GenomeError::Invalid {
             path: path.to_owned(),
             field: field.to_owned(),
-            message: crate::clip(&message, 500).into_owned(),
+            message: crate::clip(&crate::content_free(&message), 500).into_owned(),
         };
         let mut de = serde_json::Deserializer::from_str(text);
         let file: GenomeFile = serde_path_to_error::deserialize(&mut de).map_err(|e| {
-            let field = e.path().to_string();
-            let field = if field == "." { "(document)".to_string() } else { field };
-            invalid(&field, e.into_inner().to_string())
+            let message = e.inner().to_string();
+            invalid(&crate::error_field(e.path(), &message), message)
         })?;
         de.end().map_err(|e| invalid("(document)", e.to_string()))?;
         if file.format != FORMAT {
-            return Err(invalid("format", format!("expected \"{FORMAT}\", found \"{}\"", file.format)));
+            return Err(invalid("format", format!("expected {FORMAT}")));
         }
         if file.format_version != FORMAT_VERSION {
             return Err(invalid("format_version", format!("expected {FORMAT_VERSION}, found {}", file.format_version)));
         }
         let Some(architecture) = Architecture::from_name(&file.architecture) else {
             let known: Vec<&str> = Architecture::ALL.iter().map(|a| a.name()).collect();
-            return Err(invalid("architecture", format!("unknown architecture \"{}\", expected one of {}", file.architecture, known.join(", "))));
+            return Err(invalid("architecture", format!("an unknown architecture, expected one of {}", known.join(", "))));
         };
         if file.genes.len() != architecture.genes() {
             return Err(invalid("genes", format!("expected {} values for {architecture}, found {}", architecture.genes(), file.genes.len())));
@@ -130,8 +129,11 @@ impl GenomeFile {
         if let Some(settings) = &file.provenance.settings {
             // The run's evolution config, as `mav-evolve evolve --config` would read it: unknown
             // fields refused at any depth, every value in range.
-            let config: crate::EvolutionConfig = serde_path_to_error::deserialize(settings.clone())
-                .map_err(|e| invalid(&format!("provenance.settings.{}", e.path()), e.into_inner().to_string()))?;
+            let config: crate::EvolutionConfig = serde_path_to_error::deserialize(settings.clone()).map_err(|e| {
+                let message = e.inner().to_string();
+                let field = crate::error_field(e.path(), &message);
+                invalid(&if field == "(document)" { "provenance.settings".into() } else { format!("provenance.settings.{field}") }, message)
+            })?;
             config.validate().map_err(|e| invalid("provenance.settings", e.to_string()))?;
         }
         Ok(file)
@@ -206,10 +208,10 @@ mod tests {
         let cases: Vec<(String, &str)> = vec![
             (good.replacen("-4.666666666666667,", "", 1), "genes: expected 29 values"),
             (good.replacen("-4.666666666666667", "1e999", 1), "genes"),
-            (good.replacen("paper3d-8in-4out", "mlp-2-hidden", 1), "architecture: unknown architecture"),
+            (good.replacen("paper3d-8in-4out", "mlp-2-hidden", 1), "architecture: an unknown architecture, expected one of paper3d-8in-4out"),
             (good.replacen("paper3d-8in-4out", "perceptron-sonar-9", 1), "genes: expected 56 values for perceptron-sonar-9, found 29"),
             (good.replacen("\"format_version\": 1", "\"format_version\": 2", 1), "format_version: expected 1"),
-            (good.replacen("\"genes\"", "\"colour\": 1, \"genes\"", 1), "unknown field `colour`"),
+            (good.replacen("\"genes\"", "\"colour\": 1, \"genes\"", 1), "a field that is not in the schema, expected one of"),
             (good.replacen("\"tool\"", "\"toool\"", 1), "provenance"),
             (good.replacen("-4.666666666666667", "\"x\"", 1), "genes[0]"),
             (good.replacen("-4.666666666666667", "NaN", 1), "bad.genome.json"),
@@ -220,6 +222,28 @@ mod tests {
             let msg = reject(&text);
             assert!(msg.starts_with("bad.genome.json: "), "{msg}");
             assert!(msg.contains(expected), "expected {expected:?} in {msg:?}");
+        }
+    }
+
+    /// A JSON-shaped file that is not a genome (a secret, say) is refused with the kind of error,
+    /// the field and the position: none of its keys, strings or values (the hostile-network issue:
+    /// any peer may name any file in a genome swap).
+    #[test]
+    fn refusals_quote_nothing_of_the_file() {
+        let secrets = [
+            r#"{"api_token_d3adb33f": "s3cr3t-v4lu3"}"#,
+            r#"{"format": "s3cr3t-v4lu3", "format_version": 1, "architecture": "x", "genes": [], "provenance": {}}"#,
+            r#"{"format": "mavteam-genome", "format_version": 1, "architecture": "s3cr3t-v4lu3", "genes": [], "provenance": {}}"#,
+            r#"["s3cr3t-v4lu3", "api_token_d3adb33f"]"#,
+            r#"{"format": "mavteam-genome", "format_version": 1, "architecture": "paper3d-8in-4out", "genes": ["s3cr3t-v4lu3"], "provenance": {}}"#,
+            r#"{"format": "mavteam-genome", "format_version": 1, "architecture": "paper3d-8in-4out", "genes": [], "provenance": {"tool": "x", "api_token_d3adb33f": 1}}"#,
+        ];
+        for text in secrets {
+            let msg = reject(text);
+            for leak in ["s3cr3t", "api_token", "d3adb33f"] {
+                assert!(!msg.contains(leak), "{msg:?} quotes the file");
+            }
+            assert!(msg.starts_with("bad.genome.json: "), "{msg}");
         }
     }
 
@@ -239,10 +263,11 @@ mod tests {
         let mut typo = config.clone();
         typo["ga"]["populaton"] = serde_json::json!(100);
         let msg = reject(&with(typo));
-        assert!(msg.contains("provenance.settings.ga.populaton: unknown field `populaton`"), "{msg}");
+        assert!(msg.contains("provenance.settings.ga: a field that is not in the schema, expected one of `seed`"), "{msg}");
         let mut deep = config.clone();
         deep["scenario"]["target"] = serde_json::json!({ "behaviour": "static", "colour": 1 });
-        assert!(reject(&with(deep)).contains("provenance.settings.scenario.target.colour: unknown field `colour`"));
+        let msg = reject(&with(deep));
+        assert!(msg.contains("provenance.settings.scenario.target: a field that is not in the schema"), "{msg}");
         let mut bad = config.clone();
         bad["ga"]["population"] = serde_json::json!(100_000_000);
         let msg = reject(&with(bad));

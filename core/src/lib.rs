@@ -107,6 +107,84 @@ pub fn clip(text: &str, max: usize) -> std::borrow::Cow<'_, str> {
     format!("{}... ({} more bytes)", &text[..cut], text.len() - cut).into()
 }
 
+/// What a parse error of serde (JSON or YAML) says of an input, in words that carry none of the
+/// input: the kind of error, what the schema expected, and where (line and column, when the
+/// parser gave them). A refusal goes to whoever sent the file's name (a peer on the domain that
+/// asked for a genome swap, say), so it must not quote the file: serde's own messages quote
+/// unknown keys, string values and variant names.
+pub fn content_free(message: &str) -> String {
+    // serde_json and serde_yaml end with the position.
+    let (body, at) = match message.rfind(" at line ") {
+        Some(i) => (&message[..i], &message[i..]),
+        None => (message, ""),
+    };
+    let expected = |body: &str| body.split_once(", expected ").map(|(_, e)| format!(", expected {e}")).unwrap_or_default();
+    let kinds = [
+        ("unknown field", "a field that is not in the schema"),
+        ("unknown variant", "an unknown name"),
+        ("invalid type", "a value of the wrong type"),
+        ("invalid value", "an invalid value"),
+        ("invalid length", "a wrong number of elements"),
+    ];
+    // A nested error (an inline world's) comes as "path: message": the path is the schema's.
+    let described = match kinds.iter().find_map(|(prefix, kind)| body.find(prefix).map(|i| (i, kind))) {
+        Some((i, kind)) => format!("{}{kind}{}", &body[..i], expected(&body[i..])),
+        // serde's other messages ("missing field `x`", "duplicate field `x`", syntax errors) name
+        // the schema's fields or nothing; anything double-quoted is input, and goes.
+        None => strip_quoted(body),
+    };
+    format!("{described}{at}")
+}
+
+/// The field of a serde error, as a path from the document (`(document)` at its root): for an
+/// unknown field, its parent's, since the last segment is the unknown key, the input's words.
+pub fn error_field(path: &serde_path_to_error::Path, message: &str) -> String {
+    let segments: Vec<String> = path.iter().map(|s| s.to_string()).collect();
+    let keep = if message.contains("unknown field") { segments.len().saturating_sub(1) } else { segments.len() };
+    let mut field = String::new();
+    for s in &segments[..keep] {
+        if !field.is_empty() && !s.starts_with('[') {
+            field.push('.');
+        }
+        field.push_str(s);
+    }
+    if field.is_empty() {
+        "(document)".into()
+    } else {
+        field
+    }
+}
+
+/// `text` with every double-quoted run replaced by `"..."`.
+fn strip_quoted(text: &str) -> String {
+    let mut out = String::new();
+    let mut parts = text.split('"');
+    if let Some(first) = parts.next() {
+        out.push_str(first);
+    }
+    for (k, part) in parts.enumerate() {
+        out.push_str(if k % 2 == 0 { "\"...\"" } else { part });
+    }
+    out
+}
+
+/// The most episodes one command or run flies (`mav-evolve episode`, `evaluate`, `ablate`, a sim's
+/// `episodes`): each keeps a summary in memory (about 100 bytes), and a million takes minutes.
+pub const MAX_EPISODES: u64 = 1_000_000;
+
+/// `count` episodes from seed `first` (seeds `first`, `first + 1`, ...): at least one, at most
+/// [`MAX_EPISODES`], and no seed past `u64::MAX` (they would wrap to 0 and repeat episodes).
+/// `what` names the option or parameter in the error.
+pub fn check_episodes(first: u64, count: u64, what: &str) -> Result<(), ModelError> {
+    if !(1..=MAX_EPISODES).contains(&count) {
+        return Err(ModelError::setting(what, format!("expected 1 to {MAX_EPISODES} episodes, got {count}")));
+    }
+    if first.checked_add(count - 1).is_none() {
+        return Err(ModelError::setting(what, format!("seeds from {first} for {count} episodes pass {} (they would wrap to 0)", u64::MAX)));
+    }
+    Ok(())
+}
+
 /// Deepest `[`/`{` nesting a YAML input may have: the parser's time grows with the square of it
 /// (100 000 levels took 30 s), and no file of ours nests beyond a few.
 pub const MAX_YAML_FLOW_DEPTH: usize = 64;
@@ -135,12 +213,15 @@ pub fn parse_yaml<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Re
     check_yaml_depth(text).map_err(|message| ModelError::Parse { path: path.to_owned(), field: "(document)".into(), message })?;
     let de = serde_yaml::Deserializer::from_str(text);
     serde_path_to_error::deserialize(de).map_err(|e| {
-        let field = e.path().to_string();
-        let field = if field == "." { "(document)".to_string() } else { field };
         // serde_yaml's messages may start with the path too.
-        let message = e.into_inner().to_string();
-        let message = message.strip_prefix(&format!("{field}: ")).map(str::to_string).unwrap_or(message);
-        ModelError::Parse { path: path.to_owned(), field, message: clip(&message, 500).into_owned() }
+        let message = e.inner().to_string();
+        let field = error_field(e.path(), &message);
+        let message = [e.path().to_string(), field.clone()]
+            .iter()
+            .find_map(|p| message.strip_prefix(&format!("{p}: ")))
+            .map(str::to_string)
+            .unwrap_or(message);
+        ModelError::Parse { path: path.to_owned(), field, message: clip(&content_free(&message), 500).into_owned() }
     })
 }
 
@@ -150,6 +231,36 @@ mod tests {
 
     /// Inputs that would block, never end or exhaust memory are refused with what they are; every
     /// message says its cause once.
+    #[test]
+    fn episode_counts_and_seeds_are_bounded() {
+        assert!(check_episodes(0, 1, "--episodes").is_ok());
+        assert!(check_episodes(u64::MAX - 1, 2, "--episodes").is_ok(), "the last seed is u64::MAX");
+        let e = check_episodes(u64::MAX, 2, "--episodes").unwrap_err().to_string();
+        assert!(e.contains("--episodes") && e.contains("wrap"), "{e}");
+        assert!(check_episodes(0, 0, "--episodes").is_err());
+        assert!(check_episodes(0, MAX_EPISODES + 1, "--episodes").unwrap_err().to_string().contains("expected 1 to 1000000"));
+        assert!(check_episodes(0, u64::MAX, "--episodes").is_err());
+    }
+
+    /// serde's messages quote the input; what we say of them does not.
+    #[test]
+    fn parse_errors_say_what_was_wrong_but_quote_nothing() {
+        let cases = [
+            ("unknown field `api_token_123`, expected one of `format`, `genes` at line 3 column 17", "a field that is not in the schema, expected one of `format`, `genes` at line 3 column 17"),
+            ("invalid type: string \"secret value\", expected f64 at line 1 column 9", "a value of the wrong type, expected f64 at line 1 column 9"),
+            ("unknown variant `hunter2`, expected `paper-table` or `gray16`", "an unknown name, expected `paper-table` or `gray16`"),
+            ("invalid value: integer `-7`, expected u32", "an invalid value, expected u32"),
+            ("invalid length 3, expected 29 values", "a wrong number of elements, expected 29 values"),
+            ("missing field `genes` at line 1 column 2", "missing field `genes` at line 1 column 2"),
+            ("expected `,` or `}` at line 4 column 1", "expected `,` or `}` at line 4 column 1"),
+            ("something \"quoted\" here", "something \"...\" here"),
+            ("buildings[0]: unknown field `x`, expected `centre`", "buildings[0]: a field that is not in the schema, expected `centre`"),
+        ];
+        for (serde, ours) in cases {
+            assert_eq!(content_free(serde), ours);
+        }
+    }
+
     #[test]
     fn only_regular_files_of_bounded_size_are_read() {
         let dir = std::env::temp_dir().join(format!("mavteam-read-input-{}", std::process::id()));
@@ -201,6 +312,7 @@ mod tests {
         }
         let e = parse_yaml::<S>("scenario:\n  gray_code: bogus\n", Path::new("s.yaml")).unwrap_err().to_string();
         assert_eq!(e.matches("scenario.gray_code").count(), 1, "{e}");
-        assert!(e.starts_with("s.yaml: scenario.gray_code: unknown variant `bogus`"), "{e}");
+        assert!(e.starts_with("s.yaml: scenario.gray_code: an unknown name, expected `paper_table` or `gray16` at line 2"), "{e}");
+        assert!(!e.contains("bogus"), "{e}");
     }
 }

@@ -696,8 +696,8 @@ impl<'de> Deserialize<'de> for WorldSetting {
         match serde_path_to_error::deserialize::<_, WorldFile>(value) {
             Ok(file) => Ok(WorldSetting::Resolved(Arc::new(WorldMap::build(file, "inline".into())))),
             Err(e) => {
-                let path = e.path().to_string();
-                Err(serde::de::Error::custom(format!("{path}: {}", e.into_inner())))
+                let message = e.inner().to_string();
+                Err(serde::de::Error::custom(format!("{}: {}", crate::error_field(e.path(), &message), crate::content_free(&message))))
             }
         }
     }
@@ -786,7 +786,7 @@ mod tests {
         let w: WorldSetting = serde_json::from_str(json).unwrap();
         assert_eq!(serde_json::to_string(&w).unwrap(), json);
         let e = serde_json::from_str::<WorldSetting>(r#"{"buildings":[{"centre":[1,2],"size":[1,2,3],"colour":1}]}"#).unwrap_err().to_string();
-        assert!(e.contains("buildings[0]") && e.contains("colour"), "{e}");
+        assert!(e.contains("buildings[0]: a field that is not in the schema, expected `centre` or `size`") && !e.contains("colour"), "{e}");
         assert!(serde_json::from_str::<WorldSetting>(r#""empty""#).unwrap().is_empty_arena());
     }
 }

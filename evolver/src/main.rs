@@ -302,9 +302,7 @@ fn run(cli: Cli) -> Result<()> {
             let settings = scenario(settings.as_deref(), team_size)?;
             let file = GenomeFile::load(&genome)?;
             let network = file.network();
-            if episodes == 0 {
-                bail!("--episodes: expected at least 1");
-            }
+            mavteam_core::check_episodes(seed, episodes.into(), "--episodes")?;
             if episodes > 1 && (trace.is_some() || plot.is_some()) {
                 bail!("--trace and --plot draw one episode: use them with --episodes 1");
             }
@@ -423,9 +421,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Evaluate { genome, episodes, seed, team_size, settings, save } => {
-            if episodes == 0 {
-                bail!("--episodes: expected at least 1");
-            }
+            mavteam_core::check_episodes(seed, episodes, "--episodes")?;
             let config = run_config(settings.as_deref(), team_size)?;
             let network = GenomeFile::load(&genome)?.network();
             let held_out = evaluate::evaluate(&config.scenario, &config.fitness, &network, seed, episodes);
@@ -435,9 +431,10 @@ fn run(cli: Cli) -> Result<()> {
             print_json(&held_out)
         }
         Command::Ablate { configs, out, episodes, seed, team_size, quiet } => {
-            if configs.is_empty() || episodes == 0 {
-                bail!("ablate: give at least one config and --episodes >= 1");
+            if configs.is_empty() {
+                bail!("ablate: give at least one config");
             }
+            mavteam_core::check_episodes(seed, episodes, "--episodes")?;
             let o = mavteam_evolver::ablate::AblationOptions { out, episodes, first_seed: seed, team_size, progress: !quiet };
             let rows = mavteam_evolver::ablate::ablate(&configs, &o)?;
             let table = mavteam_evolver::ablate::markdown(&rows, &o);

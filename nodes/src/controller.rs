@@ -33,8 +33,10 @@ pub const ABOUT: &str = "mav_controller: one MAV's evolved neural controller. An
 crate::parameters! {
     /// mav_controller's parameters (docs/parameters.md).
     pub struct ControllerParameters {
-        /// Genome flown; settable at run time (validated first; a bad one is refused and the old one flies on).
+        /// Genome flown; settable at run time (validated first; a bad one is refused and the old one flies on). Must lie in one of genome_dirs.
         genome_file: String = "params/genomes/default.genome.json".into(), "path", ros::Range::Any, Settable;
+        /// Directories (and their subdirectories) genome_file may name; a path outside is refused without being opened. Empty: params/genomes and the directory of the start-up genome_file.
+        genome_dirs: Vec<String> = Vec::new(), "paths", ros::Range::Any, Startup;
         /// MAV index; -1 = from the namespace /mav_N.
         mav_id: i64 = -1, "", ros::Range::OrBetween(-1.0, 0.0, (mavteam_core::scenario::MAX_TEAM_SIZE - 1) as f64), Startup;
         /// Scenario settings or evolution config; must match the sim's.
@@ -58,6 +60,68 @@ pub struct LoadedGenome {
     pub sha256: String,
 }
 
+/// The directories a controller may read genomes from (`genome_dirs`), canonical: a genome swap
+/// is a file read on behalf of any peer on the domain, so it must not reach the rest of the host.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GenomeDirs(Vec<std::path::PathBuf>);
+
+/// Where the default genome directory lies, relative to the working directory.
+pub const SHIPPED_GENOME_DIR: &str = "params/genomes";
+
+impl GenomeDirs {
+    /// `dirs` as given (relative ones from the working directory); empty: [`SHIPPED_GENOME_DIR`]
+    /// and the directory of `startup_genome`. A directory that does not exist allows nothing; the
+    /// error names a listed one that is not a directory.
+    pub fn new(dirs: &[String], startup_genome: &str) -> Result<Self, String> {
+        let defaults;
+        let dirs: &[String] = if dirs.is_empty() {
+            let of_genome = Path::new(startup_genome).parent().map(|p| if p.as_os_str().is_empty() { Path::new(".") } else { p });
+            defaults = [Some(SHIPPED_GENOME_DIR.to_string()), of_genome.map(|p| p.display().to_string())].into_iter().flatten().collect::<Vec<_>>();
+            &defaults
+        } else {
+            dirs
+        };
+        let mut canonical = Vec::new();
+        for d in dirs {
+            match std::fs::canonicalize(d) {
+                Ok(c) if c.is_dir() => canonical.push(c),
+                Ok(_) => return Err(format!("genome_dirs: {} is not a directory", mavteam_core::clip(d, 300))),
+                Err(_) => {} // not there (yet): allows nothing
+            }
+        }
+        Ok(GenomeDirs(canonical))
+    }
+
+    /// `path` if it lies inside one of the directories, after `..` and symbolic links are resolved;
+    /// else why not. A path that is outside as written is refused before anything is looked up, so
+    /// the answer tells nothing of what exists there.
+    pub fn check(&self, path: &str) -> Result<std::path::PathBuf, String> {
+        let shown = mavteam_core::clip(path, 300);
+        let outside = || format!("{shown}: outside genome_dirs (the directories this controller reads genomes from); not opened");
+        let absolute = std::env::current_dir().map(|cwd| cwd.join(path)).map_err(|_| outside())?;
+        let mut lexical = std::path::PathBuf::new();
+        for c in absolute.components() {
+            match c {
+                std::path::Component::ParentDir => {
+                    lexical.pop();
+                }
+                std::path::Component::CurDir => {}
+                other => lexical.push(other),
+            }
+        }
+        let inside = |p: &Path| self.0.iter().any(|d| p.starts_with(d));
+        // The allowed directories are canonical; a path written through a link to one is refused.
+        if !inside(&lexical) {
+            return Err(outside());
+        }
+        let resolved = std::fs::canonicalize(&lexical).map_err(|_| format!("{shown}: cannot read: not found"))?;
+        if !inside(&resolved) {
+            return Err(outside());
+        }
+        Ok(resolved)
+    }
+}
+
 /// Load and validate a genome file; the error names the file and the field.
 pub fn load_genome(path: &str) -> Result<LoadedGenome, String> {
     let shown = mavteam_core::clip(path, 300);
@@ -73,8 +137,12 @@ pub fn load_genome(path: &str) -> Result<LoadedGenome, String> {
 pub const GENOME_READ_LIMIT: Duration = Duration::from_secs(2);
 
 /// [`load_genome`] on a thread of its own, waited for at most `limit`; past it the swap is refused
-/// (the reader thread is left to finish or hang on its own).
-pub fn load_genome_within(path: &str, limit: Duration) -> Result<LoadedGenome, String> {
+/// (the reader thread is left to finish or hang on its own). A path outside `dirs` (when known) is
+/// refused without being opened.
+pub fn load_genome_within(path: &str, limit: Duration, dirs: Option<&GenomeDirs>) -> Result<LoadedGenome, String> {
+    if let Some(d) = dirs {
+        d.check(path)?;
+    }
     let owned = path.to_string();
     within(limit, &mavteam_core::clip(path, 300), move || load_genome(&owned))
 }
@@ -234,12 +302,16 @@ fn own_topics(node: &mut RosNode, executor: &smol::Executor<'static>) -> Result<
     Ok(rx)
 }
 
-pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, pending: Arc<Mutex<Option<LoadedGenome>>>, team: Option<TeamPort>) -> Result<()> {
+pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, slots: GenomeSlots, team: Option<TeamPort>) -> Result<()> {
     // Read again after every `ros2 param set` (below); the start-up-only ones never change.
     let mut now: ControllerParameters = node.parameters()?;
     let id = mav_id(now.mav_id, &node.namespace)?;
     let frame = convert::body_frame(id);
     let settings = crate::sim::load_settings(&now.settings_file)?;
+    let dirs = GenomeDirs::new(&now.genome_dirs, &now.genome_file).map_err(|e| anyhow::anyhow!("parameter {e}"))?;
+    dirs.check(&now.genome_file).map_err(|e| anyhow::anyhow!("parameter genome_file: {e}"))?;
+    *slots.dirs.lock().map_err(|_| anyhow::anyhow!("internal lock poisoned"))? = Some(dirs);
+    let pending = slots.pending;
     let mut genome = load_genome(&now.genome_file).map_err(|e| anyhow::anyhow!("parameter genome_file: {e}"))?;
     node.spawn_background(&executor)?;
     // In a container on its team topics, the command goes out in the container's /sim/team_cmd; the
@@ -501,12 +573,22 @@ fn forward_to<M: mavteam_msgs::RosMessage, T: Send + 'static>(
 /// was checked is what flies).
 pub type Validated = Arc<Mutex<Option<LoadedGenome>>>;
 
-/// The parameter validator: `genome_file` must load (within [`GENOME_READ_LIMIT`]); the reason
-/// names the file and the field.
-pub fn validator(validated: Validated) -> crate::ros::ParamCallback {
+/// The node's [`GenomeDirs`], set by [`run`] once the node's parameters are read: the start-up
+/// `genome_file` is the operator's (declared before `genome_dirs` is known); every later set is
+/// confined.
+pub type Dirs = Arc<Mutex<Option<GenomeDirs>>>;
+
+fn dirs_now(dirs: &Dirs) -> Result<Option<GenomeDirs>, String> {
+    dirs.lock().map(|d| d.clone()).map_err(|_| "internal lock poisoned".to_string())
+}
+
+/// The parameter validator: `genome_file` must lie in `genome_dirs` and load (within
+/// [`GENOME_READ_LIMIT`]); the reason names the file, the field and the kind of error, never the
+/// file's content.
+pub fn validator(validated: Validated, dirs: Dirs) -> crate::ros::ParamCallback {
     Box::new(move |name, value| match (name, value) {
         ("genome_file", ParamValue::String(path)) => {
-            let g = load_genome_within(path, GENOME_READ_LIMIT)?;
+            let g = load_genome_within(path, GENOME_READ_LIMIT, dirs_now(&dirs)?.as_ref())?;
             *validated.lock().map_err(|_| "internal lock poisoned".to_string())? = Some(g);
             Ok(())
         }
@@ -525,13 +607,13 @@ pub fn swap_between_steps(pending: &Mutex<Option<LoadedGenome>>, current: &Loade
 }
 
 /// The set action: the validated genome goes to the pending slot, taken up between two steps.
-pub fn on_set(validated: Validated, pending: Arc<Mutex<Option<LoadedGenome>>>) -> crate::ros::ParamCallback {
+pub fn on_set(validated: Validated, pending: Arc<Mutex<Option<LoadedGenome>>>, dirs: Dirs) -> crate::ros::ParamCallback {
     Box::new(move |name, value| {
         if let ("genome_file", ParamValue::String(path)) = (name, value) {
             let checked = validated.lock().map_err(|_| "internal lock poisoned".to_string())?.take().filter(|g| &g.path == path);
             let g = match checked {
                 Some(g) => g,
-                None => load_genome_within(path, GENOME_READ_LIMIT)?,
+                None => load_genome_within(path, GENOME_READ_LIMIT, dirs_now(&dirs)?.as_ref())?,
             };
             *pending.lock().map_err(|_| "internal lock poisoned".to_string())? = Some(g);
         }
@@ -570,27 +652,35 @@ pub fn parse_mavs(list: &str) -> Result<Vec<usize>> {
 
 /// A controller node's parameter callbacks (validator, set action) and the slot where a swapped
 /// genome waits for [`run`]: one set per node, process or container member alike.
-pub fn genome_callbacks() -> (Option<crate::ros::ParamCallback>, Option<crate::ros::ParamCallback>, Arc<Mutex<Option<LoadedGenome>>>) {
-    let pending = Arc::new(Mutex::new(None));
+pub fn genome_callbacks() -> (Option<crate::ros::ParamCallback>, Option<crate::ros::ParamCallback>, GenomeSlots) {
+    let slots = GenomeSlots { pending: Arc::new(Mutex::new(None)), dirs: Arc::new(Mutex::new(None)) };
     let validated: Validated = Arc::new(Mutex::new(None));
-    (Some(validator(validated.clone())), Some(on_set(validated, pending.clone())), pending)
+    (Some(validator(validated.clone(), slots.dirs.clone())), Some(on_set(validated, slots.pending.clone(), slots.dirs.clone())), slots)
+}
+
+/// What a controller's parameter callbacks share with [`run`]: the genome a swap left for the next
+/// step, and the directories swaps are confined to.
+#[derive(Clone)]
+pub struct GenomeSlots {
+    pub pending: Arc<Mutex<Option<LoadedGenome>>>,
+    pub dirs: Dirs,
 }
 
 /// One controller of a container: the node `/mav_{id}/mav_controller` on `dds`, with `argv`'s ROS
 /// arguments (the container's) and its own genome slots, ready for [`run`].
 pub fn member(dds: &crate::ros::Dds, argv: &[String], id: usize) -> Result<Member> {
-    let (validate, set, pending) = genome_callbacks();
+    let (validate, set, slots) = genome_callbacks();
     let mut args = argv.to_vec();
     args.extend(["--ros-args".to_string(), "-r".to_string(), format!("__ns:=/mav_{id}")]);
     let node = RosNode::on(dds, spec(), args, validate, set).with_context(|| format!("mav_{id}"))?;
-    Ok(Member { id, node, pending })
+    Ok(Member { id, node, slots })
 }
 
-/// A container's controller node, its MAV and its genome slot.
+/// A container's controller node, its MAV and its genome slots.
 pub struct Member {
     pub id: usize,
     pub node: RosNode,
-    pub pending: Arc<Mutex<Option<LoadedGenome>>>,
+    pub slots: GenomeSlots,
 }
 
 /// Run every member as its own task on the one executor, until one ends: an error names its MAV.
@@ -616,7 +706,7 @@ pub async fn run_container(mut members: Vec<Member>, executor: Arc<smol::Executo
         .map(|(m, port)| {
             let name = format!("{}/{}", m.node.namespace, m.node.name);
             let ex = executor.clone();
-            executor.spawn(async move { run(m.node, ex, m.pending, port).await.with_context(|| name) })
+            executor.spawn(async move { run(m.node, ex, m.slots, port).await.with_context(|| name) })
         })
         .collect();
     futures::future::select_all(tasks).await.0
@@ -758,7 +848,7 @@ mod tests {
         let e = hung.unwrap_err();
         assert!(e.contains("slow.genome.json") && e.contains("no answer within 100 ms"), "{e}");
         let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/../params/genomes/default.genome.json");
-        assert_eq!(load_genome_within(shipped, GENOME_READ_LIMIT).unwrap().sha256, load_genome(shipped).unwrap().sha256);
+        assert_eq!(load_genome_within(shipped, GENOME_READ_LIMIT, None).unwrap().sha256, load_genome(shipped).unwrap().sha256);
     }
 
     #[test]

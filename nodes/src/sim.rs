@@ -57,7 +57,7 @@ crate::parameters! {
         /// After this many missed steps in a row, stop waiting for that MAV until it answers again.
         dropout_steps: u32 = 3, "steps", ros::Range::Between(1.0, 1_000_000.0), Startup;
         /// Episodes to run, then exit; 0 = forever.
-        episodes: u32 = 1, "", ros::Range::Between(0.0, 1e9), Startup;
+        episodes: u32 = 1, "", ros::Range::Between(0.0, mavteam_core::MAX_EPISODES as f64), Startup;
         /// Seed of episode 0; episode i uses seed + i.
         seed: u64 = 1, "", ros::Range::AtLeast(0.0), Startup;
         /// MAVs, topics /mav_0 .. /mav_{N-1}.
@@ -106,6 +106,10 @@ impl SimParams {
             settings.resolve_world(std::path::Path::new(".")).map_err(|e| anyhow::anyhow!("parameter world_file: {e}"))?;
         }
         settings.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+        // A finite run's seeds must not wrap (endless runs, `episodes: 0`, go on past them).
+        if p.episodes > 0 {
+            mavteam_core::check_episodes(p.seed, p.episodes.into(), "parameters seed and episodes").map_err(|e| anyhow::anyhow!("{e}"))?;
+        }
         Ok(SimParams { mode, settings, declared: p })
     }
 
@@ -382,8 +386,8 @@ struct Sim {
     gate: Gate,
     /// `/mav_N/cmd`, resolved (for asking DDS who publishes them).
     cmd_topics: Vec<String>,
-    /// Repeated warnings about bad commands, per MAV and kind (refused, ahead).
-    repeats: ros::Repeats<(usize, bool)>,
+    /// Repeated warnings about bad commands, per MAV and kind (each refusal's reason, or ahead).
+    repeats: ros::Repeats<(usize, String)>,
 }
 
 /// How often a repeated warning about bad commands is said (with the count held back meanwhile).
@@ -520,15 +524,15 @@ impl Sim {
         for note in self.gate.take_notes() {
             // What a flood of bad commands repeats is said once per REPEATS_PERIOD per MAV, with
             // the count held back meanwhile.
-            let held = |repeats: &mut ros::Repeats<(usize, bool)>, mav: usize, ahead: bool| {
-                repeats.admit((mav, ahead), Instant::now()).map(|n| if n > 0 { format!(" ({n} more such since the last line)") } else { String::new() })
+            let held = |repeats: &mut ros::Repeats<(usize, String)>, mav: usize, kind: &str| {
+                repeats.admit((mav, kind.to_string()), Instant::now()).map(|n| if n > 0 { format!(" ({n} more such since the last line)") } else { String::new() })
             };
             let line = match note {
-                Note::Refused { mav, why } => match held(&mut self.repeats, mav, false) {
+                Note::Refused { mav, why } => match held(&mut self.repeats, mav, &why) {
                     Some(more) => format!("/mav_{mav}/cmd: {why}; dropped{more}"),
                     None => continue,
                 },
-                Note::Ahead { mav, stamp, step } => match held(&mut self.repeats, mav, true) {
+                Note::Ahead { mav, stamp, step } => match held(&mut self.repeats, mav, "ahead") {
                     Some(more) => format!("/mav_{mav}/cmd: stamp {stamp:?} is ahead of the current step {step:?} (another run's?); dropped{more}"),
                     None => continue,
                 },

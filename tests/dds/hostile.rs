@@ -111,3 +111,48 @@ fn forged_heartbeats_claiming_a_far_floor_do_not_deafen_the_sim() {
         }
     });
 }
+
+/// Item 6 of the hostile-network issue: a peer that sets `genome_file` to files of the host learns
+/// nothing of them. Outside `genome_dirs` a path is refused without being opened, in the same words
+/// whether it exists, is a directory or not; inside, a JSON-shaped file that is no genome is refused
+/// with the kind of error, its field and position, never its keys, strings or values; neither
+/// reaches the peer through the reason or /rosout.
+#[test]
+fn genome_swaps_leak_nothing_of_other_files() {
+    use mavteam_msgs::rcl_interfaces::Log;
+    use mavteam_nodes::ros::ParamValue;
+    let domain = 178;
+    let dir = TempDir::new("secrets");
+    let allowed = dir.0.join("allowed");
+    let outside = dir.0.join("outside");
+    std::fs::create_dir_all(&allowed).unwrap();
+    std::fs::create_dir_all(&outside).unwrap();
+    let genome = allowed.join("flying.genome.json");
+    std::fs::copy(default_genome(), &genome).unwrap();
+    let secret = r#"{"api_token_d3adb33f": "s3cr3t-v4lu3", "format": "s3cr3t-v4lu3", "genes": ["s3cr3t-v4lu3"]}"#;
+    std::fs::write(outside.join("secret.json"), secret).unwrap();
+    std::fs::write(allowed.join("secret.json"), secret).unwrap();
+    std::os::unix::fs::symlink(outside.join("secret.json"), allowed.join("link.json")).unwrap();
+    let mut peer = Peer::new(domain);
+    let rosout = peer.subscribe::<Log>("/rosout");
+    let mut procs = Procs::new(domain);
+    procs.team(1, &genome, &["-p", "episodes:=0"]);
+    let mut set = |path: &std::path::Path| peer.set_parameter("/mav_0/mav_controller", "genome_file", ParamValue::String(path.display().to_string()));
+    let mut reasons = Vec::new();
+    for path in [outside.join("secret.json"), outside.join("no-such.json"), outside.clone(), allowed.join("../outside/secret.json"), allowed.join("link.json")] {
+        let (ok, reason) = set(&path);
+        assert!(!ok && reason.ends_with("outside genome_dirs (the directories this controller reads genomes from); not opened"), "{}: {reason}", path.display());
+        reasons.push(reason);
+    }
+    let (ok, reason) = set(&allowed.join("secret.json"));
+    assert!(!ok && reason.contains("a field that is not in the schema") && reason.contains("line 1 column"), "{reason}");
+    reasons.push(reason);
+    let leaks = ["s3cr3t", "api_token", "d3adb33f"];
+    for r in &reasons {
+        assert!(!leaks.iter().any(|l| r.contains(l)), "a reason quotes the file: {r}");
+    }
+    while let Some(l) = rosout.try_next(Duration::from_millis(500)) {
+        assert!(!leaks.iter().any(|s| l.msg.contains(s)), "/rosout quotes the file: {}", l.msg);
+    }
+    assert!(!leaks.iter().any(|s| procs.log("mav_0").contains(s)), "the log quotes the file");
+}

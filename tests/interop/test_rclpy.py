@@ -23,7 +23,7 @@ from conftest import BIN, DEFAULT_GENOME, REPO
 SIM_PARAMS = ["mode", "rate_hz", "lockstep_timeout_ms", "resend_ms", "dropout_steps", "episodes", "seed", "team_size",
               "settings_file", "markers_every", "startup_wait_s", "world_file", "publish_sonar"]
 TRACKER_PARAMS = ["period_steps", "latency_steps", "noise_std_gu", "dropout_probability"]
-CONTROLLER_PARAMS = ["genome_file", "mav_id", "settings_file", "wait_for_target", "target_timeout_ms"]
+CONTROLLER_PARAMS = ["genome_file", "genome_dirs", "mav_id", "settings_file", "wait_for_target", "target_timeout_ms"]
 
 
 def test_graph_lists_every_node_and_topic_with_its_type(ros, procs):
@@ -169,9 +169,15 @@ def test_parameters_list_get_describe_set_on_every_node(ros, procs, tmp_path):
 
 def test_genome_swap_from_rclpy(ros, procs, tmp_path):
     rosout = ros.collect(Log, "/rosout", qos=1000)
-    procs.team(1, DEFAULT_GENOME, "-p", "episodes:=0")
+    # The start-up genome's folder is one of genome_dirs by default: swaps may name files there.
+    start = tmp_path / "default.genome.json"
+    start.write_text(DEFAULT_GENOME.read_text())
+    procs.team(1, start, "-p", "episodes:=0")
     ctl = _client(ros, "/mav_0/mav_controller")
-    good = REPO / "params" / "genomes" / "paper.genome.json"
+    good = tmp_path / "paper.genome.json"
+    good.write_text((REPO / "params" / "genomes" / "paper.genome.json").read_text())
+    outside = ros.wait_future(ctl.set_parameters([RclpyParameter("genome_file", value="/etc/passwd")]), 30, "set an outside genome_file").results[0]
+    assert not outside.successful and "outside genome_dirs" in outside.reason, outside.reason
     res = ros.wait_future(ctl.set_parameters([RclpyParameter("genome_file", value=str(good))]), 30, "set genome_file").results[0]
     assert res.successful, res.reason
     ros.wait_for(lambda: any(m.name == "mav_0.mav_controller" and "genome_file now" in m.msg and "paper.genome.json" in m.msg for m in rosout),

@@ -14,6 +14,7 @@ fn main() {
             _ => anyhow::bail!("expected --mavs LIST [--per-mav-topics] before --ros-args (see --help), got {own:?}"),
         };
         let ids = controller::parse_mavs(list)?;
+        mavteam_nodes::ros::check_ros_args(&argv)?;
         let dds = Dds::from_env().context("controller_container")?;
         let members = ids.iter().map(|&id| controller::member(&dds, &argv, id)).collect::<anyhow::Result<Vec<_>>>()?;
         Ok(controller::run_container(members, executor, team_topics))

@@ -272,7 +272,10 @@ impl RosNode {
     /// Parse the command line and environment, create the context and the node with its parameters.
     /// `validator` sees every parameter change before it is made; `on_set` after.
     pub fn new(spec: NodeSpec, validator: Option<ParamCallback>, on_set: Option<ParamCallback>) -> Result<Self> {
-        Self::with_args(spec, std::env::args().collect(), domain_id_from_env()?, localhost_only_from_env(), validator, on_set)
+        let argv: Vec<String> = std::env::args().collect();
+        // Bad ROS arguments are an error before the environment is read or a socket opened.
+        check_ros_args(&argv)?;
+        Self::with_args(spec, argv, domain_id_from_env()?, localhost_only_from_env(), validator, on_set)
     }
 
     /// As [`RosNode::new`] with explicit arguments and DDS settings (for tests and embedding).
@@ -779,6 +782,13 @@ fn raise_open_file_limit() {
             libc::setrlimit(libc::RLIMIT_NOFILE, &limit);
         }
     }
+}
+
+/// The ROS arguments of `argv` parse (`--ros-args ...`); else the error naming the bad one. A
+/// process checks them before it reads the environment or opens DDS.
+pub fn check_ros_args(argv: &[String]) -> Result<()> {
+    split_args(argv.to_vec())?;
+    Ok(())
 }
 
 /// At most one of a repeated log line per `period` (a flood of bad samples must not flood the

@@ -189,6 +189,18 @@ impl Kind for String {
     }
 }
 
+impl Kind for Vec<String> {
+    fn to_value(&self) -> ParamValue {
+        ParamValue::StringArray(self.clone())
+    }
+    fn from_value(v: &ParamValue) -> Option<Self> {
+        match v {
+            ParamValue::StringArray(s) => Some(s.clone()),
+            _ => None,
+        }
+    }
+}
+
 /// Integer fields: ROS integers are i64; an unsigned field's range keeps it non-negative.
 macro_rules! integer_kind {
     ($($t:ty),*) => {$(
