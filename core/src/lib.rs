@@ -216,11 +216,7 @@ pub fn parse_yaml<T: serde::de::DeserializeOwned>(text: &str, path: &Path) -> Re
         // serde_yaml's messages may start with the path too.
         let message = e.inner().to_string();
         let field = error_field(e.path(), &message);
-        let message = [e.path().to_string(), field.clone()]
-            .iter()
-            .find_map(|p| message.strip_prefix(&format!("{p}: ")))
-            .map(str::to_string)
-            .unwrap_or(message);
+        let message = [e.path().to_string(), field.clone()].iter().find_map(|p| message.strip_prefix(&format!("{p}: "))).map(str::to_string).unwrap_or(message);
         ModelError::Parse { path: path.to_owned(), field, message: clip(&content_free(&message), 500).into_owned() }
     })
 }
@@ -246,7 +242,10 @@ mod tests {
     #[test]
     fn parse_errors_say_what_was_wrong_but_quote_nothing() {
         let cases = [
-            ("unknown field `api_token_123`, expected one of `format`, `genes` at line 3 column 17", "a field that is not in the schema, expected one of `format`, `genes` at line 3 column 17"),
+            (
+                "unknown field `api_token_123`, expected one of `format`, `genes` at line 3 column 17",
+                "a field that is not in the schema, expected one of `format`, `genes` at line 3 column 17",
+            ),
             ("invalid type: string \"secret value\", expected f64 at line 1 column 9", "a value of the wrong type, expected f64 at line 1 column 9"),
             ("unknown variant `hunter2`, expected `paper-table` or `gray16`", "an unknown name, expected `paper-table` or `gray16`"),
             ("invalid value: integer `-7`, expected u32", "an invalid value, expected u32"),

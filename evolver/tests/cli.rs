@@ -337,7 +337,8 @@ fn bad_genomes_are_refused_with_file_and_field() {
     fs::write(&bad_settings, "scenario:\n  team_sise: 3\n").unwrap();
     let out = bin().args(["evolve", "--quiet", "--out"]).arg(t.0.join("x")).arg("--config").arg(&bad_settings).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && err.contains("bad.yaml") && err.contains("team_sise"), "{err}");
+    // The misspelt key is the file's content: the error names its parent field and the kind, not the key.
+    assert!(!out.status.success() && err.contains("bad.yaml: scenario: a field that is not in the schema") && !err.contains("team_sise"), "{err}");
 }
 
 /// Sizes a config can ask for are bounded (a typo must not abort on a failed allocation), products

@@ -525,7 +525,9 @@ impl Sim {
             // What a flood of bad commands repeats is said once per REPEATS_PERIOD per MAV, with
             // the count held back meanwhile.
             let held = |repeats: &mut ros::Repeats<(usize, String)>, mav: usize, kind: &str| {
-                repeats.admit((mav, kind.to_string()), Instant::now()).map(|n| if n > 0 { format!(" ({n} more such since the last line)") } else { String::new() })
+                repeats
+                    .admit((mav, kind.to_string()), Instant::now())
+                    .map(|n| if n > 0 { format!(" ({n} more such since the last line)") } else { String::new() })
             };
             let line = match note {
                 Note::Refused { mav, why } => match held(&mut self.repeats, mav, &why) {

@@ -139,9 +139,14 @@ fn genome_swaps_leak_nothing_of_other_files() {
     procs.team(1, &genome, &["-p", "episodes:=0"]);
     let mut set = |path: &std::path::Path| peer.set_parameter("/mav_0/mav_controller", "genome_file", ParamValue::String(path.display().to_string()));
     let mut reasons = Vec::new();
-    for path in [outside.join("secret.json"), outside.join("no-such.json"), outside.clone(), allowed.join("../outside/secret.json"), allowed.join("link.json")] {
+    for path in [outside.join("secret.json"), outside.join("no-such.json"), outside.clone(), allowed.join("../outside/secret.json"), allowed.join("link.json")]
+    {
         let (ok, reason) = set(&path);
-        assert!(!ok && reason.ends_with("outside genome_dirs (the directories this controller reads genomes from); not opened"), "{}: {reason}", path.display());
+        assert!(
+            !ok && reason.ends_with("outside genome_dirs (the directories this controller reads genomes from); not opened"),
+            "{}: {reason}",
+            path.display()
+        );
         reasons.push(reason);
     }
     let (ok, reason) = set(&allowed.join("secret.json"));
