@@ -133,6 +133,7 @@ impl Param {
             ParamValue::Integer(_) => "integer",
             ParamValue::Double(_) => "double",
             ParamValue::String(_) => "string",
+            ParamValue::StringArray(_) => "string array",
             _ => "array",
         }
     }
@@ -142,6 +143,7 @@ impl Param {
         match &self.default {
             ParamValue::String(s) if s.is_empty() => "\"\"".into(),
             ParamValue::String(s) => s.clone(),
+            ParamValue::StringArray(v) => format!("[{}]", v.join(", ")),
             other => shown(other),
         }
     }
