@@ -852,15 +852,11 @@ const REFUSED_REPORT_PERIOD: Duration = Duration::from_secs(5);
 /// samples RustDDS dropped over its bounds (forged or faulty DATA_FRAGs), so that a node under
 /// such a flood says so once, not once per datagram.
 async fn report_refused_fragments(binary: String) {
-    let mut reported = 0;
+    let (mut reported, mut limit) = (0, RateLimit::new(REFUSED_REPORT_PERIOD));
     loop {
         smol::Timer::after(Duration::from_millis(250)).await;
         let n = rustdds::fragment_limits::refused_count();
-        if n > reported {
-            if reported > 0 {
-                smol::Timer::after(REFUSED_REPORT_PERIOD).await;
-            }
-            let n = rustdds::fragment_limits::refused_count();
+        if n > reported && limit.due(std::time::Instant::now()) {
             eprintln!("[WARN] [{binary}]: dropped {} fragmented DDS samples larger than their bounds ({n} since start)", n - reported);
             reported = n;
         }
