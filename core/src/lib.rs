@@ -118,6 +118,7 @@ pub fn content_free(message: &str) -> String {
         Some(i) => (&message[..i], &message[i..]),
         None => (message, ""),
     };
+    // The position goes before the list of expected names, which a clip may cut.
     let expected = |body: &str| body.split_once(", expected ").map(|(_, e)| format!(", expected {e}")).unwrap_or_default();
     let kinds = [
         ("unknown field", "a field that is not in the schema"),
@@ -128,12 +129,12 @@ pub fn content_free(message: &str) -> String {
     ];
     // A nested error (an inline world's) comes as "path: message": the path is the schema's.
     let described = match kinds.iter().find_map(|(prefix, kind)| body.find(prefix).map(|i| (i, kind))) {
-        Some((i, kind)) => format!("{}{kind}{}", &body[..i], expected(&body[i..])),
+        Some((i, kind)) => format!("{}{kind}{at}{}", &body[..i], expected(&body[i..])),
         // serde's other messages ("missing field `x`", "duplicate field `x`", syntax errors) name
         // the schema's fields or nothing; anything double-quoted is input, and goes.
-        None => strip_quoted(body),
+        None => format!("{}{at}", strip_quoted(body)),
     };
-    format!("{described}{at}")
+    described
 }
 
 /// The field of a serde error, as a path from the document (`(document)` at its root): for an
@@ -244,9 +245,9 @@ mod tests {
         let cases = [
             (
                 "unknown field `api_token_123`, expected one of `format`, `genes` at line 3 column 17",
-                "a field that is not in the schema, expected one of `format`, `genes` at line 3 column 17",
+                "a field that is not in the schema at line 3 column 17, expected one of `format`, `genes`",
             ),
-            ("invalid type: string \"secret value\", expected f64 at line 1 column 9", "a value of the wrong type, expected f64 at line 1 column 9"),
+            ("invalid type: string \"secret value\", expected f64 at line 1 column 9", "a value of the wrong type at line 1 column 9, expected f64"),
             ("unknown variant `hunter2`, expected `paper-table` or `gray16`", "an unknown name, expected `paper-table` or `gray16`"),
             ("invalid value: integer `-7`, expected u32", "an invalid value, expected u32"),
             ("invalid length 3, expected 29 values", "a wrong number of elements, expected 29 values"),

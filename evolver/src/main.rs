@@ -460,6 +460,10 @@ fn run(cli: Cli) -> Result<()> {
                 cfg.ga.offspring_per_parent = p / cfg.ga.parents;
             }
             cfg.validate().context("bench settings")?;
+            let most = mavteam_core::evolution::MAX_GENERATIONS;
+            if !(1..=most).contains(&u64::from(generations)) {
+                anyhow::bail!("--generations: expected 1 to {most}, got {generations}");
+            }
             emit(&format!("team size {}, population {}, {generations} generations from scratch", cfg.scenario.team_size, cfg.ga.population))?;
             let all = rayon::current_num_threads();
             let isa = isa.resolve()?;

@@ -375,6 +375,33 @@ fn absurd_sizes_and_ranges_are_refused_with_the_field() {
     assert!(!t.0.join("run").exists(), "nothing written for a refused config");
 }
 
+/// Every count on the command line is bounded before anything is allocated or flown, and a seed
+/// range that would wrap is refused; each refusal names its flag or field.
+#[test]
+fn command_line_counts_are_bounded_before_anything_runs() {
+    let t = TempDir::new("counts");
+    let cfg = small_config(&t.0, "");
+    let genome = repo().join("params/genomes/default.genome.json");
+    let g = genome.to_str().unwrap();
+    let c = cfg.to_str().unwrap();
+    let cases: [(&[&str], &str); 8] = [
+        (&["bench", "--config", c, "--generations", "4294967295"], "--generations"),
+        (&["bench", "--config", c, "--generations", "0"], "--generations"),
+        (&["bench", "--config", c, "--generations", "1", "--population", "100000000"], "ga.population"),
+        (&["evaluate", "--genome", g, "--seed", "1", "--episodes", "18446744073709551615"], "--episodes"),
+        (&["ablate", c, "--out", "/nonexistent/ablate", "--episodes", "2000000000"], "--episodes"),
+        (&["episode", "--genome", g, "--seed", "18446744073709551615", "--episodes", "2"], "wrap"),
+        (&["evolve", "--quiet", "--config", c, "--generations", "4294967295", "--out", "/nonexistent/run"], "ga.generations"),
+        (&["episode", "--genome", g, "--seed", "1", "--team-size", "100000"], "team_size"),
+    ];
+    for (args, names) in cases {
+        let out = bin().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(names), "{args:?} is refused naming {names}: {err}");
+    }
+}
+
 /// `episode --mcap --episodes N` flies the seeds a `mavteam run --episodes N` flies (one JSON line
 /// each, the same lines as N single episodes) and writes them as one MCAP recording; bad uses are
 /// refused with the flag named.

@@ -147,7 +147,7 @@ fn serve(
             if is_clock {
                 match decode_sample::<Clock>(&sample.0) {
                     Ok(c) => server.broadcast_time(c.clock.to_nanos().max(0) as u64),
-                    Err(e) => logger.warn(&format!("/clock: malformed message dropped: {e}")),
+                    Err(e) => logger.malformed("/clock", e),
                 }
             }
             let log_time = clock.now().to_nanos().max(0) as u64;

@@ -400,9 +400,9 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, slot
                         ready = inbox.on_status(s, wait_for_target, needs_sonar);
                     }
                 }
-                Some(Own::Odom(Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name("odom"))),
-                Some(Own::Sonar(k, Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name(&format!("sonar_{k}")))),
-                Some(Own::Status(Err(e))) => node.logger.warn(&format!("{}: malformed message dropped: {e}", node.topic_name("status"))),
+                Some(Own::Odom(Err(e))) => node.logger.malformed(&node.topic_name("odom"), e),
+                Some(Own::Sonar(k, Err(e))) => node.logger.malformed(&node.topic_name(&format!("sonar_{k}")), e),
+                Some(Own::Status(Err(e))) => node.logger.malformed(&node.topic_name("status"), e),
                 None => break,
             },
             m = targets.next().fuse() => match m {
@@ -419,7 +419,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, slot
                         }
                     }
                 }
-                Some(Err(e)) => node.logger.warn(&format!("/target/position: malformed message dropped: {e}")),
+                Some(Err(e)) => node.logger.malformed("/target/position", e),
                 None => break,
             },
             m = mates.next().fuse() => match m {
@@ -429,8 +429,8 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, slot
                     Err(e) => node.logger.warn(&format!("/mav_{j}/signal: message dropped: {e}")),
                 },
                 Some(MateMessage::Status(_, Ok(s))) => ready = inbox.on_teammate_status(&s, wait_for_target, needs_sonar),
-                Some(MateMessage::Signal(j, Err(e))) => node.logger.warn(&format!("/mav_{j}/signal: malformed message dropped: {e}")),
-                Some(MateMessage::Status(j, Err(e))) => node.logger.warn(&format!("/mav_{j}/status: malformed message dropped: {e}")),
+                Some(MateMessage::Signal(j, Err(e))) => node.logger.malformed(&format!("/mav_{j}/signal"), e),
+                Some(MateMessage::Status(j, Err(e))) => node.logger.malformed(&format!("/mav_{j}/status"), e),
                 None => break,
             },
             m = sim_settings.next().fuse() => match m {
@@ -451,7 +451,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, slot
                     Ok(_) => {}
                     Err(e) => node.logger.warn(&format!("{e}; ignored")),
                 },
-                Some(Err(e)) => node.logger.warn(&format!("/sim/settings: malformed message dropped: {e}")),
+                Some(Err(e)) => node.logger.malformed("/sim/settings", e),
                 None => break,
             },
             _ = FutureExt::fuse(smol::Timer::at(wake)) => {
@@ -747,7 +747,7 @@ fn team_hub(
             }
             true
         },
-        move |e| bad.warn(&format!("{TEAM_STATE_TOPIC}: malformed message dropped: {e}")),
+        move |e| bad.malformed(TEAM_STATE_TOPIC, e),
     );
     let logger = node.logger.clone();
     executor

@@ -244,7 +244,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         let sub = node.subscribe::<MavCommand>(&format!("/mav_{i}/cmd"), qos_state())?;
         let tx = tx.clone();
         let logger = node.logger.clone();
-        spawn_forward(&executor, sub, move |cmd| tx.try_send((i, cmd)).is_ok(), move |e| logger.warn(&format!("/mav_{i}/cmd: malformed message dropped: {e}")));
+        spawn_forward(&executor, sub, move |cmd| tx.try_send((i, cmd)).is_ok(), move |e| logger.malformed(&format!("/mav_{i}/cmd"), e));
     }
     // A container's commands, many MAVs' in one message: each as if it had come on its /mav_N/cmd.
     let team_cmd = topics::TEAM_COMMAND_TOPIC;
@@ -260,7 +260,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
                 true
             }
         },
-        move |e| bad.warn(&format!("{team_cmd}: malformed message dropped: {e}")),
+        move |e| bad.malformed(team_cmd, e),
     );
     // The scenario settings as JSON (the provenance schema), latched: controllers check theirs against it.
     let settings_json = topics::settings_message(&params.settings)?.data;
@@ -312,7 +312,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         episode_start: Time::default(),
         gate,
         cmd_topics,
-        repeats: ros::Repeats::new(REPEATS_PERIOD),
+        repeats: ros::Repeats::new(ros::REPEATS_PERIOD),
     };
     let mut episode = 0u32;
     while sim.params.declared.episodes == 0 || episode < sim.params.declared.episodes {
@@ -389,9 +389,6 @@ struct Sim {
     /// Repeated warnings about bad commands, per MAV and kind (each refusal's reason, or ahead).
     repeats: ros::Repeats<(usize, String)>,
 }
-
-/// How often a repeated warning about bad commands is said (with the count held back meanwhile).
-const REPEATS_PERIOD: Duration = Duration::from_secs(5);
 
 impl Sim {
     fn stamp(&self) -> Time {

@@ -182,7 +182,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
                     }
                     Err(e) => node.logger.warn(&format!("{e}; kept the previous fix")),
                 },
-                Some(Err(e)) => node.logger.warn(&format!("/sim/settings: malformed message dropped: {e}")),
+                Some(Err(e)) => node.logger.malformed("/sim/settings", e),
                 None => break,
             },
             m = states.next() => match m {
@@ -211,7 +211,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
                         None => {}
                     }
                 }
-                Some(Err(e)) => node.logger.warn(&format!("/sim/target_state: malformed message dropped: {e}")),
+                Some(Err(e)) => node.logger.malformed("/sim/target_state", e),
                 None => break,
             },
         }

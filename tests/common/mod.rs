@@ -83,7 +83,14 @@ pub struct Procs {
     /// An address-space limit (bytes, `ulimit -v`) for the processes started from now on: a test that
     /// provokes huge allocations makes a runaway abort its own process, not wake the OOM killer.
     pub address_space_limit: Option<u64>,
-    _share: std::sync::RwLockReadGuard<'static, ()>,
+    _share: Share,
+}
+
+/// The machine as a test holds it: shared, or alone.
+#[allow(dead_code)]
+enum Share {
+    Shared(std::sync::RwLockReadGuard<'static, ()>),
+    Alone(std::sync::RwLockWriteGuard<'static, ()>),
 }
 
 /// Tests share the machine; a heavy one (a 64-MAV swarm) takes it [`alone`], so that its minutes of
@@ -136,10 +143,19 @@ pub fn peak_rss_bytes(pid: u32) -> u64 {
 
 impl Procs {
     pub fn new(domain: u16) -> Self {
+        Self::holding(domain, Share::Shared(share()))
+    }
+
+    /// As [`Procs::new`], for processes that take the machine [`alone`].
+    pub fn alone(domain: u16) -> Self {
+        Self::holding(domain, Share::Alone(alone()))
+    }
+
+    fn holding(domain: u16, share: Share) -> Self {
         assert_private_network();
         let logs = std::env::temp_dir().join(format!("mavteam-dds-logs-{domain}-{}", std::process::id()));
         std::fs::create_dir_all(&logs).unwrap();
-        Procs { domain, children: Vec::new(), logs, address_space_limit: None, _share: share() }
+        Procs { domain, children: Vec::new(), logs, address_space_limit: None, _share: share }
     }
 
     /// Start `bin` with `--ros-args ARGS`; stdout and stderr to `<tag>.log`.

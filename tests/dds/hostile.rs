@@ -29,8 +29,9 @@ fn resident(procs: &Procs, tags: &[String]) -> Vec<(String, u64)> {
 /// episodes from `seed`; after the first, `attack` sends forged datagrams in the names of every
 /// writer the peer discovered and of the two command writers. Each node must stay up and within
 /// [`GROWTH`] of its peak size before, and every episode, the one in flight included, must equal
-/// offline with no substituted command. Returns the sim's log.
-fn under_attack(domain: u16, seed: u64, attack: impl Fn(&Sender, &[Guid], &[Guid])) -> String {
+/// offline with no substituted command. `attack` gets the sender, the writers, the command
+/// writers and the readers. Returns the sim's log.
+fn under_attack(domain: u16, seed: u64, attack: impl Fn(&Sender, &[Guid], &[Guid], &[Guid])) -> String {
     const EPISODES: u32 = 8;
     let team = 2;
     let genome = default_genome();
@@ -45,8 +46,9 @@ fn under_attack(domain: u16, seed: u64, attack: impl Fn(&Sender, &[Guid], &[Guid
     let writers: Vec<Guid> = peer.node.discovered_writer_guids(None).into_iter().map(Guid::of).collect();
     let commands: Vec<Guid> = (0..team).flat_map(|i| peer.node.discovered_writer_guids(Some(&format!("/mav_{i}/cmd")))).map(Guid::of).collect();
     assert!(writers.len() > 10 && commands.len() == team, "the team's writers discovered: {} writers, {} command writers", writers.len(), commands.len());
+    let readers: Vec<Guid> = peer.node.discovered_reader_guids().into_iter().map(Guid::of).collect();
     let before = resident(&procs, &tags);
-    attack(&Sender::for_domain(domain), &writers, &commands);
+    attack(&Sender::for_domain(domain), &writers, &commands, &readers);
     let next = |k: u32| results.next(Duration::from_secs(60), &format!("episode {k}, after the forged datagrams"));
     got.extend((1..4).map(next));
     let after = resident(&procs, &tags);
@@ -74,7 +76,7 @@ const FAR: i64 = 1 << 40;
 /// (vendor/README.md) every node aborted allocating.
 #[test]
 fn forged_fragments_of_huge_samples_leave_memory_flat() {
-    let log = under_attack(170, 600, |forger, writers, _| {
+    let log = under_attack(170, 600, |forger, writers, _, _| {
         let fragment = vec![0x5a; 1024];
         for w in writers {
             for (k, size) in [u32::MAX, 256 << 20].into_iter().enumerate() {
@@ -92,7 +94,7 @@ fn forged_fragments_of_huge_samples_leave_memory_flat() {
 /// the claimed-ranges patch readers built a vector of every "missing" number (and aborted).
 #[test]
 fn forged_heartbeats_claiming_huge_ranges_leave_memory_flat() {
-    under_attack(174, 610, |forger, writers, _| {
+    under_attack(174, 610, |forger, writers, _, _| {
         for w in writers {
             forger.send(&Message::new(w.prefix).heartbeat(ANY_READER, w.entity, 1, 1 << 62, 1_000_000, false));
         }
@@ -103,13 +105,174 @@ fn forged_heartbeats_claiming_huge_ranges_leave_memory_flat() {
 /// higher counts). Before the claimed-floors patch the sim took their commands as old for good.
 #[test]
 fn forged_heartbeats_claiming_a_far_floor_do_not_deafen_the_sim() {
-    under_attack(175, 620, |forger, _, commands| {
+    under_attack(175, 620, |forger, _, commands, _| {
         for c in commands {
             for k in 0..8 {
                 forger.send(&Message::new(c.prefix).heartbeat(ANY_READER, c.entity, 1 << 32, 1 << 32, 2_000_000 + k, true));
             }
         }
     });
+}
+
+/// Found by the fuzz harness: a forged DATA far ahead in a command writer's name, then a GAP
+/// declaring everything up to it irrelevant. The floor moved past the real samples, and the DATA
+/// made 2^40 the newest sample "received", so no real one looked fresh enough to refute the floor:
+/// the sim ignored the team's commands for good (every episode flagged, 785 substituted
+/// commands each). Not fixed yet: the writer proxy's refutation is not enough, since the sim's
+/// DataReader read the forged sample, its read pointer for that writer is at 2^40, and RustDDS's
+/// topic cache never moves its reliable marker back (docs/reliability.md, "Seen, not yet fixed").
+#[test]
+#[ignore = "open: a forged DATA far ahead moves a DataReader's read pointer past the writer's real samples"]
+fn a_forged_sample_far_ahead_and_a_gap_do_not_deafen_the_sim() {
+    under_attack(181, 660, |forger, _, commands, _| {
+        for c in commands {
+            forger.send(&Message::new(c.prefix).data(ANY_READER, c.entity, FAR, &[0, 1, 0, 0, 7, 7, 7, 7]));
+            forger.send(&Message::new(c.prefix).gap(ANY_READER, c.entity, 1, FAR + 1, 0, &[]));
+        }
+    });
+}
+
+/// Found by the fuzz harness: a NACK_FRAG asking for fragment 0 (numbers start at 1) made a
+/// writer index -1 and panic its participant's event loop, and the node exit ("DDS thread(s)
+/// ended"); one asking for fragment 2^32-2 made it grow a 512 MiB bit vector. Before the
+/// claimed-fragments patch (vendor/README.md) the sim died here. In every discovered reader's name
+/// to every writer, for the first samples: fragments 0, 2^32-2 and 1 (which exists).
+#[test]
+fn forged_nack_frags_for_fragments_that_do_not_exist_leave_writers_up() {
+    let domain = 180;
+    under_attack(domain, 650, |_, writers, _, readers| {
+        let forger = Sender::to(super::common::rtps::node_ports(domain));
+        let mut count = 1_000;
+        for r in readers {
+            for w in writers {
+                for seq in 1..=2 {
+                    for base in [0, u32::MAX - 1, 1] {
+                        count += 1;
+                        forger.send(&Message::new(r.prefix).nack_frag(r.entity, w.entity, seq, base, 1, &[1 << 31], count));
+                    }
+                }
+            }
+        }
+    });
+}
+
+/// How many datagrams the RTPS fuzz harness delivers (`RTPS_FUZZ_INPUTS`, default 1 000 000) and
+/// from which seed (`RTPS_FUZZ_SEED`, default 1).
+fn fuzz_budget() -> (u64, u64) {
+    let var = |name: &str, default: u64| std::env::var(name).ok().map_or(default, |v| v.parse().unwrap_or_else(|_| panic!("{name}: expected a whole number")));
+    (var("RTPS_FUZZ_INPUTS", 1_000_000), var("RTPS_FUZZ_SEED", 1))
+}
+
+/// Item 2: the structure-aware RTPS fuzz harness ([`super::common::rtps::Fuzz`]). A flying team
+/// (sim, tracker, two controllers, each under [`ADDRESS_SPACE`]) gets seeded datagrams in the names
+/// of its real participants, writers and readers, on every port it listens on, until the receive
+/// paths have taken `RTPS_FUZZ_INPUTS` of them (a datagram the kernel dropped for a full buffer is
+/// not counted). Every node must stay up, within [`GROWTH`] of its peak size before (the memory
+/// ceiling), and panic nowhere; no episode that met the fuzz, nor the next, may differ from
+/// offline unflagged. The figures (inputs, rate, drops, episodes flagged) go to stdout. That the
+/// episodes after the fuzz are the model's again is not asserted: a forged sample far ahead can
+/// deafen a reader for good (the ignored test above).
+#[test]
+fn rtps_fuzz_leaves_every_node_up_bounded_and_no_wrong_episode_unflagged() {
+    use super::common::rtps::{node_ports, udp_receive_buffer_drops, Fuzz};
+    let (inputs, fuzz_seed) = fuzz_budget();
+    let domain = 179;
+    let (team, seed) = (2, 640);
+    let genome = default_genome();
+    let mut peer = Peer::new(domain);
+    let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
+    let mut procs = Procs::alone(domain);
+    procs.address_space_limit = Some(ADDRESS_SPACE);
+    procs.team(team, &genome, &["-p", "episodes:=0", "-p", &format!("seed:={seed}")]);
+    let tags: Vec<String> = ["mav_sim", "target_tracker", "mav_0", "mav_1"].map(String::from).to_vec();
+    let mut got = vec![results.next(Duration::from_secs(60), "the first episode, before the fuzz")];
+    let writers: Vec<Guid> = peer.node.discovered_writer_guids(None).into_iter().map(Guid::of).collect();
+    let readers: Vec<Guid> = peer.node.discovered_reader_guids().into_iter().map(Guid::of).collect();
+    let ports = node_ports(domain);
+    // Each node listens on two unicast ports (metatraffic, user traffic); the multicast ones are
+    // shared with the test's own participant and left out.
+    assert!(ports.len() >= 2 * tags.len(), "the nodes' ports: {ports:?}");
+    let before = resident(&procs, &tags);
+
+    let sender = Sender::to(ports);
+    let mut fuzz = Fuzz::new(fuzz_seed, writers, readers);
+    let (drops_before, start) = (udp_receive_buffer_drops(), std::time::Instant::now());
+    let (mut sent, mut delivered, mut pause) = (0u64, 0u64, Duration::ZERO);
+    while delivered < inputs {
+        for _ in 0..500 {
+            sender.send_one(&fuzz.next_message(), sent as usize);
+            sent += 1;
+        }
+        let dropped = udp_receive_buffer_drops() - drops_before;
+        // Back off while buffers overflow: a dropped datagram tests nothing.
+        pause =
+            if sent.saturating_sub(dropped) < delivered + 500 { (pause * 2).max(Duration::from_micros(200)).min(Duration::from_millis(50)) } else { pause / 2 };
+        delivered = sent.saturating_sub(dropped);
+        std::thread::sleep(pause);
+        assert!(start.elapsed() < Duration::from_secs(900), "the fuzz delivered {delivered} of {inputs} datagrams in 900 s");
+        if sent % 50_000 == 0 {
+            for tag in &tags {
+                assert!(procs.running_or_done(tag), "{tag} died under fuzz input {sent} (seed {fuzz_seed}):\n{}", procs.log(tag));
+            }
+        }
+    }
+    let seconds = start.elapsed().as_secs_f64();
+    let after = resident(&procs, &tags);
+    while let Some(r) = results.try_next(Duration::ZERO) {
+        got.push(r);
+    }
+    // Besides the first, the episodes that ended during the fuzz.
+    let during = got.len() - 1;
+    got.push(results.next(Duration::from_secs(60), "the episode in flight at the end of the fuzz"));
+    got.push(results.next(Duration::from_secs(60), "the episode after the fuzz"));
+    println!(
+        "rtps fuzz: {delivered} datagrams delivered ({} dropped by full buffers) in {seconds:.1} s, {:.0}/s, seed {fuzz_seed}; {} episodes flown meanwhile",
+        sent - delivered,
+        delivered as f64 / seconds,
+        during
+    );
+    for tag in &tags {
+        assert!(procs.running_or_done(tag), "{tag} survived the fuzz:\n{}", procs.log(tag));
+        assert!(!procs.log(tag).contains("panicked"), "{tag} panicked under the fuzz (seed {fuzz_seed}):\n{}", procs.log(tag));
+    }
+    for ((tag, b), (_, a)) in before.iter().zip(&after) {
+        println!("rtps fuzz: {tag} peak RSS {} -> {} MiB", b >> 20, a >> 20);
+        assert!(a.saturating_sub(*b) <= GROWTH, "{tag} grew from {} to {} MiB under the fuzz", b >> 20, a >> 20);
+    }
+    let mut flagged = 0;
+    for (k, r) in got.iter().enumerate() {
+        let s = seed + k as u64;
+        assert_eq!(r.seed, s, "episode {k}: {r:?}");
+        let equal = serde_json::to_string(&outcome_of(r)).unwrap() == offline_json(&genome, team, s);
+        let flag = r.substituted_commands > 0 || r.stale_commands > 0;
+        flagged += flag as usize;
+        assert!(equal || flag, "seed {s} differs from offline unflagged: {r:?}");
+    }
+    let recovered = got.last().is_some_and(|r| r.substituted_commands == 0 && r.stale_commands == 0);
+    println!("rtps fuzz: {flagged} of {} episodes flagged; the one after the fuzz is the model's: {recovered}", got.len());
+}
+
+/// The harness's datagrams depend on the seed only (a failing seed repeats), cover every
+/// submessage kind, and stay within a UDP datagram.
+#[test]
+fn the_rtps_fuzz_generator_is_seeded_and_covers_every_submessage() {
+    use super::common::rtps::{self, Fuzz};
+    let guid = |k: u8| Guid { prefix: [k; 12], entity: [0, 0, k, 0x03] };
+    let make = |seed| Fuzz::new(seed, vec![guid(1), guid(2)], vec![guid(3)]);
+    let (mut a, mut b, mut c) = (make(7), make(7), make(8));
+    let mut kinds = std::collections::BTreeSet::new();
+    let mut differ = 0;
+    for _ in 0..20_000 {
+        let (x, y, z) = (a.next_message(), b.next_message(), c.next_message());
+        assert_eq!(x.bytes, y.bytes);
+        differ += (x.bytes != z.bytes) as usize;
+        assert!(x.bytes.len() < 65_000);
+        kinds.insert(x.bytes.get(20).copied());
+    }
+    assert!(differ > 19_000, "another seed, other datagrams: {differ} of 20000 differ");
+    for kind in [rtps::DATA, rtps::DATA_FRAG, rtps::HEARTBEAT, rtps::HEARTBEAT_FRAG, rtps::GAP, rtps::ACKNACK, rtps::NACK_FRAG, rtps::INFO_TS, rtps::INFO_DST] {
+        assert!(kinds.contains(&Some(kind)), "submessage {kind:#x} generated first");
+    }
 }
 
 /// Item 6 of the hostile-network issue: a peer that sets `genome_file` to files of the host learns
@@ -156,7 +319,9 @@ fn genome_swaps_leak_nothing_of_other_files() {
     for r in &reasons {
         assert!(!leaks.iter().any(|l| r.contains(l)), "a reason quotes the file: {r}");
     }
-    while let Some(l) = rosout.try_next(Duration::from_millis(500)) {
+    // The team flies on and logs every episode, so /rosout is read for a while, not until silent.
+    let deadline = std::time::Instant::now() + Duration::from_secs(3);
+    while let Some(l) = rosout.try_next(deadline.saturating_duration_since(std::time::Instant::now())) {
         assert!(!leaks.iter().any(|s| l.msg.contains(s)), "/rosout quotes the file: {}", l.msg);
     }
     assert!(!leaks.iter().any(|s| procs.log("mav_0").contains(s)), "the log quotes the file");

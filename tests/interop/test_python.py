@@ -112,8 +112,10 @@ def test_bad_input_is_refused_with_what_was_expected(tmp_path):
         mavteam.evaluate(genes[None, :], np.zeros(0, dtype=np.uint64))
     settings = tmp_path / "s.yaml"
     settings.write_text("team_size: 4\narena_sise: 3\n")
-    with pytest.raises(ValueError, match="s.yaml.*arena_sise"):
+    # The misspelt key is the input's words, so it is not quoted; its position and the schema's names are.
+    with pytest.raises(ValueError, match=r"s\.yaml: \(document\): a field that is not in the schema at line 2 column 1, expected one of `arena_x_gu`") as refused:
         mavteam.Settings(settings)
+    assert "arena_sise" not in str(refused.value)
     with pytest.raises(TypeError, match="settings: expected a mavteam.Settings, a path or None"):
         mavteam.evaluate(genes[None, :], seeds, settings=42)
     broken = tmp_path / "g.genome.json"

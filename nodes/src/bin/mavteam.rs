@@ -633,6 +633,7 @@ impl ClockProbe {
         let clock = node.subscribe::<mavteam_msgs::rosgraph_msgs::Clock>("/clock", mavteam_nodes::ros::qos_state())?;
         let arrivals = Arc::new(std::sync::Mutex::new(Vec::new()));
         let sink = arrivals.clone();
+        let logger = node.logger.clone();
         mavteam_nodes::ros::spawn_forward(
             &executor,
             clock,
@@ -644,7 +645,7 @@ impl ClockProbe {
                 }
                 true
             },
-            |e| eprintln!("/clock: malformed message dropped: {e}"),
+            move |e| logger.malformed("/clock", e),
         );
         std::thread::spawn(move || smol::block_on(executor.run(futures::future::pending::<()>())));
         Ok(ClockProbe { arrivals, _node: node })

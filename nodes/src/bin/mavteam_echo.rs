@@ -19,7 +19,7 @@ async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> Resul
                     node.logger.warn(&format!("pong failed: {e}"));
                 }
             }
-            Err(e) => node.logger.warn(&format!("ping: malformed message dropped: {e}")),
+            Err(e) => node.logger.malformed("ping", e),
         }
     }
     Ok(())

@@ -171,6 +171,8 @@ pub struct Logger {
     pub name: String,
     min_level: Level,
     clock: SimClock,
+    /// Per topic, the rate limit of "malformed message dropped" lines.
+    malformed: Arc<std::sync::Mutex<Repeats<String>>>,
 }
 
 impl Logger {
@@ -203,6 +205,28 @@ impl Logger {
     pub fn warn(&self, msg: &str) {
         self.log(Level::Warn, msg)
     }
+
+    /// A sample on `topic` that did not decode (`error`, as [`Reader::stream`] gives it). Said at
+    /// most every [`REPEATS_PERIOD`] per topic with how many were held back, since a faulty or
+    /// hostile peer sends them by the thousand, and with the error's kind only: its text quotes
+    /// the peer's bytes.
+    pub fn malformed(&self, topic: &str, error: impl std::fmt::Display) {
+        let held = self.malformed.lock().unwrap_or_else(|e| e.into_inner()).admit(topic.to_owned(), std::time::Instant::now());
+        if let Some(held) = held {
+            self.warn(&malformed_line(topic, &error.to_string(), held));
+        }
+    }
+}
+
+/// How long a node waits before it repeats a warning of the same kind (with the count it held back).
+pub const REPEATS_PERIOD: Duration = Duration::from_secs(5);
+
+/// The line [`Logger::malformed`] says.
+fn malformed_line(topic: &str, error: &str, held: u64) -> String {
+    let kind: String = error.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').take(40).collect();
+    let kind = if kind.is_empty() { "undecodable" } else { &kind };
+    let more = if held > 0 { format!(" ({held} more since the last such line)") } else { String::new() };
+    format!("{topic}: malformed message dropped: {kind}{more}")
 }
 
 /// The node's notion of now: wall time, or the latest `/clock` when `use_sim_time` is true.
@@ -381,7 +405,13 @@ impl RosNode {
             node.set_parameter("use_sim_time", ParameterValue::Boolean(true)).map_err(|e| anyhow::anyhow!("use_sim_time: {e}"))?;
         }
         let log_name = format!("{}{}", namespace.trim_start_matches('/').replace('/', "."), if namespace == "/" { name.clone() } else { format!(".{name}") });
-        let logger = Logger { handle: Arc::new(node.logging_handle()), name: log_name, min_level, clock: clock.clone() };
+        let logger = Logger {
+            handle: Arc::new(node.logging_handle()),
+            name: log_name,
+            min_level,
+            clock: clock.clone(),
+            malformed: Arc::new(std::sync::Mutex::new(Repeats::new(REPEATS_PERIOD))),
+        };
         if let Ok(mut slot) = set_logger.lock() {
             *slot = Some(logger.clone());
         }
@@ -440,7 +470,7 @@ impl RosNode {
                     }
                     true
                 },
-                move |e| logger.warn(&format!("/clock: malformed message dropped: {e}")),
+                move |e| logger.malformed("/clock", e),
             );
         }
         Ok(())
@@ -467,6 +497,17 @@ impl RosNode {
                 dds_name.as_ref().map_or(name.starts_with("rt/"), |n| n == name)
             })
             .map(|w| w.writer_proxy.remote_writer_guid.to_bytes())
+            .collect()
+    }
+
+    /// The GUIDs of the remote readers DDS has discovered on ROS topics, as
+    /// [`RosNode::discovered_writer_guids`] gives the writers'.
+    pub fn discovered_reader_guids(&self) -> Vec<[u8; 16]> {
+        self.participant
+            .discovered_readers()
+            .into_iter()
+            .filter(|r| r.subscription_topic_data.topic_name().starts_with("rt/"))
+            .map(|r| r.reader_proxy.remote_reader_guid.to_bytes())
             .collect()
     }
 
@@ -939,8 +980,6 @@ mod tests {
         ]
     }
 
-    /// Every shipped node parameter file names only declared parameters, with their types and the
-    /// defaults the code declares (so the files document the code).
     #[test]
     fn a_rate_limit_lets_one_line_through_per_period() {
         let t0 = std::time::Instant::now();
@@ -960,6 +999,16 @@ mod tests {
         assert_eq!(r.admit("ahead", t0 + Duration::from_secs(5)), Some(2), "two held back");
     }
 
+    /// A malformed sample is said by kind, never by what the peer sent.
+    #[test]
+    fn malformed_lines_name_the_topic_and_kind_only() {
+        let error = r#"Deserialization { reason: "Unknown representation id RepresentationIdentifier { bytes: [63, 76] } , Topic = rt/mav_0/odom" }"#;
+        assert_eq!(malformed_line("/mav_0/odom", error, 0), "/mav_0/odom: malformed message dropped: Deserialization");
+        assert_eq!(malformed_line("/clock", "", 12), "/clock: malformed message dropped: undecodable (12 more since the last such line)");
+    }
+
+    /// Every shipped node parameter file names only declared parameters, with their types and the
+    /// defaults the code declares (so the files document the code).
     #[test]
     fn shipped_parameter_files_match_the_node_specs() {
         let params = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../params");
