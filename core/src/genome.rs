@@ -211,7 +211,7 @@ mod tests {
             (good.replacen("paper3d-8in-4out", "mlp-2-hidden", 1), "architecture: an unknown architecture, expected one of paper3d-8in-4out"),
             (good.replacen("paper3d-8in-4out", "perceptron-sonar-9", 1), "genes: expected 56 values for perceptron-sonar-9, found 29"),
             (good.replacen("\"format_version\": 1", "\"format_version\": 2", 1), "format_version: expected 1"),
-            (good.replacen("\"genes\"", "\"colour\": 1, \"genes\"", 1), "a field that is not in the schema, expected one of"),
+            (good.replacen("\"genes\"", "\"colour\": 1, \"genes\"", 1), "a field that is not in the schema at line"),
             (good.replacen("\"tool\"", "\"toool\"", 1), "provenance"),
             (good.replacen("-4.666666666666667", "\"x\"", 1), "genes[0]"),
             (good.replacen("-4.666666666666667", "NaN", 1), "bad.genome.json"),

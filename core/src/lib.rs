@@ -312,7 +312,7 @@ mod tests {
         }
         let e = parse_yaml::<S>("scenario:\n  gray_code: bogus\n", Path::new("s.yaml")).unwrap_err().to_string();
         assert_eq!(e.matches("scenario.gray_code").count(), 1, "{e}");
-        assert!(e.starts_with("s.yaml: scenario.gray_code: an unknown name, expected `paper_table` or `gray16` at line 2"), "{e}");
+        assert!(e.starts_with("s.yaml: scenario.gray_code: an unknown name at line 2 column 14, expected `paper_table` or `gray16`"), "{e}");
         assert!(!e.contains("bogus"), "{e}");
     }
 }
