@@ -118,11 +118,12 @@ fn forged_heartbeats_claiming_a_far_floor_do_not_deafen_the_sim() {
 /// declaring everything up to it irrelevant. The floor moved past the real samples, and the DATA
 /// made 2^40 the newest sample "received", so no real one looked fresh enough to refute the floor:
 /// the sim ignored the team's commands for good (every episode flagged, 785 substituted
-/// commands each). Not fixed yet: the writer proxy's refutation is not enough, since the sim's
-/// DataReader read the forged sample, its read pointer for that writer is at 2^40, and RustDDS's
-/// topic cache never moves its reliable marker back (docs/reliability.md, "Seen, not yet fixed").
+/// commands each): the writer proxy found no real sample fresh (the forged one was the newest
+/// "received"), the sim's DataReader had read the forged sample (its read pointer at 2^40), and
+/// the topic cache's reliable marker never moved back. Now freshness is measured against the
+/// newest sample received in order, and a refuted floor restarts the writer in the topic cache
+/// and the read pointers too (vendor/README.md, claimed floors).
 #[test]
-#[ignore = "open: a forged DATA far ahead moves a DataReader's read pointer past the writer's real samples"]
 fn a_forged_sample_far_ahead_and_a_gap_do_not_deafen_the_sim() {
     under_attack(181, 660, |forger, _, commands, _| {
         for c in commands {
@@ -170,8 +171,8 @@ fn fuzz_budget() -> (u64, u64) {
 /// not counted). Every node must stay up, within [`GROWTH`] of its peak size before (the memory
 /// ceiling), and panic nowhere; no episode that met the fuzz, nor the next, may differ from
 /// offline unflagged. The figures (inputs, rate, drops, episodes flagged) go to stdout. That the
-/// episodes after the fuzz are the model's again is not asserted: a forged sample far ahead can
-/// deafen a reader for good (the ignored test above).
+/// episodes after the fuzz are the model's again is not asserted: after a million datagrams the
+/// team may stay deaf (docs/reliability.md, "Seen, not yet explained").
 #[test]
 fn rtps_fuzz_leaves_every_node_up_bounded_and_no_wrong_episode_unflagged() {
     use super::common::rtps::{node_ports, udp_receive_buffer_drops, Fuzz};
