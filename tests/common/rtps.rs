@@ -169,13 +169,12 @@ impl Sender {
     const SLOTS: u16 = 48;
 
     pub fn for_domain(domain: u16) -> Self {
-        super::assert_private_network();
-        let socket = UdpSocket::bind((Ipv4Addr::LOCALHOST, 0)).expect("a UDP socket for forged datagrams");
-        socket.set_multicast_loop_v4(true).unwrap();
         let base = 7400 + 250 * domain;
         let mut targets = vec![SocketAddr::from((Ipv4Addr::new(239, 255, 0, 1), base + 1))];
         targets.extend((0..Self::SLOTS).map(|k| SocketAddr::from((Ipv4Addr::LOCALHOST, base + 11 + 2 * k))));
-        Sender { socket, targets }
+        let sender = Sender::to(targets);
+        sender.socket.set_multicast_loop_v4(true).unwrap();
+        sender
     }
 
     /// Every target gets the message (a port nobody listens on refuses it; that is not an error).

@@ -886,14 +886,11 @@ impl<K: Ord> Repeats<K> {
 /// forged DATA_FRAGs grow a node by at most this much (docs/reliability.md, "A hostile network").
 pub const MAX_REASSEMBLY_BYTES: usize = 16 << 20;
 
-/// How often a node says how many fragmented samples it dropped over the bounds, when it dropped any.
-const REFUSED_REPORT_PERIOD: Duration = Duration::from_secs(5);
-
-/// Resolves never; says on stderr, at most every [`REFUSED_REPORT_PERIOD`], how many fragmented
+/// Resolves never; says on stderr, at most every [`REPEATS_PERIOD`], how many fragmented
 /// samples RustDDS dropped over its bounds (forged or faulty DATA_FRAGs), so that a node under
 /// such a flood says so once, not once per datagram.
 async fn report_refused_fragments(binary: String) {
-    let (mut reported, mut limit) = (0, RateLimit::new(REFUSED_REPORT_PERIOD));
+    let (mut reported, mut limit) = (0, RateLimit::new(REPEATS_PERIOD));
     loop {
         smol::Timer::after(Duration::from_millis(250)).await;
         let n = rustdds::fragment_limits::refused_count();
