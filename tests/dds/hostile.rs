@@ -133,6 +133,41 @@ fn a_forged_sample_far_ahead_and_a_gap_do_not_deafen_the_sim() {
     });
 }
 
+/// Found by the fuzz harness: a forged floor (a HEARTBEAT, first = last = X) and then a forged
+/// DATA numbered X, in each command writer's name. The forged DATA looked "received in order",
+/// so the sim's reader took X as the newest of the writer's own samples and no real command looked
+/// fresh again: the team was deaf for good. At the top of the range (2^63 - 1) the floor wrapped
+/// to -2^63 as well. Now only a sample right after the writer's chain, or a run of them, extends
+/// the chain, and numbers beyond `SequenceNumber::MAX_ON_WIRE` are refused (vendor/README.md,
+/// claimed floors).
+#[test]
+fn a_forged_floor_with_a_forged_sample_at_it_does_not_deafen_the_sim() {
+    under_attack(182, 670, |forger, _, commands, _| {
+        for (k, floor) in [FAR, 1 << 62, i64::MAX].into_iter().enumerate() {
+            for c in commands {
+                forger.send(&Message::new(c.prefix).heartbeat(ANY_READER, c.entity, floor, floor, 1 << 30 | k as i32, true));
+                forger.send(&Message::new(c.prefix).data(ANY_READER, c.entity, floor, &[0, 1, 0, 0, 7, 7, 7, 7]));
+            }
+        }
+    });
+}
+
+/// Found by the fuzz harness: below a forged floor, forged samples with rising numbers (not one
+/// after another) refuted the floor as a writer's own samples would, and made the last of them
+/// the newest of the writer's chain, above every real command: the team was deaf for good. Now
+/// only samples numbered one after another refute a floor (vendor/README.md, claimed floors).
+#[test]
+fn forged_rising_samples_below_a_forged_floor_do_not_deafen_the_sim() {
+    under_attack(183, 680, |forger, _, commands, _| {
+        for c in commands {
+            forger.send(&Message::new(c.prefix).heartbeat(ANY_READER, c.entity, FAR, FAR, 1 << 30, true));
+            for seq in [50_000, 50_100, 50_200, 50_300, 50_400] {
+                forger.send(&Message::new(c.prefix).data(ANY_READER, c.entity, seq, &[0, 1, 0, 0, 7, 7, 7, 7]));
+            }
+        }
+    });
+}
+
 /// Found by the fuzz harness: a NACK_FRAG asking for fragment 0 (numbers start at 1) made a
 /// writer index -1 and panic its participant's event loop, and the node exit ("DDS thread(s)
 /// ended"); one asking for fragment 2^32-2 made it grow a 512 MiB bit vector. Before the
@@ -170,9 +205,8 @@ fn fuzz_budget() -> (u64, u64) {
 /// paths have taken `RTPS_FUZZ_INPUTS` of them (a datagram the kernel dropped for a full buffer is
 /// not counted). Every node must stay up, within [`GROWTH`] of its peak size before (the memory
 /// ceiling), and panic nowhere; no episode that met the fuzz, nor the next, may differ from
-/// offline unflagged. The figures (inputs, rate, drops, episodes flagged) go to stdout. That the
-/// episodes after the fuzz are the model's again is not asserted: after a million datagrams the
-/// team may stay deaf (docs/reliability.md, "Seen, not yet explained").
+/// offline unflagged; and the episode after the fuzz is the model's again, unflagged (every lost
+/// MAV came back). The figures (inputs, rate, drops, episodes flagged) go to stdout.
 #[test]
 fn rtps_fuzz_leaves_every_node_up_bounded_and_no_wrong_episode_unflagged() {
     use super::common::rtps::{node_ports, udp_receive_buffer_drops, Fuzz};
@@ -249,8 +283,9 @@ fn rtps_fuzz_leaves_every_node_up_bounded_and_no_wrong_episode_unflagged() {
         flagged += flag as usize;
         assert!(equal || flag, "seed {s} differs from offline unflagged: {r:?}");
     }
-    let recovered = got.last().is_some_and(|r| r.substituted_commands == 0 && r.stale_commands == 0);
-    println!("rtps fuzz: {flagged} of {} episodes flagged; the one after the fuzz is the model's: {recovered}", got.len());
+    println!("rtps fuzz: {flagged} of {} episodes flagged", got.len());
+    let after = got.last().unwrap();
+    assert!(after.substituted_commands == 0 && after.stale_commands == 0, "the team came back after the fuzz (seed {fuzz_seed}): {after:?}\n{}", procs.log("mav_sim"));
 }
 
 /// The harness's datagrams depend on the seed only (a failing seed repeats), cover every
