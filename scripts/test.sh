@@ -24,6 +24,8 @@ if [[ -z "${MAVTEAM_IN_NETNS:-}" ]]; then
   # Outside the namespace: everything that needs the package registries.
   phase "build and clippy (registries reachable here; warnings are errors), beside them the Python venv and package"
   cargo fetch --locked 2>/dev/null || cargo fetch
+  # vendor/ is the crates.io releases plus vendor/patches (vendor/README.md), nothing else.
+  scripts/vendor.sh --check
   # The Python venv (scripts/setup-python.sh: downloads, a colcon build) needs nothing of the build
   # below, so it runs beside it: each fills the other's waits (downloads, links). The package's own
   # cargo build then waits for this one to release target/, and reuses its crates. The set-up's

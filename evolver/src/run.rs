@@ -71,15 +71,47 @@ pub struct RunSummary {
     pub stopped_early: bool,
 }
 
+/// One replication of a run: its number and figures.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReplicationSummary {
     pub replication: u32,
+    #[serde(flatten)]
+    pub figures: ReplicationFigures,
+}
+
+/// A replication's figures, defined once: what `evolve` prints per replication, a sweep task's
+/// record keeps and `sweep.csv` lists (docs/evolution.md).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ReplicationFigures {
+    /// The best genome's fitness in the last generation.
     pub final_fitness: f64,
+    /// Episodes the last generation's best team succeeded in, %.
     pub final_success_pct: f64,
+    /// Validation episodes the replication's best genome succeeds in, a share (0..=1).
     pub validation_success_rate: f64,
+    /// The best genome's mean fitness over the validation episodes.
     pub validation_fitness: f64,
-    /// Share of the validation episodes' MAVs that crashed into a building, %.
-    pub validation_crashed_pct: f64,
+    /// Share of the validation episodes' MAVs that crashed into a building, % (absent from sweep
+    /// records written before it existed).
+    #[serde(default, deserialize_with = "number_or_empty")]
+    pub validation_crashed_pct: Option<f64>,
+}
+
+/// A figure that may be absent: a number, nothing, or an empty CSV cell (which the csv crate hands
+/// a flattened field as the text "", where a plain field would see nothing).
+fn number_or_empty<'de, D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Option<f64>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Cell {
+        Number(f64),
+        Text(String),
+    }
+    Ok(match Option::<Cell>::deserialize(d)? {
+        Some(Cell::Number(x)) => Some(x),
+        Some(Cell::Text(t)) if t.is_empty() => None,
+        Some(Cell::Text(t)) => Some(t.parse().map_err(|_| serde::de::Error::custom("expected a number or nothing"))?),
+        None => None,
+    })
 }
 
 /// Write `path` through a temporary file and a rename: a reader sees the old file or the new one, never a part.
@@ -287,11 +319,13 @@ pub fn evolve(config: &EvolutionConfig, opts: &RunOptions) -> Result<RunSummary>
         let last = r.stats.last().expect("a finished replication has stats");
         summaries.push(ReplicationSummary {
             replication: r.replication,
-            final_fitness: r.best.provenance.fitness.unwrap_or(f64::NAN),
-            final_success_pct: last.figures.success_pct_best,
-            validation_success_rate: v.success_rate(),
-            validation_fitness: v.fitness,
-            validation_crashed_pct: crashed_pct(&v),
+            figures: ReplicationFigures {
+                final_fitness: r.best.provenance.fitness.unwrap_or(f64::NAN),
+                final_success_pct: last.figures.success_pct_best,
+                validation_success_rate: v.success_rate(),
+                validation_fitness: v.fitness,
+                validation_crashed_pct: Some(crashed_pct(&v)),
+            },
         });
         let better = match &best {
             None => true,

@@ -16,7 +16,7 @@ use sha2::{Digest, Sha256};
 
 use crate::config::EvolutionConfig;
 use crate::ga::GenerationStats;
-use crate::run::{evolve, write_atomic, RunOptions, RunSummary};
+use crate::run::{evolve, write_atomic, ReplicationFigures, RunOptions, RunSummary};
 use crate::table;
 
 /// A sweep manifest (YAML).
@@ -67,31 +67,29 @@ pub struct TaskRecord {
     pub seed: u64,
     pub replication: u32,
     pub settings_hash: String,
-    pub final_fitness: f64,
-    pub final_success_pct: f64,
-    pub validation_success_rate: f64,
-    pub validation_fitness: f64,
-    /// Share of the validation episodes' MAVs that crashed into a building, % (absent from the
-    /// records of versions before it).
-    #[serde(default)]
-    pub validation_crashed_pct: Option<f64>,
+    #[serde(flatten)]
+    pub figures: ReplicationFigures,
 }
 
 /// One row of `merged/sweep.csv`: a task and its result.
-#[derive(Debug, Clone, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct SweepRow {
     pub task: usize,
     pub id: String,
     pub config: String,
     pub seed: u64,
     pub replication: u32,
-    pub final_fitness: f64,
-    pub final_success_pct: f64,
-    pub validation_success_rate: f64,
-    pub validation_fitness: f64,
-    /// % of the validation episodes' MAVs crashed into a building (empty for a task recorded before
-    /// the field existed).
-    pub validation_crashed_pct: Option<f64>,
+    #[serde(flatten)]
+    pub figures: ReplicationFigures,
+}
+
+impl table::Row for SweepRow {
+    fn header() -> Result<Vec<String>> {
+        Ok(["task", "id", "config", "seed", "replication"].map(String::from).into_iter().chain(table::columns::<ReplicationFigures>()?).collect())
+    }
+    fn write<W: std::io::Write>(&self, w: &mut csv::Writer<W>) -> csv::Result<()> {
+        w.serialize((self.task, &self.id, &self.config, self.seed, self.replication, &self.figures))
+    }
 }
 
 /// A loaded manifest: its folder and its tasks, in order.
@@ -164,11 +162,7 @@ impl Sweep {
             seed: task.config.ga.seed,
             replication: task.replication,
             settings_hash: mavteam_core::genome::settings_hash(&task.config.to_value()),
-            final_fitness: r.final_fitness,
-            final_success_pct: r.final_success_pct,
-            validation_success_rate: r.validation_success_rate,
-            validation_fitness: r.validation_fitness,
-            validation_crashed_pct: Some(r.validation_crashed_pct),
+            figures: r.figures.clone(),
         };
         // Written last, atomically: its presence is what "finished" means.
         write_atomic(&out.join("task.json"), (serde_json::to_string_pretty(&record)? + "\n").as_bytes())?;
@@ -226,11 +220,7 @@ impl Sweep {
                     config: r.config.display().to_string(),
                     seed: r.seed,
                     replication: r.replication,
-                    final_fitness: r.final_fitness,
-                    final_success_pct: r.final_success_pct,
-                    validation_success_rate: r.validation_success_rate,
-                    validation_fitness: r.validation_fitness,
-                    validation_crashed_pct: r.validation_crashed_pct,
+                    figures: r.figures,
                 }),
                 None => missing.push(t.index),
             }
@@ -240,12 +230,8 @@ impl Sweep {
         }
         fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
         let mut written = Vec::new();
-        let mut csv = csv::Writer::from_writer(Vec::new());
-        for r in &rows {
-            csv.serialize(r)?;
-        }
         let path = out.join("sweep.csv");
-        fs::write(&path, csv.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?).with_context(|| format!("writing {}", path.display()))?;
+        fs::write(&path, table::to_text(&rows)?).with_context(|| format!("writing {}", path.display()))?;
         written.push(path);
         let groups = self.tasks.iter().map(|t| t.group).max().unwrap_or(0) + 1;
         for g in 0..groups {
@@ -296,9 +282,30 @@ mod tests {
         let old = r#"{"id": "t-0123456789abcdef", "config": "a.yaml", "seed": 1, "replication": 0, "settings_hash": "sha256:00",
             "final_fitness": 1.0, "final_success_pct": 50.0, "validation_success_rate": 0.5, "validation_fitness": 2.0}"#;
         let r: TaskRecord = serde_json::from_str(old).unwrap();
-        assert_eq!((r.validation_fitness, r.validation_crashed_pct), (2.0, None));
+        assert_eq!((r.figures.validation_fitness, r.figures.validation_crashed_pct), (2.0, None));
         let now: TaskRecord = serde_json::from_str(&old.replace("2.0}", "2.0, \"validation_crashed_pct\": 3.5}")).unwrap();
-        assert_eq!(now.validation_crashed_pct, Some(3.5));
+        assert_eq!(now.figures.validation_crashed_pct, Some(3.5));
+    }
+
+    /// sweep.csv's rows are written from and read back into the one figures type, a figure absent
+    /// from an old record as an empty cell.
+    #[test]
+    fn sweep_rows_round_trip_through_their_csv() {
+        let figures = ReplicationFigures { final_fitness: 1.5, final_success_pct: 50.0, validation_success_rate: 0.25, validation_fitness: 2.0, validation_crashed_pct: Some(3.5) };
+        let rows = vec![
+            SweepRow { task: 0, id: "t-0".into(), config: "a.yaml".into(), seed: 1, replication: 0, figures: figures.clone() },
+            SweepRow { task: 1, id: "t-1".into(), config: "b.yaml".into(), seed: 2, replication: 1, figures: ReplicationFigures { validation_crashed_pct: None, ..figures } },
+        ];
+        let text = String::from_utf8(table::to_text(&rows).unwrap()).unwrap();
+        assert!(text.starts_with("task,id,config,seed,replication,final_fitness,final_success_pct,validation_success_rate,validation_fitness,validation_crashed_pct\n"), "{text}");
+        assert!(text.ends_with(",2.0,\n"), "an absent figure is an empty cell: {text}");
+        let dir = std::env::temp_dir().join(format!("mavteam-sweep-rows-{}", std::process::id()));
+        fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("sweep.csv");
+        fs::write(&path, &text).unwrap();
+        let back: Vec<SweepRow> = table::read(&path).unwrap();
+        fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(back, rows);
     }
 
     #[test]

@@ -23,7 +23,7 @@ pub struct SummaryRow {
 }
 
 /// The column names of a flat struct, as the csv crate writes its header.
-fn columns<T: Serialize + Default>() -> Result<Vec<String>> {
+pub fn columns<T: Serialize + Default>() -> Result<Vec<String>> {
     let mut w = csv::Writer::from_writer(Vec::new());
     w.serialize(T::default())?;
     let bytes = w.into_inner().map_err(|e| anyhow::anyhow!("{e}"))?;

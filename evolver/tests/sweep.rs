@@ -92,18 +92,17 @@ fn the_emitted_slurm_array_runs_every_task_once_and_merge_gathers_them() {
     let merged = ok(bin().arg("merge").arg(&manifest));
     let out = t.0.join("results/merged");
     assert!(merged.contains("sweep.csv") && merged.contains("fig4_fitness.png"), "{merged}");
-    let mut rows = csv::Reader::from_path(out.join("sweep.csv")).unwrap();
-    let rows: Vec<SweepRow> = rows.deserialize().map(|r| r.unwrap()).collect();
+    let rows: Vec<SweepRow> = table::read(&out.join("sweep.csv")).unwrap();
     // Task 0's row carries the figures its plain run prints for replication 1.
     let printed: serde_json::Value = serde_json::from_str(&printed).unwrap();
     let rep = &printed["replications"][0];
     assert_eq!(rep["replication"], 1, "{printed}");
     let figure = |k: &str| rep[k].as_f64().unwrap();
     assert_eq!(
-        (rows[0].final_fitness, rows[0].validation_success_rate, rows[0].validation_fitness),
+        (rows[0].figures.final_fitness, rows[0].figures.validation_success_rate, rows[0].figures.validation_fitness),
         (figure("final_fitness"), figure("validation_success_rate"), figure("validation_fitness"))
     );
-    assert_eq!(rows[0].validation_crashed_pct, Some(figure("validation_crashed_pct")));
+    assert_eq!(rows[0].figures.validation_crashed_pct, Some(figure("validation_crashed_pct")));
     assert!(figure("validation_crashed_pct") > 0.0, "MAVs crash in the generated world: {printed}");
     let keys: Vec<(usize, String, u64, u32)> = rows.iter().map(|r| (r.task, r.config.clone(), r.seed, r.replication)).collect();
     assert_eq!(

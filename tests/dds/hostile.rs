@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use super::common::rtps::{Guid, Message, Sender, ANY_READER};
 use super::common::*;
+use super::domains;
 use super::{default_genome, offline_json};
 use mavteam_msgs::mav_team_msgs::EpisodeResult;
 use mavteam_nodes::convert::outcome_of;
@@ -76,7 +77,7 @@ const FAR: i64 = 1 << 40;
 /// (vendor/README.md) every node aborted allocating.
 #[test]
 fn forged_fragments_of_huge_samples_leave_memory_flat() {
-    let log = under_attack(170, 600, |forger, writers, _, _| {
+    let log = under_attack(domains::FORGED_FRAGMENTS, 600, |forger, writers, _, _| {
         let fragment = vec![0x5a; 1024];
         for w in writers {
             for (k, size) in [u32::MAX, 256 << 20].into_iter().enumerate() {
@@ -94,7 +95,7 @@ fn forged_fragments_of_huge_samples_leave_memory_flat() {
 /// the claimed-ranges patch readers built a vector of every "missing" number (and aborted).
 #[test]
 fn forged_heartbeats_claiming_huge_ranges_leave_memory_flat() {
-    under_attack(174, 610, |forger, writers, _, _| {
+    under_attack(domains::HUGE_RANGES, 610, |forger, writers, _, _| {
         for w in writers {
             forger.send(&Message::new(w.prefix).heartbeat(ANY_READER, w.entity, 1, 1 << 62, 1_000_000, false));
         }
@@ -105,7 +106,7 @@ fn forged_heartbeats_claiming_huge_ranges_leave_memory_flat() {
 /// higher counts). Before the claimed-floors patch the sim took their commands as old for good.
 #[test]
 fn forged_heartbeats_claiming_a_far_floor_do_not_deafen_the_sim() {
-    under_attack(175, 620, |forger, _, commands, _| {
+    under_attack(domains::FAR_FLOOR, 620, |forger, _, commands, _| {
         for c in commands {
             for k in 0..8 {
                 forger.send(&Message::new(c.prefix).heartbeat(ANY_READER, c.entity, 1 << 32, 1 << 32, 2_000_000 + k, true));
@@ -125,7 +126,7 @@ fn forged_heartbeats_claiming_a_far_floor_do_not_deafen_the_sim() {
 /// and the read pointers too (vendor/README.md, claimed floors).
 #[test]
 fn a_forged_sample_far_ahead_and_a_gap_do_not_deafen_the_sim() {
-    under_attack(181, 660, |forger, _, commands, _| {
+    under_attack(domains::FAR_AHEAD_AND_GAP, 660, |forger, _, commands, _| {
         for c in commands {
             forger.send(&Message::new(c.prefix).data(ANY_READER, c.entity, FAR, &[0, 1, 0, 0, 7, 7, 7, 7]));
             forger.send(&Message::new(c.prefix).gap(ANY_READER, c.entity, 1, FAR + 1, 0, &[]));
@@ -142,7 +143,7 @@ fn a_forged_sample_far_ahead_and_a_gap_do_not_deafen_the_sim() {
 /// claimed floors).
 #[test]
 fn a_forged_floor_with_a_forged_sample_at_it_does_not_deafen_the_sim() {
-    under_attack(182, 670, |forger, _, commands, _| {
+    under_attack(domains::FLOOR_AND_SAMPLE, 670, |forger, _, commands, _| {
         for (k, floor) in [FAR, 1 << 62, i64::MAX].into_iter().enumerate() {
             for c in commands {
                 forger.send(&Message::new(c.prefix).heartbeat(ANY_READER, c.entity, floor, floor, 1 << 30 | k as i32, true));
@@ -158,7 +159,7 @@ fn a_forged_floor_with_a_forged_sample_at_it_does_not_deafen_the_sim() {
 /// only samples numbered one after another refute a floor (vendor/README.md, claimed floors).
 #[test]
 fn forged_rising_samples_below_a_forged_floor_do_not_deafen_the_sim() {
-    under_attack(183, 680, |forger, _, commands, _| {
+    under_attack(domains::RISING_BELOW_FLOOR, 680, |forger, _, commands, _| {
         for c in commands {
             forger.send(&Message::new(c.prefix).heartbeat(ANY_READER, c.entity, FAR, FAR, 1 << 30, true));
             for seq in [50_000, 50_100, 50_200, 50_300, 50_400] {
@@ -175,7 +176,7 @@ fn forged_rising_samples_below_a_forged_floor_do_not_deafen_the_sim() {
 /// to every writer, for the first samples: fragments 0, 2^32-2 and 1 (which exists).
 #[test]
 fn forged_nack_frags_for_fragments_that_do_not_exist_leave_writers_up() {
-    let domain = 180;
+    let domain = domains::FORGED_NACK_FRAGS;
     under_attack(domain, 650, |_, writers, _, readers| {
         let forger = Sender::to(super::common::rtps::node_ports(domain));
         let mut count = 1_000;
@@ -211,7 +212,7 @@ fn fuzz_budget() -> (u64, u64) {
 fn rtps_fuzz_leaves_every_node_up_bounded_and_no_wrong_episode_unflagged() {
     use super::common::rtps::{node_ports, udp_receive_buffer_drops, Fuzz};
     let (inputs, fuzz_seed) = fuzz_budget();
-    let domain = 179;
+    let domain = domains::RTPS_FUZZ;
     let (team, seed) = (2, 640);
     let genome = default_genome();
     let mut peer = Peer::new(domain);
@@ -320,7 +321,7 @@ fn the_rtps_fuzz_generator_is_seeded_and_covers_every_submessage() {
 fn genome_swaps_leak_nothing_of_other_files() {
     use mavteam_msgs::rcl_interfaces::Log;
     use mavteam_nodes::ros::ParamValue;
-    let domain = 178;
+    let domain = domains::GENOME_SWAP_LEAKS;
     let dir = TempDir::new("secrets");
     let allowed = dir.0.join("allowed");
     let outside = dir.0.join("outside");

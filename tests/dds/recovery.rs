@@ -4,6 +4,7 @@
 use std::time::Duration;
 
 use super::common::*;
+use super::domains;
 use super::{default_genome, offline_json, pause_pids};
 use mavteam_msgs::mav_team_msgs::EpisodeResult;
 use mavteam_nodes::convert::outcome_of;
@@ -37,7 +38,7 @@ fn later_episodes_equal_offline(results: &Inbox<EpisodeResult>, team: usize, wha
 /// drops them all, and takes each back at its first command that answers the current step.
 #[test]
 fn a_whole_team_stopped_for_seconds_comes_back() {
-    let domain = 171;
+    let domain = domains::WHOLE_TEAM_STOPPED;
     let mut peer = Peer::new(domain);
     let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
     let mut procs = Procs::new(domain);
@@ -50,7 +51,7 @@ fn a_whole_team_stopped_for_seconds_comes_back() {
 /// The same with the team's controllers in one `controller_container` process.
 #[test]
 fn a_stopped_container_comes_back() {
-    let domain = 172;
+    let domain = domains::STOPPED_CONTAINER;
     let mut peer = Peer::new(domain);
     let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
     let mut procs = Procs::new(domain);
@@ -70,7 +71,7 @@ fn a_stopped_container_comes_back() {
 #[test]
 fn a_spoofed_settings_sample_is_undone_by_the_sims_own() {
     use mavteam_msgs::std_msgs::String as RosString;
-    let domain = 173;
+    let domain = domains::SPOOFED_SETTINGS;
     let mut peer = Peer::new(domain);
     let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
     let settings = peer.subscribe_qos::<RosString>("/sim/settings", qos_latched(1));
@@ -97,7 +98,7 @@ fn a_spoofed_settings_sample_is_undone_by_the_sims_own() {
 #[test]
 fn a_sim_restarted_during_step_0_is_answered_afresh() {
     use mavteam_msgs::mav_team_msgs::MavCommand;
-    let domain = 176;
+    let domain = domains::SIM_RESTARTED_IN_STEP_0;
     let genome = default_genome();
     let mut peer = Peer::new(domain);
     let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
@@ -125,7 +126,7 @@ fn a_sim_restarted_during_step_0_is_answered_afresh() {
 fn a_forged_team_state_does_not_restart_the_run() {
     use mavteam_msgs::mav_team_msgs::TeamState;
     use mavteam_nodes::convert::record::Qos;
-    let domain = 177;
+    let domain = domains::FORGED_TEAM_STATE;
     let mut peer = Peer::new(domain);
     let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));
     let states = peer.subscribe_qos::<TeamState>("/sim/team_state", Qos::team());
