@@ -22,7 +22,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::signal::{EXPLICIT_INPUTS, SELF_ORGANISED_INPUTS, SELF_ORGANISED_OUTPUTS};
+use crate::signal::{EXPLICIT_SIGNAL_INPUTS, SELF_ORGANISED_SIGNAL_INPUTS, SELF_ORGANISED_OUTPUTS};
 use crate::sonar::SONAR_COUNT;
 
 /// The paper's input count (Tables I-IV).
@@ -34,7 +34,7 @@ pub const HIDDEN_UNITS: usize = 4;
 /// Context units of a Jordan network: the previous yaw, pitch and roll outputs.
 pub const CONTEXT_INPUTS: usize = 3;
 /// More inputs than any architecture has (every kind once).
-pub const MAX_INPUTS: usize = PAPER_INPUTS + SONAR_COUNT + CONTEXT_INPUTS + EXPLICIT_INPUTS + SELF_ORGANISED_INPUTS;
+pub const MAX_INPUTS: usize = PAPER_INPUTS + SONAR_COUNT + CONTEXT_INPUTS + EXPLICIT_SIGNAL_INPUTS + SELF_ORGANISED_SIGNAL_INPUTS;
 
 /// A controller architecture.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
@@ -81,8 +81,8 @@ impl Block {
         match self {
             Block::Sonar => SONAR_COUNT,
             Block::Context => CONTEXT_INPUTS,
-            Block::Explicit => EXPLICIT_INPUTS,
-            Block::Heard => SELF_ORGANISED_INPUTS,
+            Block::Explicit => EXPLICIT_SIGNAL_INPUTS,
+            Block::Heard => SELF_ORGANISED_SIGNAL_INPUTS,
         }
     }
 }

@@ -26,7 +26,7 @@ use crate::lanes::{LaneMask, Lanes, Mask, Real};
 use crate::rules::{Event, Progress, Team};
 use crate::scenario::ScenarioSettings;
 use crate::sensors::TableEdges;
-use crate::signal::{self, Announcement, Heard, EXPLICIT_INPUTS, SELF_ORGANISED_INPUTS};
+use crate::signal::{self, Announcement, Heard, EXPLICIT_SIGNAL_INPUTS, SELF_ORGANISED_SIGNAL_INPUTS};
 use crate::sonar::{self, SONAR_COUNT};
 use crate::worldmap::WorldMap;
 
@@ -623,7 +623,7 @@ impl<'s, const N: usize, const G: usize, const I: usize, const H: usize> Pool<'s
             // arranged first, their fresh copies were read back at once, a tenth of the urban step.
             let zeros = [Lanes::splat(0.0); SONAR_COUNT];
             let levels = self.sonar.get(index).unwrap_or(&zeros);
-            let (mut explicit, mut mean) = ([Lanes::splat(0.0); EXPLICIT_INPUTS], [Lanes::splat(0.0); SELF_ORGANISED_INPUTS]);
+            let (mut explicit, mut mean) = ([Lanes::splat(0.0); EXPLICIT_SIGNAL_INPUTS], [Lanes::splat(0.0); SELF_ORGANISED_SIGNAL_INPUTS]);
             if I > PAPER_INPUTS {
                 for (l, heard) in self.heard.iter().skip(index * N).take(N).enumerate() {
                     for (lanes, value) in explicit.iter_mut().zip(heard.explicit).chain(mean.iter_mut().zip(heard.mean)) {

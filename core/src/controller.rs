@@ -24,7 +24,7 @@ use crate::architecture::{Architecture, GeneLayout, CONTEXT_INPUTS, HIDDEN_UNITS
 use crate::flight::PaperRotation;
 use crate::kernel;
 use crate::sensors::Inputs;
-use crate::signal::{SELF_ORGANISED_INPUTS, SELF_ORGANISED_OUTPUTS};
+use crate::signal::{SELF_ORGANISED_SIGNAL_INPUTS, SELF_ORGANISED_OUTPUTS};
 use crate::sonar::SONAR_COUNT;
 
 /// Architecture name recorded in genome files for the paper's network.
@@ -40,13 +40,13 @@ pub const HIDDEN_GENE_COUNT: usize = GeneLayout::with_units(SONAR_INPUTS, 0, HID
 pub const JORDAN_INPUTS: usize = SONAR_INPUTS + CONTEXT_INPUTS;
 pub const JORDAN_GENE_COUNT: usize = GeneLayout::of(JORDAN_INPUTS).count;
 /// Inputs and genes of `explicit-sonar-9`.
-pub const EXPLICIT_INPUTS: usize = SONAR_INPUTS + crate::signal::EXPLICIT_INPUTS;
+pub const EXPLICIT_INPUTS: usize = SONAR_INPUTS + crate::signal::EXPLICIT_SIGNAL_INPUTS;
 pub const EXPLICIT_GENE_COUNT: usize = GeneLayout::of(EXPLICIT_INPUTS).count;
 /// Inputs and genes of `selforg-sonar-9`.
-pub const SELFORG_INPUTS: usize = SONAR_INPUTS + SELF_ORGANISED_INPUTS;
+pub const SELFORG_INPUTS: usize = SONAR_INPUTS + SELF_ORGANISED_SIGNAL_INPUTS;
 pub const SELFORG_GENE_COUNT: usize = GeneLayout::with_signals(SELFORG_INPUTS, SELF_ORGANISED_OUTPUTS).count;
 /// Inputs and genes of `jordan-selforg-sonar-9`.
-pub const JORDAN_SELFORG_INPUTS: usize = JORDAN_INPUTS + SELF_ORGANISED_INPUTS;
+pub const JORDAN_SELFORG_INPUTS: usize = JORDAN_INPUTS + SELF_ORGANISED_SIGNAL_INPUTS;
 pub const JORDAN_SELFORG_GENE_COUNT: usize = GeneLayout::with_signals(JORDAN_SELFORG_INPUTS, SELF_ORGANISED_OUTPUTS).count;
 
 /// One step's motor output: rotations in [-1, 1] (paper signs, degrees at the default scale) and the

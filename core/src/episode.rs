@@ -18,7 +18,7 @@ use crate::kernel::{self, V3};
 use crate::rules::{Event, Progress, Team};
 use crate::scenario::{Scenario, ScenarioSettings};
 use crate::sensors::{GrayCode, Inputs, RawInputs, TableEdges};
-use crate::signal::{self, Announcement, Heard, SignalSettings, EXPLICIT_INPUTS, SELF_ORGANISED_INPUTS};
+use crate::signal::{self, Announcement, Heard, SignalSettings, EXPLICIT_SIGNAL_INPUTS, SELF_ORGANISED_SIGNAL_INPUTS};
 use crate::sonar::{self, SonarSettings, SONAR_COUNT};
 
 /// How a MAV's test ended.
@@ -143,8 +143,8 @@ pub fn extra_inputs<T: Copy>(
     layout: &InputLayout,
     levels: &[T; SONAR_COUNT],
     context: &[T; CONTEXT_INPUTS],
-    explicit: &[T; EXPLICIT_INPUTS],
-    mean: &[T; SELF_ORGANISED_INPUTS],
+    explicit: &[T; EXPLICIT_SIGNAL_INPUTS],
+    mean: &[T; SELF_ORGANISED_SIGNAL_INPUTS],
     x: &mut [T],
 ) {
     for (at, values) in extra_input_parts(layout, levels, context, explicit, mean) {
@@ -159,8 +159,8 @@ pub fn extra_input_parts<'a, T>(
     layout: &InputLayout,
     levels: &'a [T; SONAR_COUNT],
     context: &'a [T; CONTEXT_INPUTS],
-    explicit: &'a [T; EXPLICIT_INPUTS],
-    mean: &'a [T; SELF_ORGANISED_INPUTS],
+    explicit: &'a [T; EXPLICIT_SIGNAL_INPUTS],
+    mean: &'a [T; SELF_ORGANISED_SIGNAL_INPUTS],
 ) -> impl Iterator<Item = (usize, &'a [T])> {
     let parts: [(Option<usize>, &'a [T]); 4] = [(layout.sonar, levels), (layout.context, context), (layout.explicit, explicit), (layout.heard, mean)];
     parts.into_iter().filter_map(|(at, values)| Some((at?, values)))

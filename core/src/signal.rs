@@ -10,11 +10,11 @@
 //! offline and DDS lose the same ones. A MAV that ended in step `s` was still heard then (its message
 //! was on its way). What the network reads of what it heard:
 //!
-//! - explicit ([`EXPLICIT_INPUTS`]): of the nearest heard teammate (the lower index on ties), the
+//! - explicit ([`EXPLICIT_SIGNAL_INPUTS`]): of the nearest heard teammate (the lower index on ties), the
 //!   bearing from the receiver's nose (psi of Table II, signed: + to the left, in tenths of 180
 //!   degrees, toward 0), its distance level (Table I's levels), and 1 if it was attacking; all 0 when
 //!   nobody was heard;
-//! - self-organised ([`SELF_ORGANISED_INPUTS`] per output): the mean of the heard teammates' values,
+//! - self-organised ([`SELF_ORGANISED_SIGNAL_INPUTS`] per output): the mean of the heard teammates' values,
 //!   0 when nobody was heard.
 
 use glam::{DQuat, DVec3};
@@ -26,10 +26,10 @@ use crate::sensors::discretise_distance;
 use crate::ModelError;
 
 /// Inputs the explicit protocol gives: bearing, distance level, attacking.
-pub const EXPLICIT_INPUTS: usize = 3;
+pub const EXPLICIT_SIGNAL_INPUTS: usize = 3;
 /// Self-organised signal outputs of a signalling architecture (and the inputs hearing them).
 pub const SELF_ORGANISED_OUTPUTS: usize = 1;
-pub const SELF_ORGANISED_INPUTS: usize = SELF_ORGANISED_OUTPUTS;
+pub const SELF_ORGANISED_SIGNAL_INPUTS: usize = SELF_ORGANISED_OUTPUTS;
 
 /// Signal settings (part of the scenario settings, `signals`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -94,8 +94,8 @@ pub struct Announcement {
 /// What one MAV heard at a step: the inputs of either kind of signal.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Heard {
-    pub explicit: [f64; EXPLICIT_INPUTS],
-    pub mean: [f64; SELF_ORGANISED_INPUTS],
+    pub explicit: [f64; EXPLICIT_SIGNAL_INPUTS],
+    pub mean: [f64; SELF_ORGANISED_SIGNAL_INPUTS],
     /// Teammates heard.
     pub count: usize,
 }
@@ -108,7 +108,7 @@ pub fn heard(me: usize, position: DVec3, attitude: DQuat, said: &[Announcement],
     let mut order: Vec<&Announcement> = said.iter().filter(|a| a.mav != me).collect();
     order.sort_by_key(|a| a.mav);
     let mut out = Heard::default();
-    let mut sum = [0.0; SELF_ORGANISED_INPUTS];
+    let mut sum = [0.0; SELF_ORGANISED_SIGNAL_INPUTS];
     let mut nearest: Option<(f64, &Announcement)> = None;
     for a in order {
         let d = position.distance(a.position);

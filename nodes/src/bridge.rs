@@ -2,7 +2,7 @@
 //! `foxglove` crate's server): every topic of the run (or a list) as a channel with its `ros2msg`
 //! schema and CDR payloads as they came off the wire, and the sim time (`/clock`) as the server's
 //! time, so the Foxglove app shows the team in 3D (/tf, /sim/markers, /sim/obstacles) and plots
-//! anything. Which topics are read when is the recorder's [`Plan`]; this node only moves samples.
+//! anything. Which topics are read when is [`crate::topic_plan::Plan`], as for the recorder; this node only moves samples.
 
 use std::sync::Arc;
 use std::time::Duration;
@@ -14,7 +14,7 @@ use mavteam_convert::topics::TopicInfo;
 use mavteam_msgs::definitions::ros2msg_schema;
 use mavteam_msgs::rosgraph_msgs::Clock;
 
-use crate::recorder::{Plan, Selection};
+use crate::topic_plan::{Plan, Selection};
 use crate::ros::{decode_sample, NodeSpec, Range, RosNode};
 
 pub const ABOUT: &str = "mav_bridge: the Foxglove WebSocket protocol for the Foxglove app (no ROS install needed): the run's topics with their ros2msg schemas and CDR payloads, sim time from /clock.";

@@ -10,7 +10,7 @@ use std::path::Path;
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use anyhow::{bail, Context as _, Result};
+use anyhow::{Context as _, Result};
 use futures::{FutureExt, StreamExt};
 use mavteam_core::architecture::CONTEXT_INPUTS;
 use mavteam_core::episode::{announcement, command_of, inputs};
@@ -18,7 +18,7 @@ use mavteam_core::signal::{self, Heard};
 use mavteam_core::{GenomeFile, ScenarioSettings};
 use mavteam_msgs::builtin_interfaces::Time;
 use mavteam_msgs::geometry_msgs::PointStamped;
-use mavteam_msgs::mav_team_msgs::{GenomeInfo, MavCommand, MavStatus, Signal, TeamCommand, TeamState};
+use mavteam_msgs::mav_team_msgs::{GenomeInfo, MavCommand, MavStatus, Signal};
 use mavteam_msgs::nav_msgs::Odometry;
 use mavteam_msgs::sensor_msgs::Range;
 use sha2::{Digest, Sha256};
@@ -623,33 +623,6 @@ pub fn on_set(validated: Validated, pending: Arc<Mutex<Option<LoadedGenome>>>, d
 
 /// `controller_container`: many MAV controllers in one process (as rclcpp composes nodes in a
 /// container), on one DDS participant and one executor.
-pub const CONTAINER_ABOUT: &str = "controller_container: the controllers of many MAVs in one process, one DDS participant. Each is the node /mav_N/mav_controller with its own parameters and services, flying exactly as a mav_controller process would. They read the sim's /sim/team_state and answer on /sim/team_cmd, a few messages per step for all of them (docs/topics.md, \"Team topics\"); with --per-mav-topics each reads its own odom, status and sonar_k and publishes its cmd instead.\n\nUsage: controller_container --mavs LIST [--per-mav-topics] [--ros-args ...]   LIST: 0-63, 0,2,5 or a mix; the ROS arguments go to every controller (a --params-file may address one as /mav_N/mav_controller)";
-
-/// The MAVs of `--mavs LIST`: indices and inclusive ranges, comma-separated, each once.
-pub fn parse_mavs(list: &str) -> Result<Vec<usize>> {
-    let mut ids = Vec::new();
-    for part in list.split(',').map(str::trim) {
-        let number = |s: &str| s.trim().parse::<usize>().with_context(|| format!("--mavs {list:?}: {part:?} is not a MAV index or a range a-b"));
-        match part.split_once('-') {
-            Some((a, b)) => {
-                let (a, b) = (number(a)?, number(b)?);
-                if b < a || b - a >= mavteam_core::scenario::MAX_TEAM_SIZE {
-                    bail!("--mavs {list:?}: range {part:?} must go up, with at most {} MAVs", mavteam_core::scenario::MAX_TEAM_SIZE);
-                }
-                ids.extend(a..=b);
-            }
-            None => ids.push(number(part)?),
-        }
-    }
-    let mut sorted = ids.clone();
-    sorted.sort_unstable();
-    sorted.dedup();
-    if sorted.len() != ids.len() || ids.is_empty() || ids.len() > mavteam_core::scenario::MAX_TEAM_SIZE {
-        bail!("--mavs {list:?}: expected 1 to {} distinct MAV indices", mavteam_core::scenario::MAX_TEAM_SIZE);
-    }
-    Ok(ids)
-}
-
 /// A controller node's parameter callbacks (validator, set action) and the slot where a swapped
 /// genome waits for [`run`]: one set per node, process or container member alike.
 pub fn genome_callbacks() -> (Option<crate::ros::ParamCallback>, Option<crate::ros::ParamCallback>, GenomeSlots) {
@@ -664,113 +637,6 @@ pub fn genome_callbacks() -> (Option<crate::ros::ParamCallback>, Option<crate::r
 pub struct GenomeSlots {
     pub pending: Arc<Mutex<Option<LoadedGenome>>>,
     pub dirs: Dirs,
-}
-
-/// One controller of a container: the node `/mav_{id}/mav_controller` on `dds`, with `argv`'s ROS
-/// arguments (the container's) and its own genome slots, ready for [`run`].
-pub fn member(dds: &crate::ros::Dds, argv: &[String], id: usize) -> Result<Member> {
-    let (validate, set, slots) = genome_callbacks();
-    let mut args = argv.to_vec();
-    args.extend(["--ros-args".to_string(), "-r".to_string(), format!("__ns:=/mav_{id}")]);
-    let node = RosNode::on(dds, spec(), args, validate, set).with_context(|| format!("mav_{id}"))?;
-    Ok(Member { id, node, slots })
-}
-
-/// A container's controller node, its MAV and its genome slots.
-pub struct Member {
-    pub id: usize,
-    pub node: RosNode,
-    pub slots: GenomeSlots,
-}
-
-/// Run every member as its own task on the one executor, until one ends: an error names its MAV.
-/// With `team_topics`, the members read their inputs from the container's one `/sim/team_state`
-/// subscription and answer together on `/sim/team_cmd` ([`team_hub`]) instead of on their per-MAV
-/// topics: the same inputs and the same answers, in a few DDS messages per step instead of several
-/// per MAV.
-pub async fn run_container(mut members: Vec<Member>, executor: Arc<smol::Executor<'static>>, team_topics: bool) -> Result<()> {
-    let mut ports: Vec<Option<TeamPort>> = members.iter().map(|_| None).collect();
-    if team_topics && !members.is_empty() {
-        let (commands, answers) = smol::channel::unbounded();
-        let mut routes = std::collections::HashMap::new();
-        for (slot, m) in ports.iter_mut().zip(&members) {
-            let (tx, rx) = smol::channel::unbounded();
-            routes.insert(m.id as u32, tx);
-            *slot = Some(TeamPort { inputs: rx, commands: commands.clone() });
-        }
-        team_hub(&mut members[0].node, &executor, routes, answers)?;
-    }
-    let tasks: Vec<_> = members
-        .into_iter()
-        .zip(ports)
-        .map(|(m, port)| {
-            let name = format!("{}/{}", m.node.namespace, m.node.name);
-            let ex = executor.clone();
-            executor.spawn(async move { run(m.node, ex, m.slots, port).await.with_context(|| name) })
-        })
-        .collect();
-    futures::future::select_all(tasks).await.0
-}
-
-/// The container's end of its team topics, on `node` (the first member's: `ros2 node info` shows
-/// the two topics there). Each entry of `/sim/team_state` for one of `routes`' MAVs goes to that
-/// member as its sonar ranges, status and odometry; an entry no controller could fly is dropped
-/// and logged. The members' commands go out on `/sim/team_cmd`, as many in one message as have
-/// come while the others were still working: how they are packed changes no result, as the sim
-/// takes each as if it had come on its `/mav_N/cmd`.
-fn team_hub(
-    node: &mut RosNode,
-    executor: &smol::Executor<'static>,
-    routes: std::collections::HashMap<u32, smol::channel::Sender<Own>>,
-    answers: smol::channel::Receiver<(usize, MavCommand)>,
-) -> Result<()> {
-    use crate::convert::topics::{TEAM_COMMAND_TOPIC, TEAM_STATE_TOPIC};
-    let sub = node.subscribe::<TeamState>(TEAM_STATE_TOPIC, crate::convert::record::Qos::team())?;
-    let publisher = node.publisher::<TeamCommand>(TEAM_COMMAND_TOPIC, crate::convert::record::Qos::team())?;
-    let (logger, bad) = (node.logger.clone(), node.logger.clone());
-    ros::spawn_forward(
-        executor,
-        sub,
-        move |team| {
-            for entry in &team.mavs {
-                let Some(tx) = routes.get(&entry.mav_id) else { continue };
-                match convert::per_mav_of(&team, entry) {
-                    Ok((odom, status, ranges)) => {
-                        for (k, r) in ranges.into_iter().enumerate() {
-                            let _ = tx.try_send(Own::Sonar(k, Ok(r)));
-                        }
-                        let _ = tx.try_send(Own::Status(Ok(status)));
-                        let _ = tx.try_send(Own::Odom(Ok(Box::new(odom))));
-                    }
-                    Err(e) => logger.warn(&format!("{TEAM_STATE_TOPIC}: {e}; entry dropped")),
-                }
-            }
-            true
-        },
-        move |e| bad.malformed(TEAM_STATE_TOPIC, e),
-    );
-    let logger = node.logger.clone();
-    executor
-        .spawn(async move {
-            while let Ok(first) = answers.recv().await {
-                let mut batch = vec![first];
-                // Let the members still working on this step finish first.
-                loop {
-                    smol::future::yield_now().await;
-                    let before = batch.len();
-                    batch.extend(std::iter::from_fn(|| answers.try_recv().ok()));
-                    if batch.len() == before {
-                        break;
-                    }
-                }
-                let (mav_ids, commands) = batch.into_iter().map(|(id, c)| (id as u32, c)).unzip();
-                if let Err(e) = publisher.publish(TeamCommand { mav_ids, commands }) {
-                    logger.warn(&format!("publishing {TEAM_COMMAND_TOPIC} failed: {e}"));
-                }
-            }
-        })
-        .detach();
-    Ok(())
 }
 
 #[cfg(test)]
@@ -849,15 +715,6 @@ mod tests {
         assert!(e.contains("slow.genome.json") && e.contains("no answer within 100 ms"), "{e}");
         let shipped = concat!(env!("CARGO_MANIFEST_DIR"), "/../params/genomes/default.genome.json");
         assert_eq!(load_genome_within(shipped, GENOME_READ_LIMIT, None).unwrap().sha256, load_genome(shipped).unwrap().sha256);
-    }
-
-    #[test]
-    fn container_lists_of_mavs() {
-        assert_eq!(parse_mavs("0-3").unwrap(), vec![0, 1, 2, 3]);
-        assert_eq!(parse_mavs("5, 0-1,9").unwrap(), vec![5, 0, 1, 9]);
-        for bad in ["", "3-1", "1,1", "0-2,2", "x", "0-99999999", "-1"] {
-            assert!(parse_mavs(bad).unwrap_err().to_string().contains("--mavs"), "{bad:?}");
-        }
     }
 
     #[test]

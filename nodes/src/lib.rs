@@ -4,9 +4,11 @@
 //!   ([`ros::params`]), QoS, readers and writers, rosout with full names, `/clock`, and the ROS
 //!   command line and environment ([`ros::args`]; ros2-client reads none of it).
 //! - [`convert`]: core <-> messages, REP 103 frames.
-//! - [`sim`], [`tracker`], [`controller`]: the three nodes; each binary's `main()` only sets up I/O.
+//! - [`sim`], [`tracker`], [`controller`], [`container`], [`recorder`], [`bridge`]: the nodes' rules;
+//!   each binary's `main()` only sets up I/O.
 
 pub mod bridge;
+pub mod container;
 pub mod controller;
 pub use mavteam_convert as convert;
 pub mod gate;
@@ -15,4 +17,5 @@ pub mod recorder;
 pub mod ros;
 pub mod sim;
 pub mod teammates;
+pub mod topic_plan;
 pub mod tracker;
