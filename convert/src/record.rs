@@ -10,61 +10,8 @@ use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
 
 use mavteam_msgs::definitions::ros2msg_schema;
-use serde::Serialize;
 
 use crate::topics::{Message, TopicInfo};
-
-/// The CDR payload of a message as our (RustDDS) writers send it: encapsulation CDR_LE
-/// (`00 01 00 00`), the little-endian body, zeros to a multiple of 4 bytes (RTPS aligns serialized
-/// payloads so; RustDDS leaves the options zero).
-pub fn cdr<M: Serialize>(message: &M) -> Result<Vec<u8>, cdr_encoding::Error> {
-    let mut out = vec![0, 1, 0, 0];
-    out.extend(cdr_encoding::to_vec::<M, byteorder::LittleEndian>(message)?);
-    out.resize(out.len().next_multiple_of(4), 0);
-    Ok(out)
-}
-
-/// The QoS a writer offers, as much of it as our topics use.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Qos {
-    pub reliable: bool,
-    /// Transient local ("latched"): late joiners get the last `depth` samples.
-    pub transient_local: bool,
-    pub depth: u32,
-}
-
-impl Qos {
-    /// Reliable, volatile, keep last 100: the state and command topics (nodes' `qos_state`).
-    pub fn state() -> Self {
-        Qos { reliable: true, transient_local: false, depth: 100 }
-    }
-
-    /// Best effort, volatile, keep last 100: the team topics (topics::TEAM_STATE_TOPIC). A lost
-    /// sample is not repaired by DDS (a reliable reader holds every later one back until the
-    /// writer's next heartbeat, up to 1 s: longer than a lockstep step may wait); the sim re-sends
-    /// a step's state every `resend_ms` until each MAV has answered, and a controller answers a
-    /// re-sent state again.
-    pub fn team() -> Self {
-        Qos { reliable: false, transient_local: false, depth: 100 }
-    }
-
-    /// Reliable, transient local, keep last `depth`: latched topics (nodes' `qos_latched`).
-    pub fn latched(depth: u32) -> Self {
-        Qos { reliable: true, transient_local: true, depth }
-    }
-
-    /// rosbag2's `offered_qos_profiles` YAML (a list of one profile; infinite durations as rmw's
-    /// "infinite" of 2^63 - 1 ns).
-    pub fn offered_qos_profiles(&self) -> String {
-        let infinite = "\n    sec: 9223372036\n    nsec: 854775807";
-        format!(
-            "- history: keep_last\n  depth: {}\n  reliability: {}\n  durability: {}\n  deadline:{infinite}\n  lifespan:{infinite}\n  liveliness: automatic\n  liveliness_lease_duration:{infinite}\n  avoid_ros_namespace_conventions: false",
-            self.depth,
-            if self.reliable { "reliable" } else { "best_effort" },
-            if self.transient_local { "transient_local" } else { "volatile" },
-        )
-    }
-}
 
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {

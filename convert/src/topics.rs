@@ -14,7 +14,7 @@ use mavteam_msgs::tf2_msgs::TFMessage;
 use mavteam_msgs::visualization_msgs::MarkerArray;
 use mavteam_msgs::RosMessage;
 
-use crate::record::{cdr, Qos};
+use crate::wire::{cdr, Qos, TopicName};
 
 /// One message of a run, with what names its topic (MAV index, sonar index).
 #[derive(Debug, Clone, PartialEq)]
@@ -76,33 +76,6 @@ pub struct TopicInfo {
 impl TopicInfo {
     fn of<M: RosMessage>(name: String, qos: Qos) -> Self {
         TopicInfo { name, ros_type: M::ros_type(), qos }
-    }
-}
-
-/// A message's topic name, not yet written out: [`Message::name`] costs no allocation, so a
-/// node's per-step publishing can keep it for an error message (Display writes the name).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum TopicName {
-    Fixed(&'static str),
-    /// `/mav_{mav}/{leaf}`.
-    Mav {
-        mav: usize,
-        leaf: &'static str,
-    },
-    /// `/mav_{mav}/sonar_{k}`.
-    Sonar {
-        mav: usize,
-        k: usize,
-    },
-}
-
-impl std::fmt::Display for TopicName {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            TopicName::Fixed(name) => f.write_str(name),
-            TopicName::Mav { mav, leaf } => write!(f, "/mav_{mav}/{leaf}"),
-            TopicName::Sonar { mav, k } => write!(f, "/mav_{mav}/sonar_{k}"),
-        }
     }
 }
 
@@ -230,9 +203,9 @@ pub fn settings_message(settings: &ScenarioSettings) -> Result<mavteam_msgs::std
 pub fn start_messages(settings: &ScenarioSettings, sonar: bool) -> Result<Vec<Message>, serde_json::Error> {
     let mut out = vec![Message::Settings(settings_message(settings)?)];
     if sonar {
-        out.push(Message::TfStatic(crate::sonar_transforms(settings.team_size, Time::default())));
+        out.push(Message::TfStatic(crate::messages::sonar_transforms(settings.team_size, Time::default())));
     }
-    out.push(Message::Obstacles(crate::obstacles(settings.world.map(), Time::default())));
+    out.push(Message::Obstacles(crate::messages::obstacles(settings.world.map(), Time::default())));
     Ok(out)
 }
 
@@ -266,28 +239,28 @@ impl StateOf<'_> {
     /// nine ray casts).
     pub fn mav(&self, i: usize, out: &mut impl FnMut(Message)) -> MavState {
         let w = self.world;
-        let ranges = (self.sonar && w.mavs[i].flying()).then(|| crate::ranges(w, i, self.stamp));
-        let odom = crate::odometry(w, i, self.stamp, self.step_period_s, self.last_commands[i].as_ref());
-        let status = crate::status(w, i, self.episode, self.stamp);
-        let entry = crate::mav_state(&odom, &status, ranges.as_ref().map(|r| &r[..]));
+        let ranges = (self.sonar && w.mavs[i].flying()).then(|| crate::messages::ranges(w, i, self.stamp));
+        let odom = crate::messages::odometry(w, i, self.stamp, self.step_period_s, self.last_commands[i].as_ref());
+        let status = crate::messages::status(w, i, self.episode, self.stamp);
+        let entry = crate::messages::mav_state(&odom, &status, ranges.as_ref().map(|r| &r[..]));
         for (k, msg) in ranges.into_iter().flatten().enumerate() {
             out(Message::Range { mav: i, k, msg });
         }
         out(Message::Odom { mav: i, msg: Box::new(odom) });
-        out(Message::Battery { mav: i, msg: crate::battery(w, i, self.stamp) });
+        out(Message::Battery { mav: i, msg: crate::messages::battery(w, i, self.stamp) });
         out(Message::Status { mav: i, msg: status });
         entry
     }
 
     /// `/sim/team_state` of these entries ([`Self::mav`]'s).
     pub fn team(&self, mavs: Vec<MavState>) -> TeamState {
-        TeamState { header: crate::header(self.stamp, crate::MAP_FRAME), episode: self.episode, seed: self.world.seed, step: self.world.steps(), mavs }
+        TeamState { header: crate::messages::header(self.stamp, crate::messages::MAP_FRAME), episode: self.episode, seed: self.world.seed, step: self.world.steps(), mavs }
     }
 
     /// The target's truth and state (the tracker's input).
     pub fn target(&self, out: &mut impl FnMut(Message)) {
-        out(Message::Target(crate::target(self.world, self.stamp)));
-        out(Message::TargetState(crate::target_state(self.world, self.episode, self.stamp)));
+        out(Message::Target(crate::messages::target(self.world, self.stamp)));
+        out(Message::TargetState(crate::messages::target_state(self.world, self.episode, self.stamp)));
     }
 
     /// Everything about the state, in the order a controller needs it: clock, target, /tf, each MAV,
@@ -296,10 +269,10 @@ impl StateOf<'_> {
     pub fn all(&self, markers: bool, out: &mut impl FnMut(Message)) -> TeamState {
         out(Message::Clock(Clock { clock: self.stamp }));
         self.target(out);
-        out(Message::Tf(crate::transforms(self.world, self.stamp)));
+        out(Message::Tf(crate::messages::transforms(self.world, self.stamp)));
         let mavs = (0..self.world.mavs.len()).map(|i| self.mav(i, out)).collect();
         if markers {
-            out(Message::Markers(crate::markers(self.world, self.stamp)));
+            out(Message::Markers(crate::messages::markers(self.world, self.stamp)));
         }
         self.team(mavs)
     }
@@ -348,108 +321,9 @@ impl Default for RunShape {
     }
 }
 
-/// An offline run as a lockstep run over DDS publishes it: a [`StepObserver`] that writes the sim's
-/// messages, the tracker's fix and the controllers' commands, step by step, with the sim's stamps
-/// (one step of sim time between episodes, as the sim counts), into a recording. Log time = stamp.
-pub struct Export<W: std::io::Write + std::io::Seek> {
-    recording: crate::record::Recording<W>,
-    shape: RunShape,
-    global_step: u64,
-    episode: u32,
-    last_commands: Vec<Option<Command>>,
-    /// The first write that failed (an observer cannot return it).
-    error: Option<crate::record::RecordError>,
-}
-
-impl<W: std::io::Write + std::io::Seek> Export<W> {
-    /// A run of `settings` into `recording`, starting with its latched messages.
-    pub fn new(mut recording: crate::record::Recording<W>, settings: &ScenarioSettings, shape: RunShape) -> Result<Self, crate::record::RecordError> {
-        let start = start_messages(settings, shape.sonar)?;
-        for m in &start {
-            recording.put(m, 0)?;
-        }
-        Ok(Export { recording, shape, global_step: 0, episode: 0, last_commands: Vec::new(), error: None })
-    }
-
-    /// Episode `episode` of the run starts: the sim re-publishes its settings.
-    pub fn begin_episode(&mut self, episode: u32, settings: &ScenarioSettings) -> Result<(), crate::record::RecordError> {
-        self.episode = episode;
-        self.last_commands = vec![None; settings.team_size];
-        let m = Message::Settings(settings_message(settings)?);
-        self.recording.put(&m, self.stamp_ns())
-    }
-
-    fn stamp(&self) -> Time {
-        crate::sim_time(self.global_step, self.shape.step_period_ns)
-    }
-
-    fn stamp_ns(&self) -> u64 {
-        self.global_step * self.shape.step_period_ns
-    }
-
-    fn messages(&mut self, world: &World, commands: Option<&[Command]>) -> Vec<Message> {
-        let mut out = Vec::new();
-        let state = StateOf {
-            world,
-            episode: self.episode,
-            stamp: self.stamp(),
-            step_period_s: self.shape.step_period_ns as f64 * 1e-9,
-            last_commands: &self.last_commands,
-            sonar: self.shape.sonar,
-        };
-        state.all(markers_due(world, self.shape.markers_every, false), &mut |m| out.push(m));
-        // The tracker answers every target state, the last one too.
-        let fix = crate::target_state(world, self.episode, state.stamp).header;
-        out.push(Message::Fix(PointStamped { header: fix, point: crate::point(world.broadcast()) }));
-        match commands {
-            Some(commands) => {
-                for (i, c) in commands.iter().enumerate().filter(|(i, _)| world.mavs[*i].flying()) {
-                    if self.shape.signals {
-                        // What its controller says with the command, as over DDS.
-                        let said = mavteam_core::episode::announcement(i, world.mavs[i].position, world.broadcast(), c.signal, &world.settings.signals);
-                        out.push(Message::Signal { mav: i, msg: crate::signal(&said, &crate::status(world, i, self.episode, state.stamp), state.stamp) });
-                    }
-                    out.push(Message::Command { mav: i, msg: crate::command(c, state.stamp, &crate::body_frame(i), false) });
-                }
-                for (last, c) in self.last_commands.iter_mut().zip(commands) {
-                    *last = Some(*c);
-                }
-                self.global_step += 1;
-            }
-            None => {
-                out.push(Message::Episode(crate::episode_result(world, self.episode, state.stamp)));
-                self.global_step += 1;
-            }
-        }
-        out
-    }
-
-    /// Ends the recording; the first error of any step, if one failed.
-    pub fn finish(self) -> Result<W, crate::record::RecordError> {
-        match self.error {
-            Some(e) => Err(e),
-            None => self.recording.finish(),
-        }
-    }
-}
-
-impl<W: std::io::Write + std::io::Seek> mavteam_core::episode::StepObserver for Export<W> {
-    fn observe(&mut self, world: &World, commands: Option<&[Command]>) {
-        let stamp = self.stamp_ns();
-        for m in self.messages(world, commands) {
-            if self.error.is_none() {
-                if let Err(e) = self.recording.put(&m, stamp) {
-                    self.error = Some(e);
-                }
-            }
-        }
-    }
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::record::Recording;
     use mavteam_core::{run_episode, GenomeFile};
 
     #[test]
@@ -477,12 +351,12 @@ mod tests {
         let mut observe = |world: &World, _: Option<&[mavteam_core::Command]>| {
             let last = vec![None; world.mavs.len()];
             let state =
-                StateOf { world, episode: 2, stamp: crate::sim_time(world.steps() as u64, 20_000_000), step_period_s: 0.02, last_commands: &last, sonar: true };
+                StateOf { world, episode: 2, stamp: crate::messages::sim_time(world.steps() as u64, 20_000_000), step_period_s: 0.02, last_commands: &last, sonar: true };
             let mut published = Vec::new();
             let team = state.all(false, &mut |m| published.push(m));
             for entry in &team.mavs {
                 let i = entry.mav_id as usize;
-                let (odom, status, ranges) = crate::per_mav_of(&team, entry).unwrap();
+                let (odom, status, ranges) = crate::messages::per_mav_of(&team, entry).unwrap();
                 let mut sent_odom = None;
                 let mut sent_ranges = Vec::new();
                 for m in &published {
@@ -496,14 +370,14 @@ mod tests {
                 let sent = sent_odom.unwrap();
                 assert_eq!((&odom.header, &odom.child_frame_id, odom.pose.pose), (&sent.header, &sent.child_frame_id, sent.pose.pose));
                 assert_eq!(odom.twist.twist.linear.x.to_bits(), sent.twist.twist.linear.x.to_bits());
-                assert_eq!(crate::flying(&odom), crate::flying(&sent));
+                assert_eq!(crate::messages::flying(&odom), crate::messages::flying(&sent));
                 assert_eq!(ranges.iter().map(|r| r.range.to_bits()).collect::<Vec<_>>(), sent_ranges);
                 assert_eq!(
                     ranges.iter().map(|r| r.header.frame_id.clone()).collect::<Vec<_>>(),
-                    (0..ranges.len()).map(|k| crate::sonar_frame(i, k)).collect::<Vec<_>>()
+                    (0..ranges.len()).map(|k| crate::messages::sonar_frame(i, k)).collect::<Vec<_>>()
                 );
                 checked += 1;
-                ended += usize::from(!crate::flying(&odom));
+                ended += usize::from(!crate::messages::flying(&odom));
             }
         };
         let world = run_episode(&settings, &genome.network(), 5, Some(&mut observe));
@@ -514,44 +388,19 @@ mod tests {
         assert_eq!(resend.mavs.iter().map(|m| m.mav_id).collect::<Vec<_>>(), [2, 0]);
         let mut bad = resend.mavs[0].clone();
         bad.ranges = vec![1.0; 3];
-        assert_eq!(crate::per_mav_of(&resend, &bad).unwrap_err(), "mav_id 2: 3 sonar ranges, expected 0 or 9");
+        assert_eq!(crate::messages::per_mav_of(&resend, &bad).unwrap_err(), "mav_id 2: 3 sonar ranges, expected 0 or 9");
         bad.ranges.clear();
         bad.pose.position.y = f64::NAN;
-        assert!(crate::per_mav_of(&resend, &bad).unwrap_err().contains("non-finite"));
+        assert!(crate::messages::per_mav_of(&resend, &bad).unwrap_err().contains("non-finite"));
     }
 
     #[test]
     fn team_commands_are_refused_whole_when_malformed() {
         use mavteam_msgs::mav_team_msgs::TeamCommand;
         let cmd = |yaw| MavCommand { yaw, ..Default::default() };
-        let ok = crate::commands_of(TeamCommand { mav_ids: vec![3, 1], commands: vec![cmd(0.5), cmd(-0.5)] }, 4).unwrap();
+        let ok = crate::messages::commands_of(TeamCommand { mav_ids: vec![3, 1], commands: vec![cmd(0.5), cmd(-0.5)] }, 4).unwrap();
         assert_eq!(ok, vec![(3, cmd(0.5)), (1, cmd(-0.5))]);
-        assert_eq!(crate::commands_of(TeamCommand { mav_ids: vec![3], commands: vec![] }, 4).unwrap_err(), "1 mav_ids but 0 commands");
-        assert_eq!(crate::commands_of(TeamCommand { mav_ids: vec![4], commands: vec![cmd(0.0)] }, 4).unwrap_err(), "mav_id 4 is not one of the team's 4 MAVs");
-    }
-
-    /// An exported episode reads back as rosbag2 writes MCAP: profile ros2, ros2msg schemas, cdr
-    /// channels with their offered QoS, one odometry per state (the end state too), the latched
-    /// topics first, the episode result last.
-    #[test]
-    fn an_exported_episode_reads_back_in_rosbag2_layout() {
-        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-        let genome = GenomeFile::load(&root.join("params/genomes/default.genome.json")).unwrap();
-        let settings = ScenarioSettings::default();
-        let mut export = Export::new(Recording::new(std::io::Cursor::new(Vec::new())).unwrap(), &settings, RunShape::of(&genome, &settings)).unwrap();
-        export.begin_episode(0, &settings).unwrap();
-        let world = run_episode(&settings, &genome.network(), 3, Some(&mut export));
-        let bytes = export.finish().unwrap().into_inner();
-        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-        assert!(summary.schemas.values().all(|s| s.encoding == "ros2msg"));
-        assert!(summary.channels.values().all(|c| c.message_encoding == "cdr" && c.metadata["offered_qos_profiles"].contains("reliability: reliable")));
-        assert!(!summary.channels.values().any(|c| c.topic.contains("sonar")), "no sonar ranges for a paper genome in the empty arena");
-        let messages: Vec<_> = mcap::MessageStream::new(&bytes).unwrap().map(|m| m.unwrap()).collect();
-        let topics: Vec<&str> = messages.iter().map(|m| m.channel.topic.as_str()).collect();
-        assert_eq!(&topics[..3], ["/sim/settings", "/sim/obstacles", "/sim/settings"]);
-        assert_eq!(topics.last(), Some(&"/sim/episode"));
-        assert_eq!(topics.iter().filter(|t| **t == "/mav_0/odom").count() as u32, world.steps() + 1);
-        let last_odom = messages.iter().rfind(|m| m.channel.topic == "/mav_2/odom").unwrap();
-        assert_eq!(last_odom.log_time, world.steps() as u64 * RunShape::default().step_period_ns, "log time = sim time");
+        assert_eq!(crate::messages::commands_of(TeamCommand { mav_ids: vec![3], commands: vec![] }, 4).unwrap_err(), "1 mav_ids but 0 commands");
+        assert_eq!(crate::messages::commands_of(TeamCommand { mav_ids: vec![4], commands: vec![cmd(0.0)] }, 4).unwrap_err(), "mav_id 4 is not one of the team's 4 MAVs");
     }
 }

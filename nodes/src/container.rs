@@ -129,8 +129,8 @@ fn team_hub(
     answers: smol::channel::Receiver<(usize, MavCommand)>,
 ) -> Result<()> {
     use crate::convert::topics::{TEAM_COMMAND_TOPIC, TEAM_STATE_TOPIC};
-    let sub = node.subscribe::<TeamState>(TEAM_STATE_TOPIC, crate::convert::record::Qos::team())?;
-    let publisher = node.publisher::<TeamCommand>(TEAM_COMMAND_TOPIC, crate::convert::record::Qos::team())?;
+    let sub = node.subscribe::<TeamState>(TEAM_STATE_TOPIC, crate::convert::wire::Qos::team())?;
+    let publisher = node.publisher::<TeamCommand>(TEAM_COMMAND_TOPIC, crate::convert::wire::Qos::team())?;
     let (logger, bad) = (node.logger.clone(), node.logger.clone());
     ros::spawn_forward(
         executor,

@@ -288,7 +288,7 @@ mod tests {
         let tx = spool.sender();
         let t0 = Instant::now();
         let pushed: Vec<bool> =
-            (0..100u64).map(|i| tx.push(&topic, i, mavteam_convert::record::cdr(&mavteam_msgs::rosgraph_msgs::Clock::default()).unwrap())).collect();
+            (0..100u64).map(|i| tx.push(&topic, i, mavteam_convert::wire::cdr(&mavteam_msgs::rosgraph_msgs::Clock::default()).unwrap())).collect();
         assert!(t0.elapsed() < Duration::from_secs(5), "pushing waited for the disk");
         let kept = pushed.iter().filter(|k| **k).count() as u64;
         assert_eq!(spool.dropped(), 100 - kept);

@@ -248,7 +248,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
     }
     // A container's commands, many MAVs' in one message: each as if it had come on its /mav_N/cmd.
     let team_cmd = topics::TEAM_COMMAND_TOPIC;
-    let sub = node.subscribe::<TeamCommand>(team_cmd, crate::convert::record::Qos::team())?;
+    let sub = node.subscribe::<TeamCommand>(team_cmd, crate::convert::wire::Qos::team())?;
     let (logger, bad) = (node.logger.clone(), node.logger.clone());
     spawn_forward(
         &executor,
@@ -276,7 +276,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>) -> R
         markers: open(&mut node, Message::Markers(Default::default()))?,
         episode: open(&mut node, Message::Episode(Default::default()))?,
         mavs,
-        team_state: node.publisher(topics::TEAM_STATE_TOPIC, crate::convert::record::Qos::team())?,
+        team_state: node.publisher(topics::TEAM_STATE_TOPIC, crate::convert::wire::Qos::team())?,
         commands: rx,
     };
     // Latched, once: the settings, the sonar frames and the buildings (late joiners still get them).

@@ -4,7 +4,7 @@
 use std::collections::BTreeSet;
 
 use anyhow::Result;
-use mavteam_convert::record::Qos;
+use mavteam_convert::wire::Qos;
 use mavteam_convert::topics::{run_topic, TopicInfo};
 use mavteam_msgs::definitions::definition;
 

@@ -24,7 +24,7 @@ fn mcap_messages(bytes: &[u8]) -> (ByTopic, Option<String>) {
 }
 
 /// `mavteam run --record` over DDS and the offline export (`mav-evolve episode --mcap`'s
-/// [`Export`](mavteam_nodes::convert::topics::Export)), same genome, settings and seeds: every topic the sim and the tracker publish carries the same payloads (bytes) at the
+/// [`Export`](mavteam_nodes::convert::export::Export)), same genome, settings and seeds: every topic the sim and the tracker publish carries the same payloads (bytes) at the
 /// same sim times in both files, and the controllers' commands offline are all in the recording.
 #[test]
 fn a_lockstep_recording_equals_the_offline_export() {
@@ -35,10 +35,7 @@ fn a_lockstep_recording_equals_the_offline_export() {
     let lines = launcher_lines(domains::RECORDING_EQUALS_EXPORT, &[&run[..], &["--record", &live_arg]].concat());
     assert_eq!(lines.len(), 2, "{lines:?}");
     {
-        use mavteam_nodes::convert::{
-            record::Recording,
-            topics::{Export, RunShape},
-        };
+        use mavteam_nodes::convert::{export::Export, record::Recording, topics::RunShape};
         let settings = mavteam_core::load_settings(&urban_settings()).unwrap();
         let genome = GenomeFile::load(&urban_genome()).unwrap();
         let mut export = Export::new(Recording::create(&offline).unwrap(), &settings, RunShape::of(&genome, &settings)).unwrap();

@@ -125,7 +125,7 @@ fn a_sim_restarted_during_step_0_is_answered_afresh() {
 #[test]
 fn a_forged_team_state_does_not_restart_the_run() {
     use mavteam_msgs::mav_team_msgs::TeamState;
-    use mavteam_nodes::convert::record::Qos;
+    use mavteam_nodes::convert::wire::Qos;
     let domain = domains::FORGED_TEAM_STATE;
     let mut peer = Peer::new(domain);
     let results = peer.subscribe_qos::<EpisodeResult>("/sim/episode", qos_latched(100));

@@ -94,7 +94,7 @@ fn controllers_in_a_container_are_nodes_of_their_own() {
     let pitch = dir.genome("pitch.genome.json", &[(26, 30.0)]);
     let mut peer = Peer::new(domain);
     // The members answer together on the team topic (docs/topics.md, "Team topics").
-    let team = peer.subscribe_qos::<TeamCommand>("/sim/team_cmd", mavteam_nodes::convert::record::Qos::team());
+    let team = peer.subscribe_qos::<TeamCommand>("/sim/team_cmd", mavteam_nodes::convert::wire::Qos::team());
     let infos: Vec<_> = (0..2).map(|i| peer.subscribe_qos::<GenomeInfo>(&format!("/mav_{i}/genome"), qos_latched(1))).collect();
     let of = |t: &TeamCommand, i: u32| t.mav_ids.iter().zip(&t.commands).find(|(id, _)| **id == i).map(|(_, c)| c.clone());
     let mut procs = Procs::new(domain);

@@ -27,7 +27,7 @@ use args::{domain_id_from_env, localhost_only_from_env, resolve_name, split_args
 pub mod args;
 pub mod params;
 
-pub use mavteam_convert::record::Qos;
+pub use mavteam_convert::wire::Qos;
 pub use params::{Access, Param, ParamValue, Parameters, Range};
 
 /// Reliable, volatile, keep last 100: state and command topics. A reliable writer also serves
