@@ -335,7 +335,7 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, slot
 
     let mut own = Box::pin(own);
     let mut targets = Box::pin(target_sub.stream());
-    let mut sim_settings = Box::pin(settings_sub.stream());
+    let mut sim_settings = Box::pin(settings_sub.stream_with_writer());
     // The teammates' signals and statuses, subscribed when a signalling genome first flies.
     let (mate_tx, mate_rx) = smol::channel::unbounded::<MateMessage>();
     let mut mates = Box::pin(mate_rx);
@@ -434,9 +434,9 @@ pub async fn run(mut node: RosNode, executor: Arc<smol::Executor<'static>>, slot
                 None => break,
             },
             m = sim_settings.next().fuse() => match m {
-                Some(Ok(s)) => match settings_difference(&s.data, &settings).inspect(|_| {
+                Some(Ok((s, writer))) => match settings_difference(&s.data, &settings).inspect(|_| {
                     sim_team = team_size_of(&s.data);
-                    inbox.on_settings();
+                    inbox.on_settings(writer);
                 }) {
                     Ok(d) if d != mismatch => {
                         match &d {

@@ -86,10 +86,13 @@ pub struct Inbox {
     tracker_silent: bool,
     /// The newest odometry stamp seen (for noticing a restarted sim).
     newest_odom: Option<Time>,
-    /// A `/sim/settings` sample came after the newest odometry. A sim publishes its settings before
-    /// its first step (and at every episode start), so only then is an older stamp a new run: one
-    /// forged `/sim/team_state` stamped 0 must not make the controllers drop their run's inputs.
+    /// A `/sim/settings` sample of a writer not seen before came after the newest odometry. A sim
+    /// publishes its settings before its first step, so only then is an older stamp a new run: a
+    /// forged `/sim/team_state` stamped 0 must not make the controllers drop their run's inputs,
+    /// even right after the sim re-sent its settings (it does at every episode start).
     run_evidence: bool,
+    /// The writer of the last `/sim/settings` sample (its GID).
+    settings_writer: Option<[u8; 16]>,
     events: Vec<Event>,
 }
 
@@ -149,9 +152,13 @@ impl Inbox {
         Some(Ready { odom, target, sonar, status, stale, said })
     }
 
-    /// A `/sim/settings` sample arrived (any content: the controller compares it itself).
-    pub fn on_settings(&mut self) {
-        self.run_evidence = true;
+    /// A `/sim/settings` sample of `writer` (its GID) arrived; the controller compares the content
+    /// itself. Only a writer not seen before (a sim started or restarted) is evidence of a new run.
+    pub fn on_settings(&mut self, writer: [u8; 16]) {
+        if self.settings_writer != Some(writer) {
+            self.settings_writer = Some(writer);
+            self.run_evidence = true;
+        }
     }
 
     /// An odometry message arrived at `now`.
@@ -271,6 +278,10 @@ impl Inbox {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The GIDs of a sim's settings writer, and of the same sim restarted.
+    const SIM: [u8; 16] = [1; 16];
+    const RESTARTED: [u8; 16] = [2; 16];
     use mavteam_msgs::std_msgs::Header;
 
     fn t(sec: i32) -> Time {
@@ -405,7 +416,7 @@ mod tests {
             inbox.on_sonar(k, range(50, 3.0), true, true);
         }
         assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, true).is_some());
-        inbox.on_settings();
+        inbox.on_settings(SIM);
         assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, true).is_none(), "the old run's target must not answer step 0");
         assert_eq!(inbox.take_events(), vec![Event::NewRun { from: t(50), to: t(0) }]);
         assert!(inbox.target().is_none());
@@ -419,14 +430,33 @@ mod tests {
     fn an_older_stamp_without_new_settings_is_not_a_new_run() {
         let mut inbox = Inbox::default();
         let now = Instant::now();
-        inbox.on_settings();
+        inbox.on_settings(SIM);
         inbox.on_target(target(50), true, false);
         assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, false).is_some());
         assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_none());
         assert_eq!(inbox.take_events(), vec![Event::NotThisRun { stamp: t(0), newest: t(50) }]);
         assert!(inbox.target().is_some(), "the run's fix is kept");
         assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, false).is_some(), "and still answers its step");
-        inbox.on_settings();
+        inbox.on_settings(RESTARTED);
+        inbox.on_odom(odom(0), now, TIMEOUT, true, false);
+        assert_eq!(inbox.take_events(), vec![Event::NewRun { from: t(50), to: t(0) }]);
+    }
+
+    /// Found in CI: the sim re-sends its settings at every episode start, and a forged state
+    /// stamped 0 right after such a re-send restarted the controllers' run. Only a new writer's
+    /// settings are a new run.
+    #[test]
+    fn settings_re_sent_by_the_same_sim_are_not_a_new_run() {
+        let mut inbox = Inbox::default();
+        let now = Instant::now();
+        inbox.on_settings(SIM);
+        inbox.on_target(target(50), true, false);
+        assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, false).is_some());
+        inbox.on_settings(SIM);
+        assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_none());
+        assert_eq!(inbox.take_events(), vec![Event::NotThisRun { stamp: t(0), newest: t(50) }]);
+        assert!(inbox.target().is_some(), "the run's fix is kept");
+        inbox.on_settings(RESTARTED);
         inbox.on_odom(odom(0), now, TIMEOUT, true, false);
         assert_eq!(inbox.take_events(), vec![Event::NewRun { from: t(50), to: t(0) }]);
     }
@@ -437,11 +467,11 @@ mod tests {
     fn a_new_run_stamped_as_the_last_runs_step_drops_that_runs_fix() {
         let mut inbox = Inbox::default();
         let now = Instant::now();
-        inbox.on_settings();
+        inbox.on_settings(SIM);
         inbox.on_target(target(0), true, false);
         assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_some());
         assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_some(), "a re-sent step is answered again");
-        inbox.on_settings();
+        inbox.on_settings(RESTARTED);
         assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_none(), "the new run's step 0 waits for its own fix");
         assert_eq!(inbox.take_events(), vec![Event::NewRun { from: t(0), to: t(0) }]);
         assert!(inbox.on_target(target(0), true, false).is_some());

@@ -91,6 +91,11 @@ impl<M: RosMessage> Reader<M> {
     pub fn stream(&self) -> impl futures::Stream<Item = std::result::Result<M, RosError>> + '_ {
         self.inner.async_stream().map(|m| m.map(|(msg, _)| msg).map_err(RosError::of))
     }
+
+    /// Each sample with its writer's GID: which publisher (participant and writer) sent it.
+    pub fn stream_with_writer(&self) -> impl futures::Stream<Item = std::result::Result<(M, [u8; 16]), RosError>> + '_ {
+        self.inner.async_stream().map(|m| m.map(|(msg, info)| (msg, info.publisher_gid().to_bytes16())).map_err(RosError::of))
+    }
 }
 
 /// Longest refusal reason a parameter service replies with, bytes.
