@@ -424,8 +424,11 @@ mod tests {
         assert_eq!(inbox.missing(t(0), true, true), Some(Missing::Sonar((0..SONAR_COUNT).collect())));
     }
 
-    /// An older stamp with no `/sim/settings` before it (a forged `/sim/team_state` stamped 0) is
-    /// not a new run: dropped, the run's inputs kept; the settings of a new run make the next one.
+    /// An older stamp with no `/sim/settings` of a new writer before it (a forged
+    /// `/sim/team_state` stamped 0) is not a new run: dropped, the run's inputs kept; nor is it
+    /// right after the sim re-sent its settings (it does at every episode start: found in CI, a
+    /// forged state then restarted the controllers' run). A new writer's settings (a restarted
+    /// sim) make the next one a new run.
     #[test]
     fn an_older_stamp_without_new_settings_is_not_a_new_run() {
         let mut inbox = Inbox::default();
@@ -433,29 +436,15 @@ mod tests {
         inbox.on_settings(SIM);
         inbox.on_target(target(50), true, false);
         assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, false).is_some());
-        assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_none());
-        assert_eq!(inbox.take_events(), vec![Event::NotThisRun { stamp: t(0), newest: t(50) }]);
-        assert!(inbox.target().is_some(), "the run's fix is kept");
-        assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, false).is_some(), "and still answers its step");
-        inbox.on_settings(RESTARTED);
-        inbox.on_odom(odom(0), now, TIMEOUT, true, false);
-        assert_eq!(inbox.take_events(), vec![Event::NewRun { from: t(50), to: t(0) }]);
-    }
-
-    /// Found in CI: the sim re-sends its settings at every episode start, and a forged state
-    /// stamped 0 right after such a re-send restarted the controllers' run. Only a new writer's
-    /// settings are a new run.
-    #[test]
-    fn settings_re_sent_by_the_same_sim_are_not_a_new_run() {
-        let mut inbox = Inbox::default();
-        let now = Instant::now();
-        inbox.on_settings(SIM);
-        inbox.on_target(target(50), true, false);
-        assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, false).is_some());
-        inbox.on_settings(SIM);
-        assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_none());
-        assert_eq!(inbox.take_events(), vec![Event::NotThisRun { stamp: t(0), newest: t(50) }]);
-        assert!(inbox.target().is_some(), "the run's fix is kept");
+        for resent in [false, true] {
+            if resent {
+                inbox.on_settings(SIM);
+            }
+            assert!(inbox.on_odom(odom(0), now, TIMEOUT, true, false).is_none(), "resent settings: {resent}");
+            assert_eq!(inbox.take_events(), vec![Event::NotThisRun { stamp: t(0), newest: t(50) }]);
+            assert!(inbox.target().is_some(), "the run's fix is kept");
+            assert!(inbox.on_odom(odom(50), now, TIMEOUT, true, false).is_some(), "and still answers its step");
+        }
         inbox.on_settings(RESTARTED);
         inbox.on_odom(odom(0), now, TIMEOUT, true, false);
         assert_eq!(inbox.take_events(), vec![Event::NewRun { from: t(50), to: t(0) }]);
