@@ -68,7 +68,10 @@ impl<W: std::io::Write + std::io::Seek> Export<W> {
                     if self.shape.signals {
                         // What its controller says with the command, as over DDS.
                         let said = mavteam_core::episode::announcement(i, world.mavs[i].position, world.broadcast(), c.signal, &world.settings.signals);
-                        out.push(Message::Signal { mav: i, msg: crate::messages::signal(&said, &crate::messages::status(world, i, self.episode, state.stamp), state.stamp) });
+                        out.push(Message::Signal {
+                            mav: i,
+                            msg: crate::messages::signal(&said, &crate::messages::status(world, i, self.episode, state.stamp), state.stamp),
+                        });
                     }
                     out.push(Message::Command { mav: i, msg: crate::messages::command(c, state.stamp, &crate::messages::body_frame(i), false) });
                 }

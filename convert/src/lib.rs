@@ -4,10 +4,10 @@
 //! [`messages`] (one function per message), [`topics`] (what a run puts on which topic),
 //! [`record`] (rosbag2-compatible MCAP) and [`export`] (a run written as a recording).
 
-pub mod wire;
-pub mod messages;
-pub mod topics;
-pub mod record;
 pub mod export;
+pub mod messages;
+pub mod record;
+pub mod topics;
+pub mod wire;
 
 pub use messages::*;

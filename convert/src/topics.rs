@@ -254,7 +254,13 @@ impl StateOf<'_> {
 
     /// `/sim/team_state` of these entries ([`Self::mav`]'s).
     pub fn team(&self, mavs: Vec<MavState>) -> TeamState {
-        TeamState { header: crate::messages::header(self.stamp, crate::messages::MAP_FRAME), episode: self.episode, seed: self.world.seed, step: self.world.steps(), mavs }
+        TeamState {
+            header: crate::messages::header(self.stamp, crate::messages::MAP_FRAME),
+            episode: self.episode,
+            seed: self.world.seed,
+            step: self.world.steps(),
+            mavs,
+        }
     }
 
     /// The target's truth and state (the tracker's input).
@@ -350,8 +356,14 @@ mod tests {
         let (mut checked, mut ended) = (0, 0);
         let mut observe = |world: &World, _: Option<&[mavteam_core::Command]>| {
             let last = vec![None; world.mavs.len()];
-            let state =
-                StateOf { world, episode: 2, stamp: crate::messages::sim_time(world.steps() as u64, 20_000_000), step_period_s: 0.02, last_commands: &last, sonar: true };
+            let state = StateOf {
+                world,
+                episode: 2,
+                stamp: crate::messages::sim_time(world.steps() as u64, 20_000_000),
+                step_period_s: 0.02,
+                last_commands: &last,
+                sonar: true,
+            };
             let mut published = Vec::new();
             let team = state.all(false, &mut |m| published.push(m));
             for entry in &team.mavs {
@@ -401,6 +413,9 @@ mod tests {
         let ok = crate::messages::commands_of(TeamCommand { mav_ids: vec![3, 1], commands: vec![cmd(0.5), cmd(-0.5)] }, 4).unwrap();
         assert_eq!(ok, vec![(3, cmd(0.5)), (1, cmd(-0.5))]);
         assert_eq!(crate::messages::commands_of(TeamCommand { mav_ids: vec![3], commands: vec![] }, 4).unwrap_err(), "1 mav_ids but 0 commands");
-        assert_eq!(crate::messages::commands_of(TeamCommand { mav_ids: vec![4], commands: vec![cmd(0.0)] }, 4).unwrap_err(), "mav_id 4 is not one of the team's 4 MAVs");
+        assert_eq!(
+            crate::messages::commands_of(TeamCommand { mav_ids: vec![4], commands: vec![cmd(0.0)] }, 4).unwrap_err(),
+            "mav_id 4 is not one of the team's 4 MAVs"
+        );
     }
 }

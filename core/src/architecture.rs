@@ -22,7 +22,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::signal::{EXPLICIT_SIGNAL_INPUTS, SELF_ORGANISED_SIGNAL_INPUTS, SELF_ORGANISED_OUTPUTS};
+use crate::signal::{EXPLICIT_SIGNAL_INPUTS, SELF_ORGANISED_OUTPUTS, SELF_ORGANISED_SIGNAL_INPUTS};
 use crate::sonar::SONAR_COUNT;
 
 /// The paper's input count (Tables I-IV).

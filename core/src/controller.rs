@@ -24,7 +24,7 @@ use crate::architecture::{Architecture, GeneLayout, CONTEXT_INPUTS, HIDDEN_UNITS
 use crate::flight::PaperRotation;
 use crate::kernel;
 use crate::sensors::Inputs;
-use crate::signal::{SELF_ORGANISED_SIGNAL_INPUTS, SELF_ORGANISED_OUTPUTS};
+use crate::signal::{SELF_ORGANISED_OUTPUTS, SELF_ORGANISED_SIGNAL_INPUTS};
 use crate::sonar::SONAR_COUNT;
 
 /// Architecture name recorded in genome files for the paper's network.

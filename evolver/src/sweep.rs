@@ -291,13 +291,31 @@ mod tests {
     /// from an old record as an empty cell.
     #[test]
     fn sweep_rows_round_trip_through_their_csv() {
-        let figures = ReplicationFigures { final_fitness: 1.5, final_success_pct: 50.0, validation_success_rate: 0.25, validation_fitness: 2.0, validation_crashed_pct: Some(3.5) };
+        let figures = ReplicationFigures {
+            final_fitness: 1.5,
+            final_success_pct: 50.0,
+            validation_success_rate: 0.25,
+            validation_fitness: 2.0,
+            validation_crashed_pct: Some(3.5),
+        };
         let rows = vec![
             SweepRow { task: 0, id: "t-0".into(), config: "a.yaml".into(), seed: 1, replication: 0, figures: figures.clone() },
-            SweepRow { task: 1, id: "t-1".into(), config: "b.yaml".into(), seed: 2, replication: 1, figures: ReplicationFigures { validation_crashed_pct: None, ..figures } },
+            SweepRow {
+                task: 1,
+                id: "t-1".into(),
+                config: "b.yaml".into(),
+                seed: 2,
+                replication: 1,
+                figures: ReplicationFigures { validation_crashed_pct: None, ..figures },
+            },
         ];
         let text = String::from_utf8(table::to_text(&rows).unwrap()).unwrap();
-        assert!(text.starts_with("task,id,config,seed,replication,final_fitness,final_success_pct,validation_success_rate,validation_fitness,validation_crashed_pct\n"), "{text}");
+        assert!(
+            text.starts_with(
+                "task,id,config,seed,replication,final_fitness,final_success_pct,validation_success_rate,validation_fitness,validation_crashed_pct\n"
+            ),
+            "{text}"
+        );
         assert!(text.ends_with(",2.0,\n"), "an absent figure is an empty cell: {text}");
         let dir = std::env::temp_dir().join(format!("mavteam-sweep-rows-{}", std::process::id()));
         fs::create_dir_all(&dir).unwrap();

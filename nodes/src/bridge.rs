@@ -14,8 +14,8 @@ use mavteam_convert::topics::TopicInfo;
 use mavteam_msgs::definitions::ros2msg_schema;
 use mavteam_msgs::rosgraph_msgs::Clock;
 
-use crate::topic_plan::{Plan, Selection};
 use crate::ros::{decode_sample, NodeSpec, Range, RosNode};
+use crate::topic_plan::{Plan, Selection};
 
 pub const ABOUT: &str = "mav_bridge: the Foxglove WebSocket protocol for the Foxglove app (no ROS install needed): the run's topics with their ros2msg schemas and CDR payloads, sim time from /clock.";
 

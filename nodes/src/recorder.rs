@@ -46,7 +46,6 @@ pub fn spec() -> NodeSpec {
     NodeSpec::of::<RecorderParameters>("mav_recorder", "/")
 }
 
-
 /// One sample for the writer, or the end of the recording.
 enum Item {
     Sample {

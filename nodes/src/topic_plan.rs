@@ -4,8 +4,8 @@
 use std::collections::BTreeSet;
 
 use anyhow::Result;
-use mavteam_convert::wire::Qos;
 use mavteam_convert::topics::{run_topic, TopicInfo};
+use mavteam_convert::wire::Qos;
 use mavteam_msgs::definitions::definition;
 
 use crate::ros::RosNode;

@@ -286,7 +286,11 @@ fn rtps_fuzz_leaves_every_node_up_bounded_and_no_wrong_episode_unflagged() {
     }
     println!("rtps fuzz: {flagged} of {} episodes flagged", got.len());
     let after = got.last().unwrap();
-    assert!(after.substituted_commands == 0 && after.stale_commands == 0, "the team came back after the fuzz (seed {fuzz_seed}): {after:?}\n{}", procs.log("mav_sim"));
+    assert!(
+        after.substituted_commands == 0 && after.stale_commands == 0,
+        "the team came back after the fuzz (seed {fuzz_seed}): {after:?}\n{}",
+        procs.log("mav_sim")
+    );
 }
 
 /// The harness's datagrams depend on the seed only (a failing seed repeats), cover every

@@ -6,8 +6,10 @@ use super::*;
 /// The README's city command: the launcher passes one settings file to every node.
 #[test]
 fn launcher_flies_the_urban_genome_as_offline() {
-    let lines =
-        launcher_lines(domains::LAUNCHER_URBAN, &["--settings", "params/evolution-urban.yaml", "--genome", "params/genomes/urban.genome.json", "--episodes", "2", "--seed", "61"]);
+    let lines = launcher_lines(
+        domains::LAUNCHER_URBAN,
+        &["--settings", "params/evolution-urban.yaml", "--genome", "params/genomes/urban.genome.json", "--episodes", "2", "--seed", "61"],
+    );
     let offline = mavteam_core::load_settings(&urban_settings()).unwrap();
     assert_eq!(lines, vec![offline_json_in(&offline, &urban_genome(), 4, 61), offline_json_in(&offline, &urban_genome(), 4, 62)]);
 }
